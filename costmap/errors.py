@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 from schemas.errors import GoNoGoError
+from schemas.mapserver import MapFormatError
+
+__all__ = ["CostmapError", "EvaluateError", "MapFormatError", "PlanError"]
 
 
 class CostmapError(GoNoGoError):
     """A costmap cannot be built: bad parameters, no usable poses, unknown recording, missing model."""
 
 
-class MapFormatError(GoNoGoError):
-    """A map file (map_server PGM + YAML, costmap.json, .npy) is missing, malformed or inconsistent."""
+# MapFormatError (re-exported above) is defined with the map_server format in schemas.mapserver, so a broken
+# map_server file and a broken costmap.json / .npy raise one class: `except costmap.errors.MapFormatError` catches both.
 
 
 class PlanError(GoNoGoError):

@@ -331,7 +331,7 @@ def simulate(out: Path, config: SimConfig, *, progress: bool = True) -> SimRepor
         for bi, bname in enumerate(names):
             bseed = _seed(config.seed, 1, bi)
             building = generate_building(bname, bseed)
-            write_map(building, layout.map_pgm(bname), layout.map_yaml(bname))
+            write_map(building, layout.map_yaml(bname))  # the image is layout.map_pgm(bname), its stem
             renderer = Renderer(building, profile, lens_px=config.lens_px, noise_seed=bseed)
             starts: dict[str, tuple[float, float, float]] = {}
             kinds = Counter(KINDS[int(k)] for k in building.kind.ravel())

@@ -1,8 +1,9 @@
 """Ground-truth files of a simulation: per-frame truth, true occupancy maps, odometry-to-map transforms, labels.
 
 - ``<recording>.truth.parquet`` (table :data:`schemas.tables.TRUTH`): one row per camera frame written.
-- ``map.pgm`` + ``map.yaml``: the building's true occupancy in ROS ``map_server`` format (free 254, occupied 0,
-  unknown 205; drops count as occupied; the image's top row is the map's largest ``y``).
+- ``map.pgm`` + ``map.yaml``: the building's true occupancy in ROS ``map_server`` format, written by
+  :func:`schemas.mapserver.write_map_server` (free 254, occupied 0; drops count as occupied; the image's top row is
+  the map's largest ``y``).
 - ``odom_to_map.yaml``: ``recordings: {<recording name>: {x, y, yaw}}`` with ``p_map = R(yaw) p_odom + (x, y)``.
 - ``truth_labels.csv``: ``recording,stamp_ns,label`` (``go``/``no_go``), one row per camera frame, for
   ``gonogo-data labels import``.
@@ -21,11 +22,10 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
-from schemas.io import atomic_write_bytes, atomic_write_text, write_parquet
+from schemas.io import atomic_write_text, write_parquet
+from schemas.mapserver import OCC_FREE, OCC_OCCUPIED, MapServerMeta, write_map_server
 from schemas.tables import TRUTH
 from simulator.world import Building
-
-PGM_FREE, PGM_OCCUPIED, PGM_UNKNOWN = 254, 0, 205
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,61 +65,20 @@ def write_truth(path: Path, truth: FrameTruth) -> None:
     write_parquet(TRUTH, table, path)
 
 
-def occupancy_image(building: Building) -> npt.NDArray[np.uint8]:
-    """The map_server image of a building's true occupancy (row 0 = largest ``y``)."""
-    img = np.where(building.occupied(), PGM_OCCUPIED, PGM_FREE).astype(np.uint8)
-    out: npt.NDArray[np.uint8] = np.ascontiguousarray(img[::-1])
-    return out
+def occupancy_grid(building: Building) -> npt.NDArray[np.int8]:
+    """A building's true occupancy as ``nav_msgs/OccupancyGrid`` data: occupied 100, free 0, row 0 = smallest ``y``."""
+    grid: npt.NDArray[np.int8] = np.where(building.occupied(), OCC_OCCUPIED, OCC_FREE).astype(np.int8)
+    return grid
 
 
-def write_map(building: Building, pgm: Path, yaml_path: Path) -> None:
-    """Write ``map.pgm`` (binary P5) and ``map.yaml`` (map_server format) for a building."""
-    img = occupancy_image(building)
-    h, w = img.shape
-    atomic_write_bytes(pgm, f"P5\n# {building.name} true occupancy\n{w} {h}\n255\n".encode("ascii") + img.tobytes())
-    meta = {
-        "image": pgm.name,
-        "mode": "trinary",
-        "resolution": float(building.resolution),
-        "origin": [float(building.origin[0]), float(building.origin[1]), 0.0],
-        "negate": 0,
-        "occupied_thresh": 0.65,
-        "free_thresh": 0.196,
-    }
-    atomic_write_text(yaml_path, yaml.safe_dump(meta, sort_keys=False))
-
-
-def read_map(yaml_path: Path) -> tuple[npt.NDArray[np.int8], dict[str, object]]:
-    """Read a map_server map the way ``map_server`` does: occupancy -1/0/100 per cell, row 0 = smallest ``y``.
+def write_map(building: Building, yaml_path: Path) -> MapServerMeta:
+    """Write a building's true occupancy as ``map.yaml`` + ``map.pgm`` (named by the YAML's stem), map_server format.
 
     Returns:
-        ``(grid, meta)`` with ``grid[iy, ix]`` and the YAML's fields.
+        The metadata written to the YAML.
     """
-    meta = yaml.safe_load(yaml_path.read_text())
-    data = (yaml_path.parent / str(meta["image"])).read_bytes()
-    fields: list[bytes] = []
-    pos = 0
-    while len(fields) < 4:
-        while data[pos:pos + 1].isspace():
-            pos += 1
-        if data[pos:pos + 1] == b"#":
-            pos = data.index(b"\n", pos) + 1
-            continue
-        end = pos
-        while not data[end:end + 1].isspace():
-            end += 1
-        fields.append(data[pos:end])
-        pos = end
-    pos += 1
-    if fields[0] != b"P5":
-        raise ValueError(f"{meta['image']}: not a binary PGM")
-    w, h = int(fields[1]), int(fields[2])
-    img = np.frombuffer(data, np.uint8, count=w * h, offset=pos).reshape(h, w)
-    p = img.astype(np.float64) / 255.0 if meta.get("negate", 0) else (255.0 - img.astype(np.float64)) / 255.0
-    grid = np.full((h, w), -1, np.int8)
-    grid[p > float(meta["occupied_thresh"])] = 100
-    grid[p < float(meta["free_thresh"])] = 0
-    return grid[::-1].copy(), meta
+    origin = (float(building.origin[0]), float(building.origin[1]), 0.0)
+    return write_map_server(yaml_path, occupancy_grid(building), float(building.resolution), origin)
 
 
 def write_odom_to_map(path: Path, starts: Mapping[str, tuple[float, float, float]]) -> None:

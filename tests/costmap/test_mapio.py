@@ -1,3 +1,5 @@
+"""The costmap's layer over :mod:`schemas.mapserver`: grid geometry, yaw refusal, the simulator's maps."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,72 +8,82 @@ import cv2
 import numpy as np
 import pytest
 
+import costmap
 from costmap.errors import MapFormatError
 from costmap.grid import GridGeometry
-from costmap.mapio import read_map_server, write_map_server
+from costmap.mapio import OCC_OCCUPIED, MapServerMeta, occupancy_to_pgm, read_map_server, write_map_server
+from schemas import mapserver
+from schemas.layout import SimLayout
+from simulator.simulate import generate_building
+from simulator.truth import write_map
 
-YAML = "image: {image}\nresolution: 0.05\norigin: [-1.0, -2.0, 0.0]\nnegate: {negate}\noccupied_thresh: 0.65\n" \
-       "free_thresh: 0.196\n{extra}"
+YAML = "image: m.pgm\nresolution: 0.05\norigin: [-1.0, -2.0, {yaw}]\nnegate: 0\noccupied_thresh: 0.65\n" \
+       "free_thresh: 0.196\n"
 
 
-def _write(tmp_path: Path, img: np.ndarray, name: str = "m", negate: int = 0, extra: str = "") -> Path:
-    ext = ".pgm" if img.ndim == 2 else ".png"
-    cv2.imwrite(str(tmp_path / f"{name}{ext}"), img)
-    path = tmp_path / f"{name}.yaml"
-    path.write_text(YAML.format(image=f"{name}{ext}", negate=negate, extra=extra))
+def _write(tmp_path: Path, img: np.ndarray, yaw: float = 0.0) -> Path:
+    assert cv2.imwrite(str(tmp_path / "m.pgm"), img)
+    path = tmp_path / "m.yaml"
+    path.write_text(YAML.format(yaw=yaw))
     return path
 
 
-def test_reader_interprets_pixels_as_map_server(tmp_path: Path) -> None:
-    # the verified example of ecosystem-notes §7: image row 0 is the top of the map
+def test_mapio_reexports_the_schemas_format() -> None:
+    assert costmap.MapFormatError is MapFormatError is mapserver.MapFormatError
+    assert MapServerMeta is mapserver.MapServerMeta and occupancy_to_pgm is mapserver.occupancy_to_pgm
+    assert OCC_OCCUPIED == mapserver.OCC_OCCUPIED == 100
+
+
+def test_read_map_server_places_the_grid_in_the_world(tmp_path: Path) -> None:
     img = np.full((4, 5), 254, np.uint8)
     img[0, 0] = 0
     img[3, 4] = 205
     m = read_map_server(_write(tmp_path, img))
     assert m.data[3, 0] == 100 and m.data[0, 4] == -1 and m.data[1, 1] == 0
+    assert m.occupied.sum() == 1 and m.unknown.sum() == 1 and m.free.sum() == 18
     x, y = m.geometry.cell_to_world(0, 0)
     assert (float(x), float(y)) == pytest.approx((-0.975, -1.975))
-    assert m.geometry.shape == (4, 5)
+    assert m.geometry == GridGeometry(resolution=0.05, origin_x=-1.0, origin_y=-2.0, width=5, height=4)
 
 
-def test_reader_negate_rgb_alpha_and_scale_modes(tmp_path: Path) -> None:
-    grey = np.array([[0, 100, 254]], np.uint8)
-    neg = read_map_server(_write(tmp_path, grey, "neg", negate=1))
-    assert neg.data.tolist() == [[0, -1, 100]]  # negate: dark is free
-    rgb = np.stack([grey, grey, grey], axis=2)
-    assert read_map_server(_write(tmp_path, rgb, "rgb")).data.tolist() == [[100, -1, 0]]
-    scale = read_map_server(_write(tmp_path, rgb, "scale", extra="mode: scale\n"))
-    p = (255 - 100) / 255
-    assert scale.data.tolist() == [[100, int(99 * (p - 0.196) / (0.65 - 0.196)), 0]]
-    rgba = np.dstack([rgb, np.array([[255, 0, 255]], np.uint8)])
-    assert read_map_server(_write(tmp_path, rgba, "rgba", extra="mode: scale\n")).data[0, 1] == -1  # transparent
-    raw = read_map_server(_write(tmp_path, grey, "raw", extra="mode: raw\n"))
-    assert raw.data.tolist() == [[0, 100, np.int8(-2)]]  # raw passes the value through (int8)
+def test_read_map_server_refuses_an_origin_yaw(tmp_path: Path) -> None:
+    path = _write(tmp_path, np.full((2, 2), 254, np.uint8), yaw=0.3)
+    with pytest.raises(MapFormatError, match=r"origin yaw 0\.3 is not supported") as err:
+        read_map_server(path)
+    assert err.value.thing == str(path)
+    assert mapserver.read_map_server(path).meta.origin[2] == 0.3  # the format itself keeps it
 
 
-def test_writer_round_trips_through_the_reader(tmp_path: Path) -> None:
+def test_write_map_server_round_trips_with_the_geometry(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     data = rng.choice(np.array([-1, 0, 100], np.int8), size=(7, 9))
     geometry = GridGeometry(resolution=0.1, origin_x=-3.2, origin_y=4.5, width=9, height=7)
     meta = write_map_server(tmp_path / "costmap.yaml", data, geometry)
-    assert meta.image == "costmap.pgm" and (tmp_path / "costmap.pgm").read_bytes().startswith(b"P5")
+    assert meta.image == "costmap.pgm" and meta.origin == (-3.2, 4.5, 0.0) and meta.resolution == 0.1
     back = read_map_server(tmp_path / "costmap.yaml")
-    assert (back.data == data).all()
-    assert back.geometry == geometry
-    pixels = cv2.imread(str(tmp_path / "costmap.pgm"), cv2.IMREAD_UNCHANGED)
-    assert set(np.unique(pixels).tolist()) <= {0, 205, 254}
-    assert pixels[0, 0] == {-1: 205, 0: 254, 100: 0}[int(data[-1, 0])]  # image top = last grid row
+    assert (back.data == data).all() and back.geometry == geometry and back.meta == meta
 
 
-def test_reader_errors_name_the_file_and_problem(tmp_path: Path) -> None:
-    with pytest.raises(MapFormatError, match="map YAML not found"):
-        read_map_server(tmp_path / "nope.yaml")
-    (tmp_path / "bad.yaml").write_text("image: x.pgm\nresolution: 0.05\n")
-    with pytest.raises(MapFormatError, match=r"missing keys \['origin'"):
-        read_map_server(tmp_path / "bad.yaml")
-    (tmp_path / "noimg.yaml").write_text(YAML.format(image="x.pgm", negate=0, extra=""))
-    with pytest.raises(MapFormatError, match="map image missing"):
-        read_map_server(tmp_path / "noimg.yaml")
-    (tmp_path / "mode.yaml").write_text(YAML.format(image="x.pgm", negate=0, extra="mode: fancy\n"))
-    with pytest.raises(MapFormatError, match="unknown mode 'fancy'"):
-        read_map_server(tmp_path / "mode.yaml")
+def test_write_map_server_refuses_an_array_off_the_grid(tmp_path: Path) -> None:
+    geometry = GridGeometry(resolution=0.1, origin_x=0.0, origin_y=0.0, width=9, height=7)
+    with pytest.raises(MapFormatError, match=r"array \(9, 7\) does not match the grid \(7, 9\)"):
+        write_map_server(tmp_path / "costmap.yaml", np.zeros((9, 7), np.int8), geometry)
+    assert not (tmp_path / "costmap.pgm").exists()
+
+
+def test_read_map_server_reads_the_simulators_true_occupancy(tmp_path: Path) -> None:
+    building = generate_building("building_a", 3)
+    lay = SimLayout(tmp_path)
+    meta = write_map(building, lay.map_yaml("building_a"))
+    assert lay.map_pgm("building_a").is_file() and meta.image == lay.map_pgm("building_a").name
+    truth = read_map_server(lay.map_yaml("building_a"))
+    assert np.array_equal(truth.occupied, building.occupied()) and np.array_equal(truth.free, ~building.occupied())
+    assert not truth.unknown.any()
+    assert truth.geometry == GridGeometry(resolution=building.resolution, origin_x=building.origin[0],
+                                          origin_y=building.origin[1], width=building.kind.shape[1],
+                                          height=building.kind.shape[0])
+    # cell centres read back land on the same cells of the building, whatever the image's orientation
+    rows, cols = np.nonzero(truth.occupied)
+    x, y = truth.geometry.cell_to_world(rows[::97], cols[::97])
+    assert all(building.cell(float(a), float(b)) == (int(r), int(c))
+               for a, b, r, c in zip(x, y, rows[::97], cols[::97], strict=True))

@@ -24,11 +24,11 @@ from pipeline.readers import (
 )
 from schemas.io import read_parquet
 from schemas.layout import SimLayout
+from schemas.mapserver import OCC_FREE, OCC_OCCUPIED, read_map_server
 from schemas.tables import TRUTH
 from simulator.camera import CAMERAS, front_crop
 from simulator.errors import SimulatorError
 from simulator.simulate import SimConfig, SimReport, building_names, generate_building, simulate
-from simulator.truth import read_map
 from simulator.world import Building, traversability
 
 SMALL = {"buildings": 2, "minutes": 0.07, "lens_px": 64, "seed": 3}
@@ -88,16 +88,22 @@ def test_truth_labels_csv_has_one_row_per_frame(sim: SimReport) -> None:
 
 def test_map_loads_like_map_server(sim: SimReport) -> None:
     lay = SimLayout(sim.out)
-    grid, meta = read_map(lay.map_yaml("building_a"))
-    assert meta["resolution"] == 0.05 and meta["negate"] == 0 and meta["origin"] == [0.0, 0.0, 0.0]
-    assert meta["occupied_thresh"] == 0.65 and meta["free_thresh"] == 0.196
+    loaded = read_map_server(lay.map_yaml("building_a"))
+    meta, grid = loaded.meta, loaded.data
+    assert lay.map_yaml("building_a").parent / meta.image == lay.map_pgm("building_a")
+    assert meta.resolution == 0.05 and not meta.negate and meta.origin == (0.0, 0.0, 0.0)
+    assert meta.occupied_thresh == 0.65 and meta.free_thresh == 0.196 and meta.mode == "trinary"
     building = _building(sim, 0)
     assert grid.shape == building.kind.shape
-    assert np.array_equal(grid == 100, building.occupied()) and np.array_equal(grid == 0, ~building.occupied())
+    assert np.array_equal(grid == OCC_OCCUPIED, building.occupied())
+    assert np.array_equal(grid == OCC_FREE, ~building.occupied())
     # an independent PGM reader agrees (row 0 of the image is the largest y)
     img = cv2.imread(str(lay.map_pgm("building_a")), cv2.IMREAD_UNCHANGED)
-    assert set(np.unique(img).tolist()) <= {0, 205, 254}
+    assert set(np.unique(img).tolist()) <= {0, 254}
     assert np.array_equal(img[::-1] == 0, building.occupied())
+    raw = yaml.safe_load(lay.map_yaml("building_a").read_text())
+    assert raw == {"image": "map.pgm", "resolution": 0.05, "origin": [0.0, 0.0, 0.0], "negate": 0,
+                   "occupied_thresh": 0.65, "free_thresh": 0.196, "mode": "trinary"}
 
 
 def test_odom_to_map_places_the_odometry_on_the_truth(sim: SimReport) -> None:
