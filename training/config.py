@@ -64,6 +64,7 @@ class GanConfig:
     beta1: float = 0.5  # Adam beta1 (DCGAN)
     budget_s: float = 0.0  # total wall-clock training budget across resumptions; 0 = none
     pool_limit: int = 0  # use a seeded subset of this many pool images; 0 = the whole pool
+    exclude_labeled: bool = False  # leave the train labeled set's frames out of the GAN and Gen^-1 training
     real_label: float = 1.0  # Dis's target for real images; 0.9 = one-sided label smoothing (keeps Dis from winning)
     checkpoint_every_s: float = 60.0  # write a checkpoint at least this often
 
@@ -141,7 +142,11 @@ class AugmentConfig:
     brightness: float = 0.2  # additive shift uniform in [-b, b] of the full range
     contrast: float = 0.3  # factor about the image mean uniform in [1 - c, 1 + c]
     gain: float = 0.2  # per-channel factor uniform in [1 - g, 1 + g] (colour cast)
+    channel_shuffle: float = 0.0  # probability of a random order of the colour channels (a new palette)
+    grayscale: float = 0.0  # probability of a grey image
     fc_copies: int = 4  # augmented (and randomly mirrored) copies of the fit frames added for the FC layer
+    fc_blur: bool = False  # blur the FC layer's copies (3 x 3 binomial) before their noise
+    fc_noise: float = 0.0  # Gaussian pixel noise (std, grey levels) on the FC layer's copies
 
     def __post_init__(self) -> None:
         for s in self.stages:
@@ -150,6 +155,11 @@ class AugmentConfig:
         if not (0.0 <= self.brightness <= 1.0 and 0.0 <= self.contrast < 1.0 and 0.0 <= self.gain < 1.0):
             raise ConfigError("augment", "brightness must be in [0, 1], contrast and gain in [0, 1)",
                               "use e.g. brightness 0.2, contrast 0.3, gain 0.2")
+        if not (0.0 <= self.channel_shuffle <= 1.0 and 0.0 <= self.grayscale <= 1.0):
+            raise ConfigError("augment", "channel_shuffle and grayscale are probabilities in [0, 1]",
+                              "use e.g. 0.5 and 0.1")
+        if self.fc_noise < 0:
+            raise ConfigError("augment.fc_noise", f"{self.fc_noise} < 0", "use 0 (off) or e.g. 8")
         if self.fc_copies < 0:
             raise ConfigError("augment.fc_copies", f"{self.fc_copies} < 0", "use 0 or more")
 
@@ -293,10 +303,11 @@ def cpu_profile() -> TrainConfig:
     return TrainConfig(
         profile="cpu",
         model=ModelConfig(image_size=64, width=32, gen_output="tanh"),
-        gan=GanConfig(steps=100000, budget_s=300.0, pool_limit=0, real_label=0.9),
+        gan=GanConfig(steps=100000, budget_s=300.0, pool_limit=0, real_label=0.9, exclude_labeled=True),
         invgen=InvGenConfig(steps=100000, budget_s=180.0),
         fc=FCConfig(budget_s=60.0, epochs=200, patience=25),
-        augment=AugmentConfig(stages=AUGMENT_STAGES),
+        augment=AugmentConfig(stages=AUGMENT_STAGES, brightness=0.35, contrast=0.4, gain=0.35,
+                              channel_shuffle=0.5, grayscale=0.1, fc_blur=True, fc_noise=8.0),
         eval=EvalConfig(speed_seconds=1.0),
     )
 

@@ -21,6 +21,7 @@ import torch
 from pipeline.cli_common import make_progress
 from pipeline.dataset import open_dataset
 from pipeline.images import load_frame_image
+from pipeline.labels import unflipped_id
 from schemas.errors import GoNoGoError
 from schemas.io import read_parquet
 from schemas.layout import DatasetLayout
@@ -153,8 +154,21 @@ def load_labeled(dataset: Path | DatasetLayout, split: str, image_size: int = 12
     )
 
 
-def load_gan_pool(dataset: Path | DatasetLayout, image_size: int = 128, limit: int = 0, seed: int = 0) -> GanPool:
+def labeled_frame_ids(dataset: Path | DatasetLayout, split: str) -> frozenset[str]:
+    """The frame ids of ``sets/<split>/labeled.parquet`` (images not loaded); empty when the set is absent."""
+    layout = dataset if isinstance(dataset, DatasetLayout) else open_dataset(Path(dataset))
+    path = layout.labeled(split)
+    if not path.exists():
+        return frozenset()
+    return frozenset(str(v) for v in _read("labeled", path).column("frame_id").to_pylist())
+
+
+def load_gan_pool(dataset: Path | DatasetLayout, image_size: int = 128, limit: int = 0, seed: int = 0,
+                  exclude: frozenset[str] = frozenset()) -> GanPool:
     """Load ``sets/train/gan_pool.parquet`` (a seeded subset of ``limit`` images when > 0).
+
+    Args:
+        exclude: unflipped frame ids to leave out, with their flipped twins (e.g. the labeled set's frames).
 
     Raises:
         TrainingDataError: the pool is missing or empty.
@@ -166,9 +180,12 @@ def load_gan_pool(dataset: Path | DatasetLayout, image_size: int = 128, limit: i
         raise TrainingDataError(path, "GAN pool is empty (no auto-positive frames in the train split)",
                                 "ingest more driving or check Algorithm 1's v_th")
     d = table.to_pydict()
-    index = list(range(table.num_rows))
-    if 0 < limit < table.num_rows:
-        index = sorted(np.random.default_rng(seed).choice(table.num_rows, size=limit, replace=False).tolist())
+    index = [i for i, fid in enumerate(d["frame_id"]) if unflipped_id(fid) not in exclude]
+    if not index:
+        raise TrainingDataError(path, "every GAN pool image is excluded", "exclude fewer frames")
+    if 0 < limit < len(index):
+        pick = np.random.default_rng(seed).choice(len(index), size=limit, replace=False)
+        index = [index[i] for i in sorted(pick.tolist())]
     try:
         images = _load_images(layout, [d["image_path"][i] for i in index], [d["flipped"][i] for i in index],
                               image_size, "GAN pool")
@@ -180,12 +197,14 @@ def load_gan_pool(dataset: Path | DatasetLayout, image_size: int = 128, limit: i
 
 
 def photometric(images: torch.Tensor, brightness: float, contrast: float, gain: float,
-                generator: torch.Generator) -> torch.Tensor:
+                generator: torch.Generator, channel_shuffle: float = 0.0, grayscale: float = 0.0) -> torch.Tensor:
     """Random per-image photometric jitter of uint8 N x 3 x H x W RGB images (a new uint8 tensor).
 
-    Each image gets per-channel gains uniform in [1 - gain, 1 + gain], a contrast factor about its mean
-    uniform in [1 - contrast, 1 + contrast] and an additive shift uniform in [-brightness, brightness] of
-    the full range, in that order; the result is clipped to [0, 255] and rounded.
+    With probability ``channel_shuffle`` an image's colour channels are first put in a random order (a new
+    palette with the same structure), and with probability ``grayscale`` it becomes grey (its channel mean
+    in all three). Then each image gets per-channel gains uniform in [1 - gain, 1 + gain], a contrast factor
+    about its mean uniform in [1 - contrast, 1 + contrast] and an additive shift uniform in
+    [-brightness, brightness] of the full range, in that order; the result is clipped to [0, 255] and rounded.
     """
     if images.ndim != 4 or images.shape[1] != 3 or images.dtype != torch.uint8:
         raise ValueError(f"expected uint8 N x 3 x H x W, got {tuple(images.shape)} {images.dtype}")
@@ -195,6 +214,14 @@ def photometric(images: torch.Tensor, brightness: float, contrast: float, gain: 
         return 1.0 + spread * (2.0 * torch.rand(*shape, generator=generator) - 1.0)
 
     x = images.float() / 255.0
+    if channel_shuffle > 0:
+        order = torch.argsort(torch.rand(n, 3, generator=generator), dim=1)
+        keep = torch.rand(n, generator=generator) >= channel_shuffle
+        order[keep] = torch.arange(3)
+        x = torch.gather(x, 1, order.view(n, 3, 1, 1).expand_as(x))
+    if grayscale > 0:
+        grey = torch.rand(n, generator=generator) < grayscale
+        x = torch.where(grey.view(n, 1, 1, 1), x.mean(dim=1, keepdim=True).expand_as(x), x)
     x = x * uniform(n, 3, 1, 1, spread=gain)
     mean = x.mean(dim=(1, 2, 3), keepdim=True)
     x = (x - mean) * uniform(n, 1, 1, 1, spread=contrast) + mean
@@ -213,7 +240,48 @@ def shuffled_batches(images: torch.Tensor, batch_size: int, generator: torch.Gen
 
 def augment(images: torch.Tensor, cfg: AugmentConfig, generator: torch.Generator) -> torch.Tensor:
     """:func:`photometric` with the strengths of ``cfg`` (uint8 in, uint8 out)."""
-    return photometric(images, cfg.brightness, cfg.contrast, cfg.gain, generator)
+    return photometric(images, cfg.brightness, cfg.contrast, cfg.gain, generator,
+                       channel_shuffle=cfg.channel_shuffle, grayscale=cfg.grayscale)
+
+
+def gan_training_pool(dataset: Path | DatasetLayout, image_size: int, limit: int, seed: int,
+                      exclude_labeled: bool) -> tuple[GanPool, str]:
+    """The images the GAN and Gen^-1 train on, and a line saying what was left out.
+
+    With ``exclude_labeled`` the train labeled set's frames (and their flipped twins) are left out of the
+    pool, so that the FC layer later sees its GO frames as new images, as it will see a new building's
+    (otherwise their residuals are those of memorised images and R's cut lands too low). When that would
+    leave less than half of the pool, the whole pool is used and the line says so.
+    """
+    if not exclude_labeled:
+        return load_gan_pool(dataset, image_size, limit, seed), ""
+    labeled = labeled_frame_ids(dataset, "train")
+    layout = dataset if isinstance(dataset, DatasetLayout) else open_dataset(Path(dataset))
+    ids = [str(v) for v in _read("gan_pool", layout.gan_pool).column("frame_id").to_pylist()]
+    dropped = sum(unflipped_id(f) in labeled for f in ids)
+    if dropped == 0:
+        return load_gan_pool(dataset, image_size, limit, seed), ""
+    if 2 * dropped > len(ids):
+        return (load_gan_pool(dataset, image_size, limit, seed),
+                f" (the labeled set holds {dropped} of its {len(ids)} images: all kept, too few would be left)")
+    return (load_gan_pool(dataset, image_size, limit, seed, labeled),
+            f" ({dropped} images of the labeled set left out)")
+
+
+def degrade(images: torch.Tensor, blur: bool, noise: float, generator: torch.Generator) -> torch.Tensor:
+    """Optionally blur (3 x 3 binomial kernel) uint8 N x 3 x H x W images, then add Gaussian pixel noise of
+    standard deviation ``noise`` grey levels; clipped and rounded back to uint8 (a new tensor)."""
+    if not blur and noise <= 0:
+        return images.clone()
+    x = images.float()
+    if blur:
+        k = torch.tensor([1.0, 2.0, 1.0])
+        kernel = (k[:, None] * k[None, :] / 16.0).expand(x.shape[1], 1, 3, 3).contiguous()
+        x = torch.nn.functional.conv2d(torch.nn.functional.pad(x, (1, 1, 1, 1), mode="replicate"), kernel,
+                                       groups=x.shape[1])
+    if noise > 0:
+        x = x + noise * torch.randn(x.shape, generator=generator)
+    return x.round().clamp(0.0, 255.0).to(torch.uint8)
 
 
 def random_flip(images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:

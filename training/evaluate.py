@@ -124,8 +124,9 @@ def residual_summary(feats: ExtractedFeatures, go: npt.NDArray[np.bool_], lam: f
 
 def _stage_lines(backbone: Backbone) -> str:
     g, i = backbone.gan, backbone.invgen
+    note = f"; {g.extra['pool_note']}" if g.extra.get("pool_note") else ""
     return (f"- DCGAN: {g.step} steps of batch {g.extra.get('batch_size')} on {g.extra.get('pool_size')} pool "
-            f"images, {g.elapsed_s:.0f} s ({g.extra.get('runtime', '')})\n"
+            f"images{note}, {g.elapsed_s:.0f} s ({g.extra.get('runtime', '')})\n"
             f"- Gen^-1: {i.step} steps, {i.elapsed_s:.0f} s, lambda {i.train_config.invgen.lam}")
 
 

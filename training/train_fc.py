@@ -24,7 +24,7 @@ from pipeline.cli_common import make_progress
 from schemas.layout import RunLayout
 from training.checkpoint import Backbone, load_backbone, new_checkpoint, save_checkpoint
 from training.config import TrainConfig
-from training.data import LabeledSet, augment, flip, load_labeled, random_flip
+from training.data import LabeledSet, augment, degrade, flip, load_labeled, random_flip
 from training.errors import TrainingDataError
 from training.features import ExtractedFeatures, anomaly_score, extract_features
 from training.loop import Log, default_log
@@ -153,7 +153,9 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
     fit_idx, val_idx = holdout_split(train, cfg.fc.val_fraction, cfg.seed)
     log(f"fc: train set {len(train)} frames ({train.n_go} GO, {train.n_no_go} NO GO): fit {fit_idx.size}, "
         f"hold-out {val_idx.size}{' + mirrored twins' if cfg.fc.flips else ''}"
-        f"{f' + {cfg.augment.fc_copies} photometric copies' if cfg.augment.on('fc') else ''}")
+        f"{f' + {cfg.augment.fc_copies} photometric copies' if cfg.augment.on('fc') else ''}"
+        f"{' (blurred)' if cfg.augment.on('fc') and cfg.augment.fc_blur else ''}"
+        f"{f' (noise {cfg.augment.fc_noise:g})' if cfg.augment.on('fc') and cfg.augment.fc_noise > 0 else ''}")
     feats = _features(backbone, train.images, rt)
     fit = _take(feats, fit_idx)
     y_fit = train.go[torch.as_tensor(fit_idx)]
@@ -168,6 +170,7 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
             images = augment(fit_images, cfg.augment, aug_gen)
             if cfg.fc.flips:
                 images = random_flip(images, aug_gen)
+            images = degrade(images, cfg.augment.fc_blur, cfg.augment.fc_noise, aug_gen)
             fit = _cat(fit, _features(backbone, images, rt))
             y_fit = torch.cat([y_fit, y_orig])
     val = _take(feats, val_idx)

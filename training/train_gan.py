@@ -11,7 +11,7 @@ import torch
 import torch.nn.functional as F
 
 from training.checkpoint import load_checkpoint, new_checkpoint
-from training.data import augment, load_gan_pool, shuffled_batches
+from training.data import augment, gan_training_pool, shuffled_batches
 from training.errors import TrainingDataError
 from training.loop import Log, StageResult, default_log, run_steps, stage_complete
 from training.model import Discriminator, Generator, to_model_input
@@ -45,14 +45,15 @@ def train_gan(ctx: RunContext, *, restart: bool = False, log: Log = default_log)
         ckpt = new_checkpoint("gan", cfg)
     rt = make_runtime(cfg.device, cfg.precision, cfg.threads)
     gen_seed = seed_everything(cfg.seed + ckpt.step)
-    pool = load_gan_pool(ctx.dataset, cfg.model.image_size, cfg.gan.pool_limit, cfg.seed)
+    pool, kept = gan_training_pool(ctx.dataset, cfg.model.image_size, cfg.gan.pool_limit, cfg.seed,
+                                   cfg.gan.exclude_labeled)
     if len(pool) < 2:
         raise TrainingDataError(ctx.dataset.gan_pool, f"only {len(pool)} image(s) in the GAN pool",
                                 "ingest more driving (auto-positive frames)")
     bs = min(cfg.gan.batch_size, len(pool))
     if (busy := busy_warning()) is not None:
         log(f"warning: {busy}")
-    log(f"gan: {len(pool)} pool images at {cfg.model.image_size}x{cfg.model.image_size}, batch {bs}, "
+    log(f"gan: {len(pool)} pool images{kept} at {cfg.model.image_size}x{cfg.model.image_size}, batch {bs}, "
         f"{rt.description}")
     gen = Generator(cfg.model)
     dis = Discriminator(cfg.model)
@@ -102,7 +103,8 @@ def train_gan(ctx: RunContext, *, restart: bool = False, log: Log = default_log)
         ckpt.modules = {"generator": {k: v.detach().cpu() for k, v in gen.state_dict().items()},
                         "discriminator": {k: v.detach().cpu() for k, v in dis.state_dict().items()}}
         ckpt.optimizers = {"generator": opt_g.state_dict(), "discriminator": opt_d.state_dict()}
-        ckpt.extra = {**ckpt.extra, "pool_size": len(pool), "batch_size": bs, "runtime": rt.description}
+        ckpt.extra = {**ckpt.extra, "pool_size": len(pool), "pool_note": kept.strip(" ()"), "batch_size": bs,
+                      "runtime": rt.description}
 
     return run_steps(ckpt, path, stage="gan", steps=cfg.gan.steps, budget_s=cfg.gan.budget_s,
                      checkpoint_every_s=cfg.gan.checkpoint_every_s, batch_size=bs, step_fn=step, sync_state=sync,

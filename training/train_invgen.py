@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 
 from training.checkpoint import build_module, load_checkpoint, new_checkpoint
-from training.data import augment, load_gan_pool, shuffled_batches
+from training.data import augment, gan_training_pool, shuffled_batches
 from training.errors import CheckpointError, TrainingDataError
 from training.loop import Log, StageResult, default_log, run_steps, stage_complete
 from training.model import Discriminator, Generator, InverseGenerator, to_model_input
@@ -46,7 +46,8 @@ def train_invgen(ctx: RunContext, *, restart: bool = False, log: Log = default_l
         ckpt.extra = {"gan_token": gan.token, "gan_step": gan.step}
     rt = make_runtime(cfg.device, cfg.precision, cfg.threads)
     gen_seed = seed_everything(cfg.seed + 1 + ckpt.step)
-    pool = load_gan_pool(ctx.dataset, cfg.model.image_size, cfg.gan.pool_limit, cfg.seed)
+    pool, kept = gan_training_pool(ctx.dataset, cfg.model.image_size, cfg.gan.pool_limit, cfg.seed,
+                                   cfg.gan.exclude_labeled)
     if len(pool) < 2:
         raise TrainingDataError(ctx.dataset.gan_pool, f"only {len(pool)} image(s) in the GAN pool",
                                 "ingest more driving (auto-positive frames)")
@@ -70,7 +71,7 @@ def train_invgen(ctx: RunContext, *, restart: bool = False, log: Log = default_l
     lam = cfg.invgen.lam
     if (busy := busy_warning()) is not None:
         log(f"warning: {busy}")
-    log(f"invgen: {len(pool)} positives, batch {bs}, lambda {lam}, {rt.description}")
+    log(f"invgen: {len(pool)} positives{kept}, batch {bs}, lambda {lam}, {rt.description}")
     batches = shuffled_batches(pool.images, bs, gen_seed)
 
     def step(_: int) -> dict[str, float]:
@@ -94,7 +95,8 @@ def train_invgen(ctx: RunContext, *, restart: bool = False, log: Log = default_l
     def sync() -> None:
         ckpt.modules = {"invgen": {k: v.detach().cpu() for k, v in inv.state_dict().items()}}
         ckpt.optimizers = {"invgen": opt.state_dict()}
-        ckpt.extra = {**ckpt.extra, "pool_size": len(pool), "batch_size": bs, "runtime": rt.description}
+        ckpt.extra = {**ckpt.extra, "pool_size": len(pool), "pool_note": kept.strip(" ()"), "batch_size": bs,
+                      "runtime": rt.description}
 
     return run_steps(ckpt, path, stage="invgen", steps=cfg.invgen.steps, budget_s=cfg.invgen.budget_s,
                      checkpoint_every_s=cfg.invgen.checkpoint_every_s, batch_size=bs, step_fn=step,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from tests.factories import FactoryDataset
 from training.config import AugmentConfig
 from training.data import augment, photometric, random_flip
 
@@ -83,3 +84,77 @@ def test_shuffled_batches_cover_each_epoch_once_and_handle_small_pools() -> None
     assert len(seen) == 8 and len(set(seen)) == 8
     small = shuffled_batches(images[:3], 4, torch.Generator().manual_seed(0))
     assert sorted(next(small).flatten().tolist()) == [0, 1, 2]
+
+
+def test_photometric_channel_shuffle_permutes_the_palette_of_some_images() -> None:
+    x = torch.zeros(200, 3, 2, 2, dtype=torch.uint8)
+    x[:, 0], x[:, 1], x[:, 2] = 200, 100, 10
+    out = photometric(x, 0.0, 0.0, 0.0, torch.Generator().manual_seed(0), channel_shuffle=0.5)[:, :, 0, 0]
+    # every output is a permutation of the input's channel values; about half are a new order
+    assert bool((out.sort(dim=1).values == torch.tensor([10, 100, 200], dtype=torch.uint8)).all())
+    changed = int((out != torch.tensor([200, 100, 10], dtype=torch.uint8)).any(dim=1).sum())
+    assert 50 < changed < 150  # p = 0.5, and one in six drawn orders is the identity
+    same = photometric(x, 0.0, 0.0, 0.0, torch.Generator().manual_seed(0), channel_shuffle=0.0)
+    assert torch.equal(same, x)
+
+
+def test_photometric_grayscale_makes_channels_equal() -> None:
+    x = _images(300)
+    out = photometric(x, 0.0, 0.0, 0.0, torch.Generator().manual_seed(2), grayscale=0.3)
+    grey = (out[:, 0] == out[:, 1]).all(dim=(1, 2)) & (out[:, 1] == out[:, 2]).all(dim=(1, 2))
+    assert 50 < int(grey.sum()) < 130
+    expected = x[grey].float().mean(dim=1).round()
+    assert torch.allclose(out[grey][:, 0].float(), expected, atol=1.0)  # the channel mean
+    assert torch.equal(out[~grey], x[~grey])
+
+
+def test_augment_config_rejects_bad_probabilities() -> None:
+    from training.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="probabilities"):
+        AugmentConfig(channel_shuffle=1.5)
+
+
+def test_gan_pool_leaves_out_the_labeled_frames_and_their_twins(gonet_dataset: FactoryDataset) -> None:
+    from pipeline.labels import unflipped_id
+    from training.data import labeled_frame_ids, load_gan_pool
+
+    root = gonet_dataset.layout.root
+    every = labeled_frame_ids(root, "train")
+    labeled = frozenset(sorted(every)[: len(every) // 2])  # half of them, so that some pool is left
+    full = load_gan_pool(root, 32)
+    kept = load_gan_pool(root, 32, exclude=labeled)
+    in_pool = {unflipped_id(f) for f in full.frame_ids} & labeled
+    assert in_pool  # the labeled positives come from the pool
+    assert not {unflipped_id(f) for f in kept.frame_ids} & labeled
+    dropped = sum(unflipped_id(f) in labeled for f in full.frame_ids)
+    assert len(kept) == len(full) - dropped and dropped == 2 * len(in_pool)  # each with its flipped twin
+    assert labeled_frame_ids(root, "no-such-split") == frozenset()
+
+
+def test_gan_training_pool_keeps_the_whole_pool_when_the_labeled_set_is_most_of_it(
+        gonet_dataset: FactoryDataset) -> None:
+    from training.data import gan_training_pool, load_gan_pool
+
+    root = gonet_dataset.layout.root  # every positive of this dataset is in the labeled set
+    full = load_gan_pool(root, 32)
+    pool, note = gan_training_pool(root, 32, 0, 0, exclude_labeled=True)
+    assert len(pool) == len(full) and "all kept" in note
+    pool, note = gan_training_pool(root, 32, 0, 0, exclude_labeled=False)
+    assert len(pool) == len(full) and note == ""
+
+
+def test_degrade_blurs_then_adds_seeded_noise() -> None:
+    from training.data import degrade
+
+    x = torch.zeros(4, 3, 9, 9, dtype=torch.uint8)
+    x[:, :, 4, 4] = 160
+    assert torch.equal(degrade(x, False, 0.0, torch.Generator()), x)
+    blurred = degrade(x, True, 0.0, torch.Generator())
+    assert int(blurred[0, 0, 4, 4]) == 40 and int(blurred[0, 0, 4, 5]) == 20 and int(blurred[0, 0, 3, 3]) == 10
+    assert int(blurred.sum()) == int(x.sum())  # the binomial kernel keeps the mean away from the borders
+    flat = torch.full((2, 3, 64, 64), 128, dtype=torch.uint8)
+    a = degrade(flat, False, 8.0, torch.Generator().manual_seed(1))
+    b = degrade(flat, False, 8.0, torch.Generator().manual_seed(1))
+    assert torch.equal(a, b)
+    assert 7.0 < float((a.float() - 128).std()) < 9.0
