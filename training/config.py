@@ -299,6 +299,16 @@ def cpu_profile() -> TrainConfig:
     to 0.910 (AUROC 0.920 -> 0.949); two whole runs with it reached 0.950 (AUROC 0.967; seed 0) and 0.853
     (AUROC 0.943; seed 1), fc-F 0.963 and 0.927: better and steadier, not yet steady. It does not help the
     unsupervised variants (a_th comes from unaltered positives; their AUROC stays below 0.55 at these budgets).
+
+    Those strengths (0.2/0.3/0.2) proved too weak on an idle machine (about 1,000 GAN steps): fc-RDF 0.500
+    at an AUROC of 0.63, the residual R inverted on the test building's light floor (AUROC of the bottom rows'
+    residual 0.97 on the train buildings, 0.21 on the test one). Hence wider jitter, a random channel order
+    for half of the images and 10 % grey ones: the GAN meets new palettes with the same structure, and the
+    test AUROC of fc-RDF rose to 0.92-0.98 over three runs. The labeled frames are left out of the GAN's pool
+    (``gan.exclude_labeled``) and the FC layer's copies are blurred and noisy (``augment.fc_blur``,
+    ``augment.fc_noise``): both make the train GO frames look less like memorised images, as a new
+    building's will. Still, R and D fall by a building-specific amount on an unseen building (the R
+    branch's contribution to the logit dropped by 10-17 for both classes), so the 0.5 cut is not yet stable.
     """
     return TrainConfig(
         profile="cpu",
