@@ -11,8 +11,10 @@ import contextlib
 import os
 import platform
 import random
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -70,8 +72,8 @@ def cpu_bf16_supported() -> bool:
 def make_runtime(device: str = "auto", precision: str = "auto", threads: int = 0) -> Runtime:
     """Pick the device and precision; sets the CPU thread count.
 
-    ``threads`` 0 means every core, except on a machine already busy with other work (load average above
-    1.5 x the cores), where threads waiting on each other make every step many times slower: then one thread.
+    ``threads`` 0 means every core that other processes leave free right now (at least one): on a machine
+    busy with other work, threads waiting on each other make every step many times slower.
 
     Raises:
         ConfigError: cuda requested but absent, or bf16 requested where unsupported.
@@ -84,7 +86,7 @@ def make_runtime(device: str = "auto", precision: str = "auto", threads: int = 0
         dev = torch.device(device)
     if dev.type == "cpu":
         cores = max(1, os.cpu_count() or 1)
-        torch.set_num_threads(threads if threads > 0 else (1 if _busy() else cores))
+        torch.set_num_threads(threads if threads > 0 else _free_threads(cores))
         supported = cpu_bf16_supported()
     else:
         supported = bool(torch.cuda.is_bf16_supported())
@@ -95,23 +97,53 @@ def make_runtime(device: str = "auto", precision: str = "auto", threads: int = 0
     return Runtime(device=dev, bf16=bf16, channels_last=bf16 or dev.type == "cuda")
 
 
-def _load() -> float:
+def _cpu_jiffies() -> tuple[int, int] | None:
+    """(busy jiffies of the whole machine, jiffies of this process) from /proc, or None off Linux."""
     try:
-        return os.getloadavg()[0]
-    except OSError:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]
+        own = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    values = [int(v) for v in fields]
+    idle = values[3] + (values[4] if len(values) > 4 else 0)  # idle + iowait
+    return sum(values[:8]) - idle, int(own[11]) + int(own[12])  # utime + stime of this process
+
+
+def _load(window_s: float = 0.3) -> float:
+    """Cores kept busy by other processes right now (sampled over ``window_s``); the 1-minute load average
+    where /proc is absent. Not the load average alone: it still counts work that ended a minute ago (a
+    simulation or an ingest just before training), and one thread for a whole run would halve its speed."""
+    before = _cpu_jiffies()
+    if before is None:
+        try:
+            return os.getloadavg()[0]
+        except OSError:
+            return 0.0
+    time.sleep(window_s)
+    after = _cpu_jiffies()
+    if after is None:
         return 0.0
+    ticks = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    others = (after[0] - before[0]) - (after[1] - before[1])
+    return max(0.0, others / ticks / window_s)
 
 
 def _busy() -> bool:
-    return _load() > 1.5 * (os.cpu_count() or 1)
+    return _load() > 0.5
+
+
+def _free_threads(cores: int) -> int:
+    """The cores other processes leave free now (at least 1): torch threads beyond them wait on each other."""
+    return max(1, min(cores, int(cores - _load() + 0.6)))
 
 
 def busy_warning() -> str | None:
     """A warning when other processes keep the CPUs busy (speeds measured then are pessimistic), else None."""
     if not _busy():
         return None
-    return (f"the machine is busy (load average {_load():.1f} on {os.cpu_count() or 1} cores): speeds measured "
-            f"now are pessimistic; torch uses {torch.get_num_threads()} thread(s) (`--set threads=N` to choose)")
+    return (f"the machine is busy (other processes keep {_load():.1f} of {os.cpu_count() or 1} cores busy): "
+            f"speeds measured now are pessimistic; torch uses {torch.get_num_threads()} thread(s) "
+            "(`--set threads=N` to choose)")
 
 
 def hardware_description(device: torch.device) -> str:

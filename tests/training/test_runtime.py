@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 import torch
 
@@ -63,3 +65,19 @@ def test_make_runtime_threads() -> None:
         assert torch.get_num_threads() in (1, os.cpu_count())
     finally:
         torch.set_num_threads(before)
+
+
+def test_load_counts_other_processes_now_not_the_load_average() -> None:
+    import subprocess
+    import sys
+
+    from training.runtime import _free_threads, _load
+
+    spin = subprocess.Popen([sys.executable, "-c", "import time\nt = time.time()\nwhile time.time() - t < 20: pass"])
+    try:
+        time.sleep(0.3)
+        assert _load(0.5) > 0.6  # one core kept busy by another process
+        assert _free_threads(1) == 1  # never fewer than one thread
+    finally:
+        spin.kill()
+        spin.wait()
