@@ -5,7 +5,8 @@ A :class:`Building` is a 2.5-D grid at :data:`RESOLUTION` m per cell in the buil
 height (floor 0, obstacles their height, walls and closed doors the ceiling, drop-offs a negative height: the lower
 floor or a stair tread) and a material. Materials are textures coloured from one per-building palette: walls,
 floors, ceilings and every obstacle draw from the same few colours and patterns, so nothing but geometry separates an
-obstacle from a wall or the floor.
+obstacle from a wall or the floor. Palettes are indoor ones (a base hue per building, saturation 0.04-0.30):
+buildings differ in tint, brightness and pattern, as real ones do, not in saturated colours of their own.
 
 **The GO / NO GO rule** (:func:`footprint_clearance`, :func:`traversability`): a view is NO GO when any non-floor
 cell (wall, door, box, furniture, person, bin, fence or drop) lies inside the robot's swept footprint ahead, the
@@ -223,7 +224,7 @@ def _palette(rng: np.random.Generator, n: int = 6) -> list[tuple[int, int, int]]
     out = []
     for i in range(n):
         hue = (base + rng.normal(0, 0.08) + (0.5 if i == n - 1 else 0.0)) % 1.0
-        sat = rng.uniform(0.08, 0.55)
+        sat = rng.uniform(0.04, 0.30)  # indoor materials: greys, beiges and muted tints, not saturated colours
         val = rng.uniform(0.30, 0.92)
         r, g, b = colorsys.hsv_to_rgb(hue, sat, val)
         out.append((round(b * 255), round(g * 255), round(r * 255)))
