@@ -309,6 +309,8 @@ def cpu_profile() -> TrainConfig:
     ``augment.fc_noise``): both make the train GO frames look less like memorised images, as a new
     building's will. Still, R and D fall by a building-specific amount on an unseen building (the R
     branch's contribution to the logit dropped by 10-17 for both classes), so the 0.5 cut is not yet stable.
+    With indoor palettes in the simulator, fc-RDF reached 0.907 and 0.953 (seeds 0 and 1) and 0.688 (seed 0
+    again: the budgets gave 1,088 instead of 1,260 GAN steps) on the demo data.
     """
     return TrainConfig(
         profile="cpu",
