@@ -276,7 +276,7 @@ def _coerce(key: str, current: Any, value: Any) -> Any:
 
 
 def cpu_profile() -> TrainConfig:
-    """About ten minutes on 2 cores: GAN 5 min, Gen^-1 3 min, FC 1 min, the rest for evaluation.
+    """About ten minutes on 2 cores: GAN ~5 min, Gen^-1 ~3 min, FC 1 min, the rest for evaluation.
 
     The layer structure of Tables I-III at 64x64 with halved widths (f(X) is 256 x 4 x 4): measured on these
     2 cores with bf16 autocast + channels_last, a DCGAN step runs at about 500 images/s, against about 44
@@ -310,13 +310,15 @@ def cpu_profile() -> TrainConfig:
     building's will. Still, R and D fall by a building-specific amount on an unseen building (the R
     branch's contribution to the logit dropped by 10-17 for both classes), so the 0.5 cut is not yet stable.
     With indoor palettes in the simulator, fc-RDF reached 0.907 and 0.953 (seeds 0 and 1) and 0.688 (seed 0
-    again: the budgets gave 1,088 instead of 1,260 GAN steps) on the demo data.
+    again: the budgets gave 1,088 instead of 1,260 GAN steps) on the demo data. So the stages now run a fixed
+    number of steps (GAN 1,200, Gen^-1 1,100: about 300 s and 170 s on 2 idle cores), the budgets only a
+    ceiling for slower machines: a run is the same run wherever it has the time.
     """
     return TrainConfig(
         profile="cpu",
         model=ModelConfig(image_size=64, width=32, gen_output="tanh"),
-        gan=GanConfig(steps=100000, budget_s=300.0, pool_limit=0, real_label=0.9, exclude_labeled=True),
-        invgen=InvGenConfig(steps=100000, budget_s=180.0),
+        gan=GanConfig(steps=1200, budget_s=480.0, pool_limit=0, real_label=0.9, exclude_labeled=True),
+        invgen=InvGenConfig(steps=1100, budget_s=240.0),
         fc=FCConfig(budget_s=60.0, epochs=200, patience=25),
         augment=AugmentConfig(stages=AUGMENT_STAGES, brightness=0.35, contrast=0.4, gain=0.35,
                               channel_shuffle=0.5, grayscale=0.1, fc_blur=True, fc_noise=8.0),
