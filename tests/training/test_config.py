@@ -16,9 +16,12 @@ def test_config_paper_profile_is_tables_1_to_3() -> None:
     assert cfg.fc.subsets == FEATURE_SUBSETS
 
 
-def test_config_cpu_profile_has_budgets() -> None:
+def test_config_cpu_profile_has_fixed_steps_and_budget_ceilings() -> None:
     cfg = resolve_config("cpu")
-    assert cfg.gan.budget_s == 300 and cfg.invgen.budget_s == 180 and cfg.fc.budget_s == 60
+    assert (cfg.gan.steps, cfg.invgen.steps) == (1200, 1100)  # a run is the same run wherever it has the time
+    assert cfg.gan.budget_s == 480 and cfg.invgen.budget_s == 240 and cfg.fc.budget_s == 60
+    assert cfg.gan.exclude_labeled and cfg.augment.channel_shuffle > 0
+    assert not resolve_config("paper").augment.stages and not resolve_config("paper").gan.exclude_labeled
     assert cfg.gan.batch_size == 100
     assert (cfg.model.image_size, cfg.model.width, cfg.model.gen_output, cfg.gan.real_label) == (64, 32, "tanh", 0.9)
 
