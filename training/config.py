@@ -312,7 +312,8 @@ def cpu_profile() -> TrainConfig:
     With indoor palettes in the simulator, fc-RDF reached 0.907 and 0.953 (seeds 0 and 1) and 0.688 (seed 0
     again: the budgets gave 1,088 instead of 1,260 GAN steps) on the demo data. So the stages now run a fixed
     number of steps (GAN 1,200, Gen^-1 1,100: about 300 s and 170 s on 2 idle cores), the budgets only a
-    ceiling for slower machines: a run is the same run wherever it has the time.
+    ceiling for slower machines: a run is the same run wherever it has the time. Measured with them on the
+    demo data: fc-RDF 0.953 (seed 0, AUROC 0.992) and 0.910 (seed 1, AUROC 0.978).
     """
     return TrainConfig(
         profile="cpu",
