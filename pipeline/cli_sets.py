@@ -45,7 +45,7 @@ def split_cmd(
     from pipeline.dataset import open_dataset
     from pipeline.split import make_split
 
-    report = make_split(open_dataset(dataset), split_list(test_buildings), seed=seed, positives=positives,
+    report = make_split(open_dataset(dataset, write=True), split_list(test_buildings), seed=seed, positives=positives,
                         negatives=negatives)
     _warn(list(report.warnings))
     _out().print(report.render())
@@ -65,7 +65,7 @@ def sets_cmd(
     from pipeline.dataset import open_dataset
     from pipeline.sets import materialise_sets
 
-    report = materialise_sets(open_dataset(dataset), annotator=annotator)
+    report = materialise_sets(open_dataset(dataset, write=True), annotator=annotator)
     _warn(list(report.warnings))
     _out().print(report.render())
 
@@ -111,7 +111,7 @@ def import_cmd(
     from pipeline.dataset import open_dataset
     from pipeline.label_io import import_labels
 
-    report = import_labels(open_dataset(dataset), file, annotator=annotator, queue=queue, strict=strict)
+    report = import_labels(open_dataset(dataset, write=True), file, annotator=annotator, queue=queue, strict=strict)
     _warn([*report.problem_lines(), *report.warnings])
     _out().print(report.render())
 

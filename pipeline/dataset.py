@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
 from pipeline import __version__
 from pipeline.errors import DatasetError
-from schemas.io import atomic_write_json
+from schemas.io import atomic_write_json, sweep_dead_temps
 from schemas.layout import DatasetLayout
 
 FORMAT_VERSION = 1
@@ -36,20 +39,42 @@ class DatasetInfo:
         return cls(int(str(data["format_version"])), str(data["tool_version"]), str(data["created_at"]))
 
 
-def open_dataset(root: Path, *, create: bool = False) -> DatasetLayout:
+@contextlib.contextmanager
+def dataset_lock(layout: DatasetLayout) -> Iterator[None]:
+    """Hold the dataset's write lock (``fcntl.flock`` on ``layout.lock``) for a read-modify-write."""
+    layout.root.mkdir(parents=True, exist_ok=True)
+    with open(layout.lock, "a+") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+def open_dataset(root: Path, *, create: bool = False, write: bool = False,
+                 warn: Callable[[str], None] | None = None) -> DatasetLayout:
     """Return the layout of an existing dataset (or create one), checking its format version.
+
+    Opened for writing (``create`` or ``write``), the dataset's lock is taken once to create ``dataset.json``
+    when missing and to remove the temporary files that dead writers left (a process killed between writing a
+    temporary file and renaming it); those of live writers and of other hosts are kept, and ``warn`` hears
+    of the latter.
 
     Raises:
         DatasetError: not a dataset, or a newer format.
     """
     layout = DatasetLayout(Path(root))
     path = layout.dataset_json
-    if not path.exists():
-        if not create:
-            raise DatasetError(root, "not a GoNoGo dataset (no dataset.json)", "run `gonogo-data ingest` first")
-        layout.root.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(path, asdict(DatasetInfo.new()))
-        return layout
+    if not path.exists() and not create:
+        raise DatasetError(root, "not a GoNoGo dataset (no dataset.json)", "run `gonogo-data ingest` first")
+    if create or write:
+        with dataset_lock(layout):
+            if not path.exists():
+                atomic_write_json(path, asdict(DatasetInfo.new()))
+            swept = sweep_dead_temps(layout.root)
+        if swept.kept_foreign and warn is not None:
+            warn(f"{layout.root}: {swept.kept_foreign} temporary files belong to writers on other hosts and were "
+                 "kept; remove them by hand once no other host writes to this dataset")
     try:
         info = DatasetInfo.from_dict(json.loads(path.read_text()))
     except (ValueError, KeyError, json.JSONDecodeError) as err:

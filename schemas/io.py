@@ -2,6 +2,11 @@
 
 A file is written to a hidden temporary file in the same folder, flushed and fsynced, then
 renamed into place, so a reader (or a process killed mid-write) never sees half a file.
+
+Every temporary file names its owner: ``.<name>.<host>.<pid>-<start>.<token>.tmp``, where ``start`` is the
+owner's process start time (clock ticks since boot, from ``/proc``; 0 where that is unknown), so a reused pid is
+not mistaken for the owner. :func:`sweep_dead_temps` removes the temporary files whose owner is a dead process
+on this host, and never those of a live process or of another host (which this host cannot check).
 """
 
 from __future__ import annotations
@@ -9,7 +14,11 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import tempfile
+import re
+import secrets
+import socket
+import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -30,11 +39,133 @@ def _umask() -> int:
 _FILE_MODE = 0o666 & ~_umask()  # what open() would give; mkstemp alone makes 0600 files other users cannot read
 
 
+#: Temporary files without an owner (written by versions before owners were named) are swept once this old.
+OWNERLESS_MAX_AGE_S = 600.0
+_OWNED = re.compile(r"^\.(?P<name>.+)\.(?P<host>[^./]+)\.(?P<pid>\d+)-(?P<start>\d+)\.(?P<token>[0-9a-f]{8})\.tmp$")
+_OWNERLESS = re.compile(r"^\..+\.tmp(\.png)?$")
+
+
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9_-]", "_", socket.gethostname()) or "host"
+
+
+def _start_time(pid: int) -> int:
+    """The process's start time in clock ticks since boot (0 where ``/proc`` does not say)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        return int(stat[stat.rindex(")") + 2:].split()[19])
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+_ME: tuple[int, int] | None = None
+
+
+def _owner_id() -> str:
+    global _ME
+    pid = os.getpid()
+    if _ME is None or _ME[0] != pid:  # recomputed after a fork
+        _ME = (pid, _start_time(pid))
+    return f"{_host()}.{pid}-{_ME[1]}"
+
+
+def temp_path(path: Path) -> Path:
+    """A new hidden temporary path beside ``path``, naming this process (host, pid, start time) as its owner."""
+    return path.with_name(f".{path.name}.{_owner_id()}.{secrets.token_hex(4)}.tmp")
+
+
+@dataclass(frozen=True)
+class TempOwner:
+    """The owner a temporary file's name gives."""
+
+    host: str
+    pid: int
+    start: int
+
+
+def temp_owner(name: str) -> TempOwner | None:
+    """The owner of a temporary file name from :func:`temp_path`, or None for any other name."""
+    m = _OWNED.match(name)
+    return TempOwner(m["host"], int(m["pid"]), int(m["start"])) if m else None
+
+
+def owner_alive(owner: TempOwner) -> bool | None:
+    """True/False for a process of this host; None (unknown) for another host."""
+    if owner.host != _host():
+        return None
+    try:
+        os.kill(owner.pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass  # exists, owned by another user
+    if owner.start:
+        now = _start_time(owner.pid)
+        if now and now != owner.start:
+            return False  # the pid was reused by a later process
+    return True
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """What :func:`sweep_dead_temps` did."""
+
+    removed: tuple[Path, ...]
+    kept_live: int
+    kept_foreign: int
+
+
+def sweep_dead_temps(root: Path) -> Sweep:
+    """Remove every temporary file under ``root`` whose owner is a dead process of this host.
+
+    Call it while holding the lock that guards ``root`` for writing. Temporary files of live processes and of
+    other hosts are kept (and counted); ownerless ones from older versions go once
+    :data:`OWNERLESS_MAX_AGE_S` old.
+    """
+    removed: list[Path] = []
+    live = foreign = 0
+    if not root.exists():
+        return Sweep((), 0, 0)
+    now = time.time()
+    for folder, _dirs, files in os.walk(root):
+        for name in files:
+            if not name.startswith(".") or ".tmp" not in name:
+                continue
+            path = Path(folder) / name
+            owner = temp_owner(name)
+            if owner is not None:
+                alive = owner_alive(owner)
+                if alive is None:
+                    foreign += 1
+                    continue
+                if alive:
+                    live += 1
+                    continue
+            elif _OWNERLESS.match(name):
+                try:
+                    if now - path.stat().st_mtime < OWNERLESS_MAX_AGE_S:
+                        live += 1
+                        continue
+                except FileNotFoundError:
+                    continue
+            else:
+                continue
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+                removed.append(path)
+    return Sweep(tuple(removed), live, foreign)
+
+
+def _open_temp(path: Path) -> tuple[int, Path]:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_path(path)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, _FILE_MODE)
+    return fd, tmp
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (temp file + fsync + rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.fchmod(fd, _FILE_MODE)
+    fd, tmp = _open_temp(path)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -58,9 +189,7 @@ def atomic_write_json(path: Path, obj: Any) -> None:
 def write_parquet(schema: TableSchema, table: pa.Table, path: Path) -> None:
     """Validate ``table`` against ``schema`` and write it atomically as Parquet (zstd)."""
     table = schema.conform(table, path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.fchmod(fd, _FILE_MODE)
+    fd, tmp = _open_temp(path)
     os.close(fd)
     try:
         pq.write_table(table, tmp, compression="zstd")

@@ -24,14 +24,15 @@ import torch
 from matplotlib.figure import Figure
 from torch import Tensor
 
+from schemas.io import temp_path
 from training.features import GONetClassifier
 from training.model import from_model_output, to_model_input
 
 
 def _save(fig: Figure, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    tmp = temp_path(path)
+    fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
     plt.close(fig)
     tmp.replace(path)
     return path

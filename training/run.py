@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 
 from pipeline import __version__
 from pipeline.dataset import open_dataset
-from schemas.io import atomic_write_json
+from schemas.io import atomic_write_json, sweep_dead_temps
 from schemas.layout import DatasetLayout, RunLayout
 from schemas.tables import SPLITS
 from training.config import TrainConfig
@@ -128,6 +128,7 @@ def open_run(dataset: Path, out: Path, config: TrainConfig, *, restart: bool = F
                            "use another --out, or --restart to train again from scratch")
         info["created_at"] = old.get("created_at", now)
     run.root.mkdir(parents=True, exist_ok=True)
+    sweep_dead_temps(run.root)  # what a killed earlier run left between a temporary write and its rename
     atomic_write_json(run.config_json, info)
     return RunContext(dataset=layout, run=run, config=config, info=info)
 

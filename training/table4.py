@@ -19,7 +19,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from schemas.io import atomic_write_text, write_parquet
+from schemas.io import atomic_write_text, temp_path, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import TABLE4
 from training.errors import RunError
@@ -363,8 +363,8 @@ def plot_table4(rows: list[Table4Row], path: Path) -> None:
     ax_hz.set_xticks(x)
     ax_hz.set_xticklabels(names, rotation=45, ha="right")
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    tmp = temp_path(path)
+    fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     os.replace(tmp, path)
 

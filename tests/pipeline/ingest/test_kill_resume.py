@@ -11,9 +11,10 @@ import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
+import pytest
 
 from pipeline.manifest import read_recordings
-from schemas.io import read_parquet
+from schemas.io import read_parquet, temp_owner
 from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES
 from tests.logfixtures import write_log
@@ -97,3 +98,56 @@ def test_ingest_two_processes_into_one_dataset_keep_every_row(tmp_path: Path) ->
     recs = read_recordings(DatasetLayout(tmp_path / "ds")).to_pylist()
     assert sorted(r["name"] for r in recs) == sorted(p.name for p in logs)
     assert _check_consistent(tmp_path / "ds") == 6
+
+
+# The ingest CLI in a child whose os.replace SIGKILLs the process when it is about to rename the first temporary
+# file whose final name matches: the kill lands right after that temporary file was written (and fsynced), the
+# one window in which a kill leaves a temporary file behind; hit on purpose, not by luck.
+_KILL_AT_RENAME = """
+import os, signal, sys
+real, pattern = os.replace, sys.argv.pop(1)
+def replace(src, dst):
+    name = os.fspath(dst)
+    if (name.endswith(pattern) if not pattern.startswith("/") else pattern in name and name.endswith(".parquet")):
+        os.kill(os.getpid(), signal.SIGKILL)
+    return real(src, dst)
+os.replace = replace
+from pipeline.cli import app
+app()
+"""
+
+
+@pytest.fixture(scope="module")
+def two_logs(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Path], Path]:
+    root = tmp_path_factory.mktemp("window")
+    sources = [write_log(root / "logs" / "alpha" / f"w{i}.bag", "rosbag1", n_frames=60, width=160, height=120,
+                         seed=i, t0_ns=1_700_000_000_000_000_000 + i * 10**12).path for i in range(2)]
+    ref = root / "ref"
+    done = subprocess.run(_ingest_cmd(sources, ref), cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
+                          capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    return sources, ref
+
+
+@pytest.mark.parametrize("pattern", ["dataset.json", ".png", "/frames/", "recordings.parquet"])
+def test_kill_right_after_a_temporary_write_then_rerun_sweeps_it(
+        two_logs: tuple[list[Path], Path], tmp_path: Path, pattern: str) -> None:
+    sources, ref = two_logs
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    ds = tmp_path / "ds"
+    cmd = _ingest_cmd(sources, ds)
+    killed = subprocess.run([cmd[0], "-c", _KILL_AT_RENAME, pattern, *cmd[3:]], cwd=REPO, env=env,
+                            capture_output=True, text=True, check=False)
+    assert killed.returncode == -9, killed.stderr
+    left = list(ds.rglob(".*.tmp"))
+    # the window was hit: a temporary file named for its dead owner (two for PNGs, which two threads write)
+    assert 1 <= len(left) <= (2 if pattern == ".png" else 1), left
+    owners = {temp_owner(p.name) for p in left}
+    assert len(owners) == 1 and None not in owners and next(iter(owners)).pid != os.getpid()  # type: ignore[union-attr]
+    _check_consistent(ds)
+    done = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    assert not list(ds.rglob(".*.tmp"))
+    assert _check_consistent(ds) == 2
+    got = [(r["frame_id"], r["auto_label"], r["image_path"]) for r in frames_of(ds, flipped=None)]
+    assert got == [(r["frame_id"], r["auto_label"], r["image_path"]) for r in frames_of(ref, flipped=None)]
