@@ -17,14 +17,12 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import fcntl
 import json
 import os
 import shutil
-import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -38,7 +36,7 @@ from rich.progress import Progress
 
 from pipeline import __version__
 from pipeline.cli_common import make_progress
-from pipeline.dataset import open_dataset
+from pipeline.dataset import dataset_lock, open_dataset
 from pipeline.errors import IngestError, SourceError
 from pipeline.images import encode_png
 from pipeline.ingest.algorithm1 import POSITIVE, UNLABELED, auto_labels
@@ -55,7 +53,7 @@ from pipeline.readers.identity import recording_identity
 from pipeline.readers.motion import parse_columns
 from pipeline.readers.sources import discover_sources, open_source
 from schemas.errors import GoNoGoError
-from schemas.io import read_parquet
+from schemas.io import read_parquet, temp_path
 from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES, RECORDINGS
 
@@ -164,18 +162,6 @@ class _Sample:
     ok: bool = True
 
 
-@contextlib.contextmanager
-def dataset_lock(layout: DatasetLayout) -> Iterator[None]:
-    """Hold the dataset's ingest lock (``fcntl.flock`` on ``layout.lock``) for a read-modify-write."""
-    layout.root.mkdir(parents=True, exist_ok=True)
-    with open(layout.lock, "a+") as fh:
-        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
-
-
 def default_building(path: Path) -> str:
     """The default building of a source: its parent folder's name (a bag folder's, for a file inside one)."""
     parent = Path(path).resolve().parent
@@ -214,7 +200,7 @@ def write_image(path: Path, rgb: npt.NDArray[np.uint8]) -> None:
     128 px PNG would double the cost of an ingest on an ordinary disk.
     """
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+    tmp = temp_path(path)
     try:
         with open(tmp, "wb") as fh:
             fh.write(encode_png(rgb))
@@ -380,7 +366,6 @@ class _RecordingIngest:
                 return self._plan(reader, choice, rid, building, motion, relabel_row is not None, video)
             if relabel_row is not None:
                 return self._relabel(rid, relabel_row, motion, choice, building, params_json, video, started)
-            self._remove_stale_temp(rid)
             samples, clock, crop, n_msgs, t_first, t_last = self._stream(reader, choice, rid, video)
             for w in getattr(reader, "warnings", []):
                 self.warn(str(w).removeprefix(f"{self.path}: "))
@@ -571,26 +556,10 @@ class _RecordingIngest:
         return SourceResult(self.path, "up to date", rid, row["building"], row["frames"], row["auto_positive"],
                             row["time_base"], _speed_source_of(self.layout, rid), row["camera_profile"])
 
-    def _remove_stale_temp(self, rid: str) -> None:
-        img_dir = self.layout.images_dir(rid)
-        if img_dir.exists():
-            for e in os.scandir(img_dir):
-                if e.name.startswith(".") and e.name.endswith(".tmp"):
-                    with contextlib.suppress(FileNotFoundError):
-                        os.unlink(e.path)
-        if self.layout.frames_dir.exists():
-            for f in self.layout.frames_dir.glob(f".{rid}.parquet.*.tmp"):
-                with contextlib.suppress(FileNotFoundError):
-                    f.unlink()
-
     def _commit(self, rid: str, row: dict[str, Any], keep: set[str]) -> None:
         """Record the new row (under the lock), then remove what the new part no longer references."""
         me = self.path.resolve()
         with dataset_lock(self.layout):
-            # a writer killed mid-write leaves its hidden temp file; under the lock nobody else is writing one
-            for tmp in self.layout.root.glob(f".{self.layout.recordings.name}.*.tmp"):
-                with contextlib.suppress(FileNotFoundError):
-                    tmp.unlink()
             rows = read_recordings(self.layout).to_pylist()
             replaced = [r["recording_id"] for r in rows
                         if r["recording_id"] != rid and _same_path(r["path"], me)]
@@ -678,7 +647,7 @@ def ingest_paths(
         return [SourceResult(Path(str(sources[0]) if sources else "."), "failed", error=msg)]
     if not specs:
         return results
-    layout = DatasetLayout(Path(dataset)) if params.dry_run else open_dataset(dataset, create=True)
+    layout = DatasetLayout(Path(dataset)) if params.dry_run else open_dataset(dataset, create=True, warn=on_warning)
     with make_progress() as progress:
         for spec in specs:
             try:
