@@ -8,11 +8,11 @@ from typing import Annotated
 
 import typer
 
+from clikit import add_global_options, handle_errors, make_progress
 from costmap.build import CostmapParams
 from costmap.evaluate import ObstacleScores, PathCheck
 from costmap.grid import LogOddsParams
 from costmap.planner import ALGORITHMS, PlannerParams
-from pipeline.cli_common import add_global_options, handle_errors, make_progress
 from schemas.layout import MapLayout
 
 app = typer.Typer(

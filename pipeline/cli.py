@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from pipeline.cli_common import add_global_options
+from clikit import add_global_options
 
 app = typer.Typer(
     help="GoNoGo Data: robot logs -> curated, labelled GO / NO GO datasets.",

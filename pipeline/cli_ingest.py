@@ -12,7 +12,7 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli_common import error_line, handle_errors
+from clikit import error_line, handle_errors
 from pipeline.errors import IngestError
 
 

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli_common import handle_errors
+from clikit import handle_errors
 
 FORMATS = ("rosbag1", "rosbag2-sqlite3", "rosbag2-mcap", "mcap", "video")
 CAMERAS = ("theta-s-1280", "theta-s-1920")

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from pipeline.cli_common import make_progress
+from clikit import make_progress
 from schemas.io import atomic_write_json
 from schemas.layout import SimLayout
 from simulator.camera import RENDER_LENS, CameraProfile, Renderer, camera_profile, front_crop

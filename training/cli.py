@@ -18,7 +18,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from pipeline.cli_common import add_global_options, handle_errors, split_list
+from clikit import add_global_options, handle_errors, split_list
 from schemas.layout import RunLayout
 from training.config import apply_overrides, resolve_config
 from training.errors import RunError

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli_common import handle_errors, split_list
+from clikit import handle_errors, split_list
 
 
 def register(app: typer.Typer) -> None:

@@ -18,7 +18,7 @@ import numpy.typing as npt
 import pyarrow as pa
 import torch
 
-from pipeline.cli_common import make_progress
+from clikit import make_progress
 from pipeline.dataset import open_dataset
 from pipeline.images import load_frame_image
 from pipeline.labels import unflipped_id

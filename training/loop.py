@@ -8,7 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.cli_common import console, make_progress
+from clikit import console, make_progress
 from training.checkpoint import Checkpoint, save_checkpoint
 
 Log = Callable[[str], None]

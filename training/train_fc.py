@@ -20,7 +20,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from pipeline.cli_common import make_progress
+from clikit import make_progress
 from schemas.layout import RunLayout
 from training.checkpoint import Backbone, load_backbone, new_checkpoint, save_checkpoint
 from training.config import TrainConfig

@@ -34,8 +34,8 @@ import numpy.typing as npt
 import pyarrow as pa
 from rich.progress import Progress
 
+from clikit import make_progress
 from pipeline import __version__
-from pipeline.cli_common import make_progress
 from pipeline.dataset import dataset_lock, open_dataset
 from pipeline.errors import IngestError, SourceError
 from pipeline.images import encode_png

@@ -30,7 +30,7 @@ import numpy.typing as npt
 import torch
 from torch import Tensor, nn
 
-from pipeline.cli_common import make_progress
+from clikit import make_progress
 from training.baselines.common import BaselineInputs, BaselineOutcome, finish_variant
 from training.baselines.errors import BaselineError
 from training.checkpoint import Checkpoint, build_module, load_checkpoint, new_checkpoint, save_checkpoint

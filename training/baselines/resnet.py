@@ -32,7 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from pipeline.cli_common import console, make_progress
+from clikit import console, make_progress
 from training.baselines.common import (
     RANDOM_INIT_WARNING,
     BaselineInputs,
