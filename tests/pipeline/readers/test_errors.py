@@ -67,8 +67,8 @@ def test_truncated_logs_are_refused_or_salvaged(
         assert "; " in text and "\n" not in text
         if fraction == 0.0:
             assert "empty" in text or "cannot open" in text.lower()
-        elif key.startswith("rosbag1"):
-            assert "bag index looks damaged" in text and "rosbag reindex" in text
+        elif key.startswith("rosbag1"):  # salvage found no whole message (bz2 decodes whole 900 kB blocks only)
+            assert "no whole message" in text and "re-copy the bag" in text
         elif key == "rosbag2-sqlite3":
             assert "sqlite3 storage is damaged" in text
         elif key.startswith("video"):
@@ -80,6 +80,8 @@ def test_truncated_logs_are_refused_or_salvaged(
     assert 0 < n <= truth.n_frames
     if key.startswith(("mcap", "rosbag2-mcap")):
         assert any("no readable summary" in w for w in warnings)
+    if key.startswith("rosbag1"):
+        assert any(f"salvaged {n} camera" in w for w in warnings), warnings
 
 
 def test_truncated_mcap_salvage_keeps_order_and_counts(tmp_path: Path, originals: dict[str, FixtureTruth]) -> None:
@@ -107,11 +109,13 @@ def test_truncated_rosbag2_mcap_storage_is_salvaged(tmp_path: Path) -> None:
     assert all(f.header_stamp_ns == s for f, s in zip(frames, truth.frame_stamp_ns, strict=False))
 
 
-def test_unindexed_rosbag1_says_reindex(tmp_path: Path, originals: dict[str, FixtureTruth]) -> None:
-    dst = copy_log(originals["rosbag1"].path, tmp_path / "killed.bag")
+def test_unindexed_rosbag1_is_read_by_scanning_its_chunks(tmp_path: Path, originals: dict[str, FixtureTruth]) -> None:
+    truth = originals["rosbag1"]
+    dst = copy_log(truth.path, tmp_path / "killed.bag")
     unindex_rosbag1(dst)
-    with pytest.raises(SourceError, match=r"killed\.bag: the bag is not indexed.*run `rosbag reindex`"):
-        _read_all(dst)
+    n, m, warnings = _read_all(dst)
+    assert n == truth.n_frames and m == truth.odom_stamp_ns.shape[0]
+    assert any("killed.bag: the bag has no usable index" in w and "by scanning all" in w for w in warnings), warnings
 
 
 @pytest.mark.parametrize("name", ["g.bag", "g.mcap", "g.db3", "g.avi"])
