@@ -1,11 +1,14 @@
 """A Ricoh THETA S-like dual-fisheye camera rendered from a :class:`~simulator.world.Building`.
 
-**Frame geometry (the contract ingest crops exactly):** a ``W x H`` frame (1280x720 or 1920x1080) holds two
-circular equidistant fisheye images of :data:`FOV_DEG` degrees at the top, radius ``W/4``: the front lens on the
-left centred at ``(W/4, W/4)``, the back lens at ``(3W/4, W/4)``; the ``H - W/2`` rows below are black. Each lens
-image is stored rotated by 90 degrees: the front lens is the upright view turned 90 degrees counter-clockwise
-(``cv2.rotate(crop, cv2.ROTATE_90_CLOCKWISE)`` makes it upright), the back lens the other way. The camera sits
-:data:`~simulator.world.CAMERA_HEIGHT_M` above the floor at the robot centre, optical axis horizontal.
+**Frame geometry (the contract ingest crops exactly):** the renderer draws with the THETA S profile objects of
+:mod:`schemas.camera` (:data:`CAMERAS` *is* :data:`schemas.camera.THETA_S_PROFILES`, the mapping ingest crops
+with), whose docstring gives the rules and their sources. A ``W x H`` frame (1280x720 or 1920x1080) holds two
+circular equidistant fisheye images of :data:`FOV_DEG` degrees and radius ``W/4``: the front lens centred at GONet's
+(310, 321) at 1280x720 (scaled by ``W/1280``), the back lens at its mirror image about the frame's vertical centre
+line, (970, 321); everything outside the two circles is black. Each lens image is stored rotated by 90 degrees:
+the front lens is the upright view turned 90 degrees counter-clockwise (``cv2.rotate(crop, cv2.ROTATE_90_CLOCKWISE)``
+makes it upright), the back lens the other way. The camera sits :data:`~simulator.world.CAMERA_HEIGHT_M` above
+the floor at the robot centre, optical axis horizontal.
 
 **How it renders fast:** about a thousand azimuth rays are cast through the 2-D plan per frame (one sample row per
 ray, :data:`N_AZIMUTH` x ``K`` cells). Each sample's surface height becomes the elevation of its top edge as seen
@@ -18,12 +21,12 @@ Lenses are rendered at :data:`RENDER_LENS` pixels across and upscaled.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
+from schemas.camera import LENSES, THETA_S_PROFILES, CameraProfileError, ThetaSProfile, theta_s_profile
 from simulator.errors import SimulatorError
 from simulator.world import CAMERA_HEIGHT_M, TEXTURE_SIZE, Building
 
@@ -35,52 +38,25 @@ ROBOT_DECK_RADIUS_M = 0.18  # the robot's own top plate, seen at the bottom of b
 ROBOT_DECK_HEIGHT_M = 0.12
 CROP_SIZE = 128
 AE_TARGET = 100.0  # mean grey level the auto-exposure aims at
-GONET_HALF, GONET_RADIUS = 275, 320
 
 U8 = npt.NDArray[np.uint8]
 F64 = npt.NDArray[np.float64]
 F32 = npt.NDArray[np.float32]
 
 
-@dataclass(frozen=True)
-class CameraProfile:
-    """A camera model: frame size, and the lens geometry derived from it."""
-
-    name: str
-    width: int
-    height: int
-
-    @property
-    def lens_radius(self) -> float:
-        return self.width / 4
-
-    def lens_center(self, lens: str) -> tuple[float, float]:
-        """``(cx, cy)`` of the ``front`` or ``back`` image circle, in frame pixels."""
-        r = self.width / 4
-        return (r, r) if lens == "front" else (3 * r, r)
-
-    @property
-    def crop_half(self) -> int:
-        """Half-size of the square ingest crops around a lens centre."""
-        return round(self.width / 4 * GONET_HALF / GONET_RADIUS)
+CAMERAS = THETA_S_PROFILES  # the same objects ingest crops with, not a copy
 
 
-CAMERAS = {
-    "theta-s-1280": CameraProfile("theta-s-1280", 1280, 720),
-    "theta-s-1920": CameraProfile("theta-s-1920", 1920, 1080),
-}
-
-
-def camera_profile(name: str) -> CameraProfile:
-    """The :class:`CameraProfile` called ``name``.
+def camera_profile(name: str) -> ThetaSProfile:
+    """The THETA S profile called ``name`` (one of :data:`CAMERAS`).
 
     Raises:
         SimulatorError: Unknown camera.
     """
     try:
-        return CAMERAS[name]
-    except KeyError:
-        raise SimulatorError(name, "unknown camera", f"use one of {', '.join(CAMERAS)}") from None
+        return theta_s_profile(name)
+    except CameraProfileError as err:
+        raise SimulatorError(err.thing, err.problem, err.hint) from None
 
 
 def lens_directions(size: int, lens: str) -> tuple[F64, F64, npt.NDArray[np.bool_], F64]:
@@ -135,7 +111,7 @@ class Renderer:
         noise_seed: Seed of the sensor-noise bank (frames pick from it by their own rng).
     """
 
-    def __init__(self, building: Building, profile: CameraProfile, lens_px: int = RENDER_LENS,
+    def __init__(self, building: Building, profile: ThetaSProfile, lens_px: int = RENDER_LENS,
                  noise_seed: int = 0) -> None:
         self.building = building
         self.profile = profile
@@ -302,10 +278,14 @@ class Renderer:
         return small.reshape(self.lens_px, 2 * self.lens_px, 3)
 
     def compose(self, small: U8) -> U8:
-        """Upscale a :meth:`render_small` image into a full ``H x W`` frame (black below the circles)."""
+        """Upscale a :meth:`render_small` image into a full ``H x W`` frame: each lens image scaled to its image
+        circle's diameter and centred on the profile's lens centre (sub-pixel exact), black elsewhere."""
         w, h = self.profile.width, self.profile.height
         frame = np.zeros((h, w, 3), np.uint8)
-        frame[: w // 2, :] = cv2.resize(small, (w, w // 2), interpolation=cv2.INTER_LINEAR)
+        n = self.lens_px
+        for i, lens in enumerate(LENSES):
+            g = self.profile.lens(lens)
+            _place_lens(frame, small[:, i * n:(i + 1) * n], g.cx, g.cy, g.circle_radius)
         return frame
 
     def render(self, x: float, y: float, yaw: float, noise_pick: int = 0) -> U8:
@@ -313,18 +293,36 @@ class Renderer:
         return self.compose(self.render_small(x, y, yaw, noise_pick))
 
 
-def front_crop(frame_bgr: U8, profile: CameraProfile, size: int = CROP_SIZE) -> U8:
-    """The front-lens crop exactly as ingest makes it: square around the lens centre, masked, resized, upright."""
-    cx, cy = profile.lens_center("front")
-    half = profile.crop_half
-    x0, y0 = round(cx - half), round(cy - half)
-    side = 2 * half
+def _place_lens(frame: U8, lens_img: U8, cx: float, cy: float, radius: float) -> None:
+    """Draw ``lens_img`` (the image circle's bounding square) into ``frame`` scaled to ``2 * radius`` across and
+    centred on ``(cx, cy)`` (continuous pixels), clipped to the frame."""
+    h, w = frame.shape[:2]
+    k = 2 * radius / lens_img.shape[1]
+    x0, x1 = max(0, math.floor(cx - radius)), min(w, math.ceil(cx + radius))
+    y0, y1 = max(0, math.floor(cy - radius)), min(h, math.ceil(cy + radius))
+    if x1 <= x0 or y1 <= y0:
+        return
+    # frame pixel X (centre X + 0.5) shows lens pixel u (centre u + 0.5): X + 0.5 = cx - radius + (u + 0.5) * k
+    m = np.array([[k, 0.0, cx - radius - x0 + 0.5 * k - 0.5], [0.0, k, cy - radius - y0 + 0.5 * k - 0.5]])
+    roi = cv2.warpAffine(lens_img, m, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                         borderValue=(0, 0, 0))
+    np.maximum(frame[y0:y1, x0:x1], roi, out=frame[y0:y1, x0:x1])
+
+
+def front_crop(frame_bgr: U8, profile: ThetaSProfile, size: int = CROP_SIZE) -> U8:
+    """The front-lens crop exactly as ingest makes it from a full-size frame (``tests/simulator/test_camera.py``
+    checks it equals ``pipeline.ingest.crop``'s): the profile's crop square around the lens centre, masked outside
+    its inscribed circle, resized with area interpolation, turned upright."""
+    g = profile.lens("front")
+    side = max(1, round(2 * g.crop_half))
+    x0, y0 = round(g.cx - g.crop_half), round(g.cy - g.crop_half)
     crop = np.zeros((side, side, 3), np.uint8)
     h, w = frame_bgr.shape[:2]
     sx0, sy0, sx1, sy1 = max(x0, 0), max(y0, 0), min(x0 + side, w), min(y0 + side, h)
     crop[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0] = frame_bgr[sy0:sy1, sx0:sx1]
     c = (side - 1) / 2
     yy, xx = np.mgrid[0:side, 0:side]
-    crop = crop * (((xx - c) ** 2 + (yy - c) ** 2) <= (side / 2) ** 2).astype(np.uint8)[..., None]
+    r = g.mask_radius / g.crop_half * side / 2
+    crop = crop * (((xx - c) ** 2 + (yy - c) ** 2) <= r * r).astype(np.uint8)[..., None]
     out = cv2.resize(crop, (size, size), interpolation=cv2.INTER_AREA)
     return np.ascontiguousarray(cv2.rotate(out, cv2.ROTATE_90_CLOCKWISE))

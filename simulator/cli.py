@@ -8,9 +8,10 @@ from typing import Annotated
 import typer
 
 from clikit import handle_errors
+from schemas.camera import THETA_S_PROFILES
 
 FORMATS = ("rosbag1", "rosbag2-sqlite3", "rosbag2-mcap", "mcap", "video")
-CAMERAS = ("theta-s-1280", "theta-s-1920")
+CAMERAS = tuple(THETA_S_PROFILES)
 
 
 def register(app: typer.Typer) -> None:

@@ -25,9 +25,10 @@ import numpy as np
 import numpy.typing as npt
 
 from clikit import make_progress
+from schemas.camera import ThetaSProfile
 from schemas.io import atomic_write_json
 from schemas.layout import SimLayout
-from simulator.camera import RENDER_LENS, CameraProfile, Renderer, camera_profile, front_crop
+from simulator.camera import FOV_DEG, RENDER_LENS, Renderer, camera_profile, front_crop
 from simulator.contact_sheet import SheetTile, pick_frames, write_sheet
 from simulator.errors import SimulatorError
 from simulator.robot import SIM_HZ, Trajectory, drive, message_times
@@ -185,7 +186,7 @@ def algorithm1_estimate(times_s: npt.NDArray[np.float64], speed: npt.NDArray[np.
 _WORKER: Renderer | None = None
 
 
-def _init_worker(building: Building, profile: CameraProfile, lens_px: int, noise_seed: int) -> None:
+def _init_worker(building: Building, profile: ThetaSProfile, lens_px: int, noise_seed: int) -> None:
     global _WORKER
     _WORKER = Renderer(building, profile, lens_px=lens_px, noise_seed=noise_seed)
 
@@ -378,10 +379,11 @@ def simulate(out: Path, config: SimConfig, *, progress: bool = True) -> SimRepor
     atomic_write_json(layout.world_json, {
         "config": asdict(config),
         "seed": config.seed,
-        "camera": {"profile": profile.name, "width": profile.width, "height": profile.height, "fov_deg": 190.0,
+        "camera": {"profile": profile.name, "width": profile.width, "height": profile.height, "fov_deg": FOV_DEG,
                    "model": "equidistant", "lens_centers": {"front": profile.lens_center("front"),
                                                             "back": profile.lens_center("back")},
-                   "lens_radius_px": profile.lens_radius, "stored_rotation": {"front": "90 ccw", "back": "90 cw"}},
+                   "lens_radius_px": profile.lens_radius, "crop_half_px": profile.crop_half,
+                   "stored_rotation": {"front": "90 ccw", "back": "90 cw"}},
         "rule": {"lookahead_m": LOOKAHEAD_M, "footprint_width_m": FOOTPRINT_WIDTH_M,
                  "no_go": "any non-floor cell (obstacle, wall, door or drop) in the footprint strip ahead"},
         "buildings": buildings_meta,

@@ -1,11 +1,12 @@
 """Camera profiles: where the lens is in a frame, how to crop, mask, rotate and resize it.
 
-THETA S geometry (the contract the simulator renders to; GONet's reference constants scaled by width): a frame
-``W`` pixels wide holds two image circles of radius ``W/4`` side by side at the top of the frame, the front lens
-on the left centred at ``(W/4, W/4)``, the back lens at ``(3W/4, W/4)``. The crop is the square of half-size
-``round(W/4 * 275/320)`` around the centre (275 px at 1280 wide, as GONet crops ±275 px), masked outside the
-inscribed circle (black), and rotated upright: the front lens is stored rotated 90° counter-clockwise, so its crop
-is rotated 90° clockwise; the back lens the other way.
+``theta-s-1280`` / ``theta-s-1920`` crop with the THETA S profile objects of :mod:`schemas.camera`, the very
+objects the simulator renders with (its docstring has the rules and why): the front lens at GONet's own constants,
+centre (310, 321) and a 550x550 crop (±275 px) at 1280x720, scaled by ``W / 1280`` for other sizes ((465, 481.5),
+±412.5 px at 1920x1080); the back lens is the front one mirrored about the frame's vertical centre line
+((970, 321) at 1280x720). The crop is masked outside its inscribed circle (black) and rotated upright: the front
+lens is stored rotated 90° counter-clockwise, so its crop is rotated 90° clockwise (GONet's ``transpose`` +
+``flip``); the back lens the other way. The crop window is rounded to whole pixels (half a pixel at most, at 1920).
 
 ``dual-fisheye`` is the same for any dual-lens camera: ``--lens-center x,y`` and ``--lens-radius r`` of the
 chosen lens (default: two circles side by side, centred vertically, radius ``min(W/4, H/2)``); the crop is the
@@ -28,12 +29,12 @@ import numpy as np
 import numpy.typing as npt
 
 from pipeline.errors import IngestError
+from schemas.camera import THETA_S_PROFILES, theta_s_for_width
 
 RGB = npt.NDArray[np.uint8]
 
-PROFILES = ("auto", "theta-s-1280", "theta-s-1920", "dual-fisheye", "plain")
-THETA_SIZES = {"theta-s-1280": (1280, 720), "theta-s-1920": (1920, 1080)}
-GONET_HALF, GONET_RADIUS = 275, 320  # GONet crops ±275 px from a 320 px image circle (1280 wide)
+PROFILES = ("auto", *THETA_S_PROFILES, "dual-fisheye", "plain")
+THETA_SIZES = {name: (p.width, p.height) for name, p in THETA_S_PROFILES.items()}
 REDUCE_FACTORS = (8, 4, 2, 1)
 ROTATIONS = {0: None, 90: cv2.ROTATE_90_CLOCKWISE, 180: cv2.ROTATE_180, 270: cv2.ROTATE_90_COUNTERCLOCKWISE}
 
@@ -110,24 +111,23 @@ def _mask(side: int, rel_radius: float) -> npt.NDArray[np.uint8]:
 
 
 def theta_geometry(width: int, lens: str) -> tuple[float, float, float, float]:
-    """THETA S lens centre, image-circle radius and crop half-size for a frame ``width`` wide."""
-    r = width / 4
-    cx = width / 4 if lens == "front" else 3 * width / 4
-    return cx, width / 4, r, float(round(r * GONET_HALF / GONET_RADIUS))
+    """THETA S lens centre ``(cx, cy)``, image-circle radius and crop half-size for a frame ``width`` wide."""
+    g = theta_s_for_width(width).lens(lens)
+    return g.cx, g.cy, g.circle_radius, g.crop_half
 
 
 def looks_dual_fisheye(image: RGB) -> bool:
-    """True if the frame shows two bright circles side by side at the top with black around them (THETA S)."""
+    """True if the frame shows the two THETA S lens circles of its width lit, with black around them."""
     h, w = image.shape[:2]
     if h < w / 2:
         return False
     gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32)
-    yy, xx = np.mgrid[0:h, 0:w]
-    r = w / 4
-    d1 = np.hypot(xx - w / 4, yy - w / 4)
-    d2 = np.hypot(xx - 3 * w / 4, yy - w / 4)
-    outside = (d1 > 1.06 * r) & (d2 > 1.06 * r)
-    inside = (d1 < 0.9 * r) | (d2 < 0.9 * r)
+    yy, xx = np.mgrid[0:h, 0:w] + 0.5  # pixel centres
+    profile = theta_s_for_width(w)
+    r = profile.lens_radius
+    d = [np.hypot(xx - g.cx, yy - g.cy) for g in (profile.lens("front"), profile.lens("back"))]
+    outside = (d[0] > 1.06 * r) & (d[1] > 1.06 * r)
+    inside = (d[0] < 0.9 * r) | (d[1] < 0.9 * r)
     return bool(gray[outside].mean() < 24 and gray[inside].mean() > gray[outside].mean() + 8)
 
 
@@ -168,10 +168,9 @@ def resolve_crop(
                 "--camera", f"frames are {width}x{height} but {profile} expects {ew}x{eh}",
                 "pick the profile of this size (theta-s-1280, theta-s-1920), dual-fisheye or plain",
             )
-        cx, cy, r, half = theta_geometry(width, lens)
-        default_rot = 90 if lens == "front" else 270
-        return CropSpec(profile, lens, width, height, cx, cy, half, min(half, r),
-                        default_rot if rotate is None else rotate, out_size)
+        g = THETA_S_PROFILES[profile].lens(lens)
+        return CropSpec(profile, lens, width, height, g.cx, g.cy, g.crop_half, g.mask_radius,
+                        g.upright_cw if rotate is None else rotate, out_size)
     # parametric dual-fisheye
     r_default = min(width / 4, height / 2)
     if lens_center is None:

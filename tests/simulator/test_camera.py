@@ -1,4 +1,9 @@
-"""The THETA S-like renderer: lens geometry, frame layout, and what the front crop shows."""
+"""The THETA S-like renderer: lens geometry, frame layout, and what the front crop shows.
+
+The frame layout tests follow the shared profile (``schemas.camera``): lens centres (310, 321) and (970, 321) at
+1280x720 instead of the former (320, 320) and (960, 320); the tie tests at the end render with the simulator
+and crop with the pipeline, using the one set of profile objects both import.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +13,11 @@ import cv2
 import numpy as np
 import pytest
 
-from simulator.camera import CAMERAS, Renderer, camera_profile, front_crop, lens_directions
+import pipeline.ingest.crop
+import schemas.camera
+from pipeline.ingest.crop import looks_dual_fisheye, resolve_crop
+from schemas.camera import LENSES, ThetaSProfile
+from simulator.camera import CAMERAS, FOV_DEG, Renderer, camera_profile, front_crop, lens_directions
 from simulator.errors import SimulatorError
 from simulator.world import BOX, DROP, generate_building
 from tests.simulator.worlds import flat_room, with_block
@@ -48,16 +57,17 @@ def test_render_frame_layout_matches_the_contract() -> None:
     r = Renderer(flat_room(), P1280, lens_px=96)
     frame = r.render(5.0, 3.0, 0.0)
     assert frame.shape == (720, 1280, 3) and frame.dtype == np.uint8
-    assert frame[640:].max() == 0  # black below the circles
+    assert frame[642:].max() == 0  # black below the circles (radius 320 around y = 321)
     assert frame[5, 5].max() < 10 and frame[5, 1275].max() < 10  # corners outside the circles
-    for cx in (320, 960):
-        assert frame[320 - 100:320 + 100, cx - 100:cx + 100].mean() > 40
+    assert frame[:, 631:649].max() == 0  # the 20 px gap between the circles (front ends at 630, back starts at 650)
+    for cx in (310, 970):
+        assert frame[321 - 100:321 + 100, cx - 100:cx + 100].mean() > 40
 
 
 def test_render_1920_profile() -> None:
     r = Renderer(flat_room(), camera_profile("theta-s-1920"), lens_px=64)
     frame = r.render(5.0, 3.0, 0.0)
-    assert frame.shape == (1080, 1920, 3) and frame[960:].max() == 0
+    assert frame.shape == (1080, 1920, 3) and frame[962:].max() == 0  # circles end at y = 481.5 + 480
 
 
 def test_camera_profile_unknown_is_an_error() -> None:
@@ -118,3 +128,97 @@ def test_render_generated_building_is_not_blank_and_deterministic() -> None:
     assert np.array_equal(f1, f2)
     crop = front_crop(f1, P1280)
     assert crop.std() > 5
+
+
+# ------------------------------------------------------------------------- one geometry: simulator and pipeline
+
+
+def test_simulator_renders_with_the_pipelines_profile_objects_not_copies() -> None:
+    assert CAMERAS is schemas.camera.THETA_S_PROFILES is pipeline.ingest.crop.THETA_S_PROFILES
+    for name, profile in pipeline.ingest.crop.THETA_S_PROFILES.items():
+        assert camera_profile(name) is profile
+        assert Renderer(flat_room(), profile, lens_px=32).profile is profile
+
+
+def _marker_centroid(img: np.ndarray, channel: int) -> tuple[float, float]:
+    """``(x, y)`` pixel-centre centroid of the pixels where ``channel`` dominates (continuous pixel coordinates)."""
+    others = [c for c in range(3) if c != channel]
+    hit = (img[..., channel].astype(int) > 120) & (img[..., others].max(axis=2).astype(int) < 60)
+    ys, xs = np.nonzero(hit)
+    assert xs.size > 10, "marker not found"
+    return float(xs.mean() + 0.5), float(ys.mean() + 0.5)
+
+
+def _marked_lenses(lens_px: int) -> np.ndarray:
+    """A :meth:`Renderer.render_small`-shaped BGR image: grey inside both circles, a red dot on each optical axis,
+    a green dot 25 degrees above it and a blue dot 25 degrees to its left (the robot's left for the front lens,
+    its right for the back lens, which looks backwards)."""
+    halves = []
+    for lens in LENSES:
+        az, el, inside, _ = lens_directions(lens_px, lens)
+        ahead = 0.0 if lens == "front" else math.pi
+        left = math.radians(25)  # counter-clockwise from the view direction: the viewer's left
+        img = np.zeros((lens_px, lens_px, 3), np.uint8)
+        img[inside] = 90
+
+        def near(az0: float, el0: float, az: np.ndarray = az, el: np.ndarray = el) -> np.ndarray:
+            cos_d = np.cos(el) * math.cos(el0) * np.cos(az - az0) + np.sin(el) * math.sin(el0)
+            return np.asarray(cos_d > math.cos(math.radians(3.0)))
+
+        img[near(ahead, 0.0)] = (0, 0, 255)
+        img[near(ahead, math.radians(25))] = (0, 255, 0)
+        img[near(ahead + left, 0.0)] = (255, 0, 0)
+        halves.append(img)
+    return np.concatenate(halves, axis=1)
+
+
+@pytest.mark.parametrize("name", ["theta-s-1280", "theta-s-1920"])
+@pytest.mark.parametrize("lens", ["front", "back"])
+def test_simulated_optical_axis_lands_on_the_lens_centre_and_the_pipeline_crop_centre(name: str, lens: str) -> None:
+    profile: ThetaSProfile = CAMERAS[name]
+    g = profile.lens(lens)
+    frame_bgr = Renderer(flat_room(), profile, lens_px=256).compose(_marked_lenses(256))
+    half = slice(0, profile.width // 2) if lens == "front" else slice(profile.width // 2, profile.width)
+    x, y = _marker_centroid(frame_bgr[:, half], 2)
+    x += half.start
+    assert abs(x - g.cx) < 1.0 and abs(y - g.cy) < 1.0, ((x, y), g.center)  # the axis is at the lens centre
+    crop = resolve_crop(name, profile.width, profile.height, lens=lens).apply(
+        np.ascontiguousarray(frame_bgr[..., ::-1]))  # the pipeline crops RGB: red is channel 0
+    ax, ay = _marker_centroid(crop, 0)
+    assert abs(ax - 64) < 0.5 and abs(ay - 64) < 0.5, (ax, ay)  # (320, 320) would be 2.3 px off at 1280
+    # equidistant lens: 25 degrees off axis is 25/95 of the image-circle radius, 64 px per crop half-size
+    off = 25 / (FOV_DEG / 2) * g.circle_radius / g.crop_half * 64
+    ux, uy = _marker_centroid(crop, 1)
+    lx, ly = _marker_centroid(crop, 2)
+    assert abs(ux - 64) < 0.7 and abs(uy - (64 - off)) < 0.7, (ux, uy, off)  # up is up in the upright crop
+    assert abs(lx - (64 - off)) < 0.7 and abs(ly - 64) < 0.7, (lx, ly, off)  # left is left
+
+
+@pytest.mark.parametrize("name", ["theta-s-1280", "theta-s-1920"])
+def test_rendered_lens_circles_sit_on_the_profile_circles(name: str) -> None:
+    profile = CAMERAS[name]
+    lens_px = 128
+    frame = Renderer(flat_room(), profile, lens_px=lens_px).render(5.0, 3.0, 0.0)
+    yy, xx = np.mgrid[0:profile.height, 0:profile.width] + 0.5
+    lit = frame.max(axis=2) > 0
+    far = np.ones(lit.shape, bool)
+    for lens in LENSES:
+        g = profile.lens(lens)
+        d = np.hypot(xx - g.cx, yy - g.cy)
+        px = 2 * g.circle_radius / lens_px  # one render pixel in the frame: the upscaled rim is that soft
+        assert lit[d < g.circle_radius - px].all()  # the whole circle is drawn, up to the frame edge
+        far &= d > g.circle_radius + 2 * px  # rim pixels reach half a render pixel out, interpolation one more
+    assert not lit[far].any()  # nothing outside the circles
+
+
+@pytest.mark.parametrize("name", ["theta-s-1280", "theta-s-1920"])
+def test_simulator_front_crop_equals_the_pipeline_crop(name: str) -> None:
+    profile = CAMERAS[name]
+    frame_bgr = Renderer(flat_room(), profile, lens_px=64).render(4.0, 2.5, 0.4)
+    spec = resolve_crop(name, profile.width, profile.height, lens="front",
+                        first_frame=np.ascontiguousarray(frame_bgr[..., ::-1]))
+    ingest = spec.apply(np.ascontiguousarray(frame_bgr[..., ::-1]))[..., ::-1]
+    assert np.array_equal(front_crop(frame_bgr, profile), ingest)
+    assert looks_dual_fisheye(np.ascontiguousarray(frame_bgr[..., ::-1]))  # --camera auto recognises it
+    auto = resolve_crop("auto", profile.width, profile.height, first_frame=np.ascontiguousarray(frame_bgr[..., ::-1]))
+    assert auto.profile == name

@@ -1,4 +1,9 @@
-"""Camera profiles: THETA S geometry (both sizes), parametric dual-fisheye, plain; reduced JPEG decoding."""
+"""Camera profiles: THETA S geometry (both sizes), parametric dual-fisheye, plain; reduced JPEG decoding.
+
+The THETA S constants changed from the nominal (W/4, W/4) centre with a ``round(W/4 * 275/320)`` half-size to the
+authors' own (310, 321) and 275 px at 1280x720, scaled by W/1280 (``schemas.camera``); the tests below that once
+encoded (320, 320) now check those constants, the mirrored back lens, and that the crop is GONet's own slice.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
+import schemas.camera
 from pipeline.errors import IngestError
+from pipeline.ingest import crop as crop_module
 from pipeline.ingest.crop import resolve_crop, theta_geometry
 from pipeline.readers.base import RawFrame
 from pipeline.readers.decode import decode_frame
@@ -27,19 +34,22 @@ def upright_pattern(side: int) -> np.ndarray:
 
 
 def theta_frame(width: int, lens_pattern: dict[str, np.ndarray]) -> np.ndarray:
-    """A THETA S frame per the geometry contract: each lens stored rotated (front 90 CCW, back 90 CW)."""
+    """A THETA S frame per the geometry contract: each lens stored rotated (front 90 CCW, back 90 CW), its image
+    circle (radius W/4) centred on the profile's lens centre to the nearest pixel, clipped at the frame edges."""
     height = width * 9 // 16
     frame = np.zeros((height, width, 3), np.uint8)
     for lens, pat in lens_pattern.items():
         cx, cy, r, _ = theta_geometry(width, lens)
-        side = int(2 * r)
+        side = round(2 * r)
         stored = cv2.rotate(cv2.resize(pat, (side, side)),
                             cv2.ROTATE_90_COUNTERCLOCKWISE if lens == "front" else cv2.ROTATE_90_CLOCKWISE)
         yy, xx = np.mgrid[0:side, 0:side]
-        inside = (xx - side / 2) ** 2 + (yy - side / 2) ** 2 <= r * r
-        x0, y0 = int(cx - r), int(cy - r)
-        region = frame[y0 : y0 + side, x0 : x0 + side]
-        region[inside] = stored[inside]
+        inside = (xx + 0.5 - side / 2) ** 2 + (yy + 0.5 - side / 2) ** 2 <= r * r
+        x0, y0 = round(cx - r), round(cy - r)
+        sx0, sy0, sx1, sy1 = max(x0, 0), max(y0, 0), min(x0 + side, width), min(y0 + side, height)
+        region = frame[sy0:sy1, sx0:sx1]
+        keep = inside[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0]
+        region[keep] = stored[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0][keep]
     return frame
 
 
@@ -78,9 +88,45 @@ def test_crop_theta_s_pattern_lands_upright_through_reduced_jpeg(width: int, red
     assert np.abs(full.astype(int) - out.astype(int)).mean() < 12
 
 
-def test_crop_theta_constants_follow_gonet() -> None:
-    assert theta_geometry(1280, "front") == (320.0, 320.0, 320.0, 275.0)
-    assert theta_geometry(1920, "back") == (1440.0, 480.0, 480.0, 412.0)
+def test_theta_s_front_lens_is_gonets_centre_310_321_and_half_275_scaled_by_width() -> None:
+    # GONet.py / GONet_S.py (NHirose/GONET): xc, yc = 310, 321 and xyoffset = 275 at 1280x720; 1920x1080 is x1.5
+    assert theta_geometry(1280, "front") == (310.0, 321.0, 320.0, 275.0)
+    assert theta_geometry(1920, "front") == (465.0, 481.5, 480.0, 412.5)
+    for name, (w, h), (cx, cy, half) in (("theta-s-1280", (1280, 720), (310.0, 321.0, 275.0)),
+                                         ("theta-s-1920", (1920, 1080), (465.0, 481.5, 412.5))):
+        spec = resolve_crop(name, w, h, lens="front")
+        assert (spec.cx, spec.cy, spec.half, spec.mask_radius, spec.rotate_cw) == (cx, cy, half, half, 90)
+
+
+def test_theta_s_back_lens_mirrors_the_front_about_the_frame_centre_line() -> None:
+    assert theta_geometry(1280, "back") == (970.0, 321.0, 320.0, 275.0)
+    assert theta_geometry(1920, "back") == (1455.0, 481.5, 480.0, 412.5)
+    for name, (w, h) in crop_module.THETA_SIZES.items():
+        front, back = (resolve_crop(name, w, h, lens=lens) for lens in ("front", "back"))
+        assert back.cx == w - front.cx and back.cy == front.cy
+        assert back.half == front.half and back.mask_radius == front.mask_radius
+        assert (front.rotate_cw, back.rotate_cw) == (90, 270)  # stored rotated in opposite directions
+
+
+def test_theta_s_front_crop_is_gonets_own_slice_mask_and_rotation() -> None:
+    """At 1280x720 the crop is GONet's preprocessing: ``img[321-275:321+275, 310-275:310+275]``, black outside the
+    inscribed circle, ``transpose`` + ``flip(1)``, then resized (here with area interpolation, as ingest does)."""
+    rng = np.random.default_rng(3)
+    frame = cv2.GaussianBlur(rng.integers(0, 256, (720, 1280, 3), dtype=np.uint8), (0, 0), 2)
+    xc, yc, r = 310, 321, 275
+    yy, xx = np.mgrid[0:720, 0:1280]
+    outside = (xx + 0.5 - xc) ** 2 + (yy + 0.5 - yc) ** 2 > r * r
+    masked = frame.copy()
+    masked[outside] = 0
+    cut = cv2.flip(cv2.transpose(masked[yc - r:yc + r, xc - r:xc + r]), 1)
+    gonet = cv2.resize(cut, (128, 128), interpolation=cv2.INTER_AREA)
+    ours = resolve_crop("theta-s-1280", 1280, 720, lens="front").apply(frame)
+    assert np.abs(ours.astype(int) - gonet.astype(int)).max() <= 1
+
+
+def test_theta_s_profiles_are_the_shared_geometry_objects() -> None:
+    assert crop_module.THETA_S_PROFILES is schemas.camera.THETA_S_PROFILES
+    assert crop_module.THETA_SIZES == {"theta-s-1280": (1280, 720), "theta-s-1920": (1920, 1080)}
 
 
 def test_crop_auto_detects_theta_and_plain() -> None:
