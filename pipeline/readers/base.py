@@ -60,7 +60,14 @@ class MotionSeries:
     """A motion topic as arrays, sorted by ``log_time_ns``.
 
     ``vx`` is the forward twist (NaN where the message had none); ``x``/``y``/``yaw`` the pose (NaN where
-    absent, e.g. cmd_vel). ``header_stamp_ns`` is 0 where a message had no usable header.
+    absent, e.g. cmd_vel). ``header_stamp_ns`` is 0 where a message had no usable header. Values may be NaN or
+    inf as recorded: the speed stage drops them per field, with a counted warning.
+
+    ``frame_id`` / ``child_frame_id`` are the Odometry's pose frame and twist frame (the first message's; empty
+    for other types and CSVs). ``time_unit`` is the unit a CSV's time column was read in (``s``, ``ms``, ``us``,
+    ``ns``, or ``s+ns`` for a ``sec`` + ``nsec`` pair; empty for messages). ``warnings`` holds what the parser
+    inferred or read past, one line each (e.g. ``odometry CSV time unit: ms (inferred from the median step 20 ms,
+    50 Hz)``), for the ingest to print.
     """
 
     topic: str
@@ -71,6 +78,10 @@ class MotionSeries:
     x: npt.NDArray[np.float64]
     y: npt.NDArray[np.float64]
     yaw: npt.NDArray[np.float64]
+    frame_id: str = ""
+    child_frame_id: str = ""
+    time_unit: str = ""
+    warnings: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return int(self.log_time_ns.shape[0])

@@ -23,7 +23,7 @@ from typing import IO, Any
 from pipeline.errors import SourceError
 from pipeline.readers.base import CAMERA_TYPES, MotionSeries, RawFrame, TopicInfo
 from pipeline.readers.common import describe, explain, guard, ros2_type_name, typestore
-from pipeline.readers.motion import MOTION_TYPES, motion_series, motion_values
+from pipeline.readers.motion import MOTION_TYPES, MotionRow, motion_record, motion_series
 from pipeline.readers.rawmsg import MessageFormatError, parse_camera
 
 
@@ -208,7 +208,7 @@ class McapReader:
         rows = guard(self.path, self._motion(topic), fmt=self.format, what=f"motion topic {topic}")
         return motion_series(topic, msgtype, rows)
 
-    def _motion(self, topic: str) -> Iterator[tuple[int, int, float, float, float, float]]:
+    def _motion(self, topic: str) -> Iterator[MotionRow]:
         for ch, t_ns, data in self._messages(topic):
             ros1 = ch.encoding == "ros1"
             ts = typestore(ros1)
@@ -216,8 +216,7 @@ class McapReader:
                 msg = ts.deserialize_ros1(data, ch.msgtype) if ros1 else ts.deserialize_cdr(data, ch.msgtype)
             except Exception as err:
                 raise explain(self.path, err, fmt=self.format, reading=f"a {ch.msgtype} message") from err
-            stamp, vx, x, y, yaw = motion_values(ch.msgtype, msg)
-            yield t_ns, stamp, vx, x, y, yaw
+            yield (t_ns, *motion_record(ch.msgtype, msg))
 
 
 def fmt_is_default(fmt: str) -> bool:

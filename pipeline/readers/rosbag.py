@@ -30,7 +30,7 @@ import yaml
 from pipeline.errors import SourceError
 from pipeline.readers.base import CAMERA_TYPES, ODOMETRY_TYPES, MotionSeries, RawFrame, TopicInfo
 from pipeline.readers.common import describe, explain, guard, ros2_type_name, typestore
-from pipeline.readers.motion import MOTION_TYPES, motion_series, motion_values
+from pipeline.readers.motion import MOTION_TYPES, MotionRow, motion_record, motion_series
 from pipeline.readers.rawmsg import MessageFormatError, parse_camera
 
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
@@ -201,10 +201,9 @@ class RosbagReader:
         rows = guard(self.path, self._motion(conns), fmt=self.format, what=f"motion topic {topic}")
         return motion_series(topic, msgtype, rows)
 
-    def _motion(self, conns: list[Any]) -> Iterator[tuple[int, int, float, float, float, float]]:
+    def _motion(self, conns: list[Any]) -> Iterator[MotionRow]:
         for conn, t_ns, raw in self._r.messages(connections=conns):
-            stamp, vx, x, y, yaw = motion_values(conn.msgtype, self._r.deserialize(raw, conn.msgtype))
-            yield int(t_ns), stamp, vx, x, y, yaw
+            yield (int(t_ns), *motion_record(conn.msgtype, self._r.deserialize(raw, conn.msgtype)))
 
 
 # --- ROS1 bags without a usable index ---------------------------------------------------------------------
