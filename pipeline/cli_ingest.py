@@ -47,7 +47,12 @@ def register(app: typer.Typer) -> None:
         camera_topic: Annotated[str | None, typer.Option(
             "--camera-topic", help="Camera topic (default: the only Image/CompressedImage topic).")] = None,
         odom_topic: Annotated[str | None, typer.Option(
-            "--odom-topic", help="Motion topic (default: the only Odometry topic, else the only cmd_vel).")] = None,
+            "--odom-topic", help="Motion topic: an Odometry, Twist or TwistStamped topic (default: the only Odometry "
+                                 "topic).")] = None,
+        speed_source: Annotated[str, typer.Option(
+            "--speed-source", help="odometry: label from odometry only; cmd_vel: a log without odometry labels from "
+                                   "its cmd_vel topic (commanded speed: a robot pushing against a wall gets GO "
+                                   "labels).")] = "odometry",
         odometry: Annotated[Path | None, typer.Option(
             "--odometry", help="Odometry for a single video: a CSV or a bag holding odometry.")] = None,
         odometry_columns: Annotated[str | None, typer.Option(
@@ -93,7 +98,7 @@ def register(app: typer.Typer) -> None:
             camera_topic=camera_topic, odom_topic=odom_topic, fps=fps, camera=camera, lens=lens,
             lens_center=_parse_center(lens_center), lens_radius=lens_radius, rotate=rotate, image_size=image_size,
             v_th=v_th, past=past, future=future, max_odom_gap_s=max_odom_gap, building=building, workers=workers,
-            preview=preview, dry_run=dry_run,
+            preview=preview, dry_run=dry_run, speed_source=speed_source,
         )
         results = ingest_paths(
             sources, dataset, params, odometry=odometry, odometry_columns=odometry_columns,

@@ -2,8 +2,14 @@
 
 The JSON shape is contracts.md's ``status --json``::
 
-    {"dataset": DIR, "buildings": {NAME: {"frames": n, "auto_positive": n, "recordings": n, "hand_labelled": n}},
+    {"dataset": DIR, "buildings": {NAME: {"frames": n, "auto_positive": n, "recordings": n, "hand_labelled": n,
+                                          "cmd_vel_recordings": n, "cmd_vel_frames": n}},
      "splits": {"train": {...}, "test": {...}}, "split": {...} | null}
+
+``cmd_vel_recordings``/``cmd_vel_frames`` count the recordings (and their unflipped frames) whose speed, and so
+whose auto-labels, come from commanded speed (``frames.speed_source`` ``cmd_vel``: ``--speed-source cmd_vel`` or
+``--odom-topic`` naming a Twist topic), not from odometry; the table says so under the buildings, since a robot
+pushing against a wall gets GO labels from its commands.
 
 ``splits`` is empty before `gonogo-data split`. Per split: ``frames``, ``auto_positive``, ``positives_selected``
 (the positives the set would hold now), ``hand_go``, ``hand_no_go``, ``unsure`` (the primary annotator's current
@@ -26,6 +32,7 @@ from rich.table import Table
 from pipeline.agreement import agreement
 from pipeline.errors import SplitError
 from pipeline.labels import LabelStore
+from pipeline.manifest import read_frames
 from pipeline.sets import select_set
 from pipeline.split import check_split_current, load_split, read_queue_ids, unflipped_frames
 from schemas.layout import DatasetLayout
@@ -48,15 +55,30 @@ def _building_stats(frames: pa.Table, labelled: set[str]) -> dict[str, dict[str,
     return out
 
 
+def _cmd_vel_stats(layout: DatasetLayout) -> dict[str, tuple[int, int]]:
+    """Building -> (recordings, unflipped frames) labelled from commanded speed (``speed_source`` ``cmd_vel``)."""
+    frames = read_frames(layout, columns=["recording_id", "building", "flipped", "speed_source"])
+    frames = frames.filter(pc.and_(pc.invert(frames.column("flipped")),
+                                   pc.fill_null(pc.equal(frames.column("speed_source"), "cmd_vel"), False)))
+    recs: dict[str, set[str]] = {}
+    n_frames: Counter[str] = Counter()
+    for b, r in zip(frames.column("building").to_pylist(), frames.column("recording_id").to_pylist(), strict=True):
+        recs.setdefault(b, set()).add(r)
+        n_frames[b] += 1
+    return {b: (len(recs[b]), n_frames[b]) for b in recs}
+
+
 def dataset_status(layout: DatasetLayout) -> dict[str, object]:
     """The status of a dataset, as the ``status --json`` dictionary (see the module docstring)."""
     frames = unflipped_frames(layout)
     store = LabelStore(layout.labels_db) if layout.labels_db.exists() else None
     events = store.events() if store else []
     current = store.current() if store else []
-    status: dict[str, object] = {"dataset": str(layout.root),
-                                 "buildings": _building_stats(frames, {e.frame_id for e in current}),
-                                 "splits": {}, "split": None}
+    buildings = _building_stats(frames, {e.frame_id for e in current})
+    cmd_vel = _cmd_vel_stats(layout)
+    for name, stats in buildings.items():
+        stats["cmd_vel_recordings"], stats["cmd_vel_frames"] = cmd_vel.get(name, (0, 0))
+    status: dict[str, object] = {"dataset": str(layout.root), "buildings": buildings, "splits": {}, "split": None}
     if not layout.split_json.exists():
         return status
     info = load_split(layout)
@@ -114,6 +136,16 @@ def dataset_status(layout: DatasetLayout) -> dict[str, object]:
     return status
 
 
+def cmd_vel_line(buildings: dict[str, dict[str, int]]) -> str:
+    """The note under the buildings table when some recordings label from commanded speed (cmd_vel)."""
+    n = sum(b["cmd_vel_recordings"] for b in buildings.values())
+    frames = sum(b["cmd_vel_frames"] for b in buildings.values())
+    where = ", ".join(f"{name} ({b['cmd_vel_recordings']})" for name, b in buildings.items())
+    return (f"[bold yellow]{n} recording{'s' if n != 1 else ''} label{'' if n != 1 else 's'} from commanded speed "
+            f"(cmd_vel)[/], not odometry: {frames:,} frames in {where}; a robot pushing against a wall gets GO "
+            "labels from its commands")
+
+
 def render_status(status: dict[str, object]) -> Group:
     """Rich tables of a :func:`dataset_status` dictionary."""
     buildings = status["buildings"]
@@ -130,6 +162,9 @@ def render_status(status: dict[str, object]) -> Group:
         bt.add_row(name, split_of.get(name, "-"), str(b["recordings"]), str(b["frames"]), str(b["auto_positive"]),
                    str(b["hand_labelled"]))
     parts: list[object] = [bt]
+    cmd_vel = {name: b for name, b in buildings.items() if b.get("cmd_vel_recordings")}
+    if cmd_vel:
+        parts.append(cmd_vel_line(cmd_vel))
     splits = status["splits"]
     assert isinstance(splits, dict)
     if not splits:

@@ -44,7 +44,7 @@ from pipeline.ingest.crop import PROFILES, CropSpec, resolve_crop
 from pipeline.ingest.sampling import GridSampler, Sampled
 from pipeline.ingest.speed import build_track, motion_at
 from pipeline.ingest.timebase import PREFIX_FRAMES, CameraClock, TimeBase, decide_time_base, motion_times
-from pipeline.ingest.topics import TopicChoice, choose_topics
+from pipeline.ingest.topics import SPEED_SOURCES, TopicChoice, choose_topics
 from pipeline.manifest import read_recordings, write_frames_part, write_recordings
 from pipeline.readers.base import CSV_ODOMETRY_TYPE, MotionSeries, RawFrame
 from pipeline.readers.decode import decode_frame
@@ -84,6 +84,7 @@ class IngestParams:
     workers: int = 2
     preview: bool = True
     dry_run: bool = False
+    speed_source: str = "odometry"  # or cmd_vel: allowed where a log has no odometry (keyed by motion_topic)
 
     def validate(self) -> None:
         """Raise :class:`IngestError` for an option out of range."""
@@ -97,6 +98,8 @@ class IngestParams:
             (self.past >= 0 and self.future >= 0, "--past/--future", "must be >= 0", "use e.g. --past 5 --future 3"),
             (self.max_odom_gap_s > 0, "--max-odom-gap", f"{self.max_odom_gap_s:g} is not positive", "use e.g. 0.5"),
             (1 <= self.workers <= 64, "--workers", f"{self.workers} is out of range", "use 1 to 64"),
+            (self.speed_source in SPEED_SOURCES, "--speed-source", f"{self.speed_source!r} is not odometry or cmd_vel",
+             "pass --speed-source odometry or --speed-source cmd_vel"),
             (self.rotate in (None, 0, 90, 180, 270), "--rotate", f"{self.rotate} is not 0, 90, 180 or 270",
              "pass a multiple of 90"),
             (self.lens_radius is None or self.lens_radius > 0, "--lens-radius", f"{self.lens_radius} is not positive",
@@ -109,7 +112,7 @@ class IngestParams:
     def output_key(self) -> dict[str, Any]:
         """The parameters recorded with a recording (everything but ``workers``/``preview``)."""
         d = dataclasses.asdict(self)
-        for k in ("workers", "preview", "dry_run"):
+        for k in ("workers", "preview", "dry_run", "speed_source"):
             d.pop(k)
         d["lens_center"] = list(self.lens_center) if self.lens_center else None
         return d
@@ -349,7 +352,7 @@ class _RecordingIngest:
         rid = identity.recording_id
         building = p.building or default_building(self.path)
         with open_source(self.spec) as reader:
-            choice = choose_topics(self.path, reader.topics(), p.camera_topic, p.odom_topic)
+            choice = choose_topics(self.path, reader.topics(), p.camera_topic, p.odom_topic, p.speed_source)
             key = {**p.output_key(), "building": building, "camera_topic": choice.camera.topic,
                    "motion_topic": choice.motion.topic, "source": _spec_key(self.spec)}
             params_json = json.dumps(key, sort_keys=True, default=_json_default)

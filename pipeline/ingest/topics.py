@@ -2,9 +2,12 @@
 
 - Camera: the one ``sensor_msgs/Image`` or ``CompressedImage`` topic with messages; ``--camera-topic`` chooses
   among several (more than one is an error listing them).
-- Motion: the one ``nav_msgs/Odometry`` topic (twist, else pose differences); only when there is none, the one
-  ``geometry_msgs/Twist``/``TwistStamped`` topic (cmd_vel), recorded as ``cmd_vel``. ``--odom-topic`` chooses
-  any of these.
+- Motion: the one ``nav_msgs/Odometry`` topic (twist, else pose differences). ``--odom-topic`` chooses any
+  Odometry, ``geometry_msgs/Twist`` or ``TwistStamped`` topic: naming a cmd_vel topic is the user's choice.
+- cmd_vel as a fallback only on request: a log without odometry is refused by default (the error names its
+  cmd_vel topics), because commanded speed is not motion (a robot pushing against a wall gets GO labels from its
+  commands). ``--speed-source cmd_vel`` (``speed_source="cmd_vel"``) lets a log without odometry use its one
+  Twist/TwistStamped topic; logs with odometry still use it. Frames labelled so have ``speed_source`` ``cmd_vel``.
 """
 
 from __future__ import annotations
@@ -46,12 +49,24 @@ def _pick(where: object, topics: list[TopicInfo], types: tuple[str, ...], wanted
     return cands[0] if cands else None
 
 
+#: ``--speed-source`` values: ``odometry`` (default: odometry only) and ``cmd_vel`` (cmd_vel where a log has none).
+SPEED_SOURCES = ("odometry", "cmd_vel")
+
+
 def choose_topics(where: object, topics: list[TopicInfo], camera_topic: str | None = None,
-                  odom_topic: str | None = None) -> TopicChoice:
+                  odom_topic: str | None = None, speed_source: str = "odometry") -> TopicChoice:
     """Choose the camera and motion topics.
 
+    Args:
+        where: The source named in errors.
+        topics: The log's topics.
+        camera_topic: ``--camera-topic`` (``None``: by type).
+        odom_topic: ``--odom-topic`` (``None``: by type); any Odometry, Twist or TwistStamped topic.
+        speed_source: ``odometry``, or ``cmd_vel`` to fall back to a cmd_vel topic when there is no odometry.
+
     Raises:
-        SourceError: a topic is missing, empty, of the wrong type, or ambiguous (the candidates are listed).
+        SourceError: a topic is missing, empty, of the wrong type, or ambiguous (the candidates are listed); a log
+            has only cmd_vel and ``speed_source`` is ``odometry``.
     """
     camera = _pick(where, topics, CAMERA_TYPES, camera_topic, "camera", "--camera-topic")
     if camera is None:
@@ -60,8 +75,16 @@ def choose_topics(where: object, topics: list[TopicInfo], camera_topic: str | No
                           "record a camera topic, or pass the right file")
     motion = _pick(where, topics, ODOMETRY_TYPES + CMD_VEL_TYPES if odom_topic else ODOMETRY_TYPES,
                    odom_topic, "odometry", "--odom-topic")
-    if motion is None:
-        motion = _pick(where, topics, CMD_VEL_TYPES, None, "cmd_vel", "--odom-topic")
+    if motion is not None:
+        return TopicChoice(camera, motion)
+    commands = [t for t in topics if t.msgtype in CMD_VEL_TYPES and t.count > 0]
+    if commands and speed_source != "cmd_vel":
+        names = ", ".join(t.topic for t in commands)
+        raise SourceError(where, "no odometry topic",
+                          f"this log has cmd_vel topic{'s' if len(commands) > 1 else ''} {names}: pass "
+                          "--speed-source cmd_vel to label from commanded speed (a robot pushing against a wall gets "
+                          "GO labels from its commands) or --odom-topic")
+    motion = _pick(where, topics, CMD_VEL_TYPES, None, "cmd_vel", "--odom-topic")
     if motion is None:
         raise SourceError(where, "no motion topic (nav_msgs/Odometry, or geometry_msgs/Twist as cmd_vel)",
                           "record odometry, or give a video its odometry with --odometry")

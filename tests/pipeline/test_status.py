@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from rich.console import Console
@@ -27,7 +28,8 @@ def _text(status: dict[str, object]) -> str:
 
 def test_dataset_status_before_split_has_buildings_only(ds: FactoryDataset) -> None:
     status = dataset_status(ds.layout)
-    assert status["buildings"] == {b: {"frames": 60, "auto_positive": 12, "recordings": 1, "hand_labelled": 0}
+    assert status["buildings"] == {b: {"frames": 60, "auto_positive": 12, "recordings": 1, "hand_labelled": 0,
+                                       "cmd_vel_recordings": 0, "cmd_vel_frames": 0}
                                    for b in ("alpha", "beta", "gamma")}
     assert status["splits"] == {} and status["split"] is None
     json.dumps(status)
@@ -75,3 +77,31 @@ def test_dataset_status_flags_a_stale_split(ds: FactoryDataset) -> None:
     status = dataset_status(ds.layout)
     assert "changed since the split" in status["split"]["stale"]  # type: ignore[index]
     assert "split is stale" in _text(status)
+
+
+def test_status_says_which_recordings_label_from_commanded_speed(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from pipeline.cli import app
+    from tests.logfixtures import write_log
+
+    for building, name, odom, n in (("alpha", "cmd_a.bag", False, 40), ("alpha", "odom.bag", True, 40),
+                                    ("beta", "cmd_b.bag", False, 45)):  # three logs of different content
+        write_log(tmp_path / "logs" / building / name, "rosbag1", n_frames=n, width=160, height=120,
+                  with_odom=odom)
+    runner = CliRunner(env={"COLUMNS": "200"})
+    res = runner.invoke(app, ["ingest", str(tmp_path / "logs"), "--dataset", str(tmp_path / "ds"),
+                              "--speed-source", "cmd_vel"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["status", "--dataset", str(tmp_path / "ds"), "--json"])
+    assert res.exit_code == 0, res.output
+    buildings = json.loads(res.stdout)["buildings"]
+    assert buildings["alpha"]["recordings"] == 2 and buildings["alpha"]["cmd_vel_recordings"] == 1
+    assert buildings["beta"]["cmd_vel_recordings"] == 1
+    assert 0 < buildings["beta"]["cmd_vel_frames"] <= buildings["beta"]["frames"]
+    res = runner.invoke(app, ["status", "--dataset", str(tmp_path / "ds")])
+    assert res.exit_code == 0, res.output
+    text = " ".join(res.stdout.split())
+    frames = buildings["alpha"]["cmd_vel_frames"] + buildings["beta"]["cmd_vel_frames"]
+    assert (f"2 recordings label from commanded speed (cmd_vel), not odometry: {frames:,} frames in alpha (1), "
+            "beta (1); a robot pushing against a wall gets GO labels from its commands") in text

@@ -256,7 +256,7 @@ def test_ingest_header_clock_far_from_log_clock_uses_log_time(tmp_path: Path) ->
 
 def test_ingest_cmd_vel_is_only_a_fallback(tmp_path: Path) -> None:
     truth = write_log(tmp_path / "b" / "cmd.bag", "rosbag1", n_frames=40, width=160, height=120, with_odom=False)
-    res = run_ingest(tmp_path / "b" / "cmd.bag", "--dataset", tmp_path / "ds")
+    res = run_ingest(tmp_path / "b" / "cmd.bag", "--dataset", tmp_path / "ds", "--speed-source", "cmd_vel")
     assert res.exit_code == 0, res.output
     rows = check_recording(tmp_path / "ds", truth, speed_source="cmd_vel", levels=False)
     assert all(np.isnan(r["x_m"]) for r in rows)
