@@ -20,7 +20,7 @@ def _error_lines(stderr: str) -> list[str]:
 def test_ingest_bad_sources_fail_alone(tmp_path: Path) -> None:
     good = write_log(tmp_path / "alpha" / "good.bag", "rosbag1", n_frames=30, width=160, height=120)
     cut = write_log(tmp_path / "alpha" / "cut.bag", "rosbag1", n_frames=30, width=160, height=120)
-    truncate(cut.path, 0.5)
+    truncate(cut.path, 0.02)  # inside its 4,109-byte bag header: nothing to salvage (a later cut is salvaged)
     nocam = write_log(tmp_path / "alpha" / "nocam.bag", "rosbag1", n_frames=30, width=160, height=120,
                       with_camera=False)
     nomotion = write_log(tmp_path / "alpha" / "nomotion.mcap", "mcap", n_frames=30, width=160, height=120,
@@ -34,6 +34,7 @@ def test_ingest_bad_sources_fail_alone(tmp_path: Path) -> None:
     by_file = {name: [e for e in errors if name in e] for name in
                ("cut.bag", "nocam.bag", "nomotion.mcap", "garbage.bag", "missing.bag")}
     assert all(len(v) == 1 for v in by_file.values()), by_file
+    assert "the file ends inside its ROS1 bag header" in by_file["cut.bag"][0]
     assert "no camera topic" in by_file["nocam.bag"][0]
     assert "no motion topic" in by_file["nomotion.mcap"][0]
     assert "does not exist" in by_file["missing.bag"][0]
