@@ -1,19 +1,28 @@
 """`gonogo-data ingest`: robot logs -> sampled, cropped, auto-labelled frames in a dataset.
 
-A thin layer: parse the options, call :func:`pipeline.ingest.engine.ingest_paths`, print one summary line per
-source and exit 1 if any source failed (every other source is still ingested).
+A thin layer: parse the options, call :func:`pipeline.ingest.engine.ingest_paths`, print one line per source,
+then one ``summary:`` line for the whole call (see :func:`summary_line`), and exit 1 if any source failed (every
+other source is still ingested).
 """
 
 from __future__ import annotations
 
 import sys
+from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from clikit import error_line, handle_errors
 from pipeline.errors import IngestError
+
+if TYPE_CHECKING:
+    from pipeline.ingest.engine import SourceResult
+
+#: The order of the statuses in the summary line.
+STATUSES = ("ingested", "relabelled", "would ingest", "would relabel", "up to date", "failed")
 
 
 def _parse_center(value: str | None) -> tuple[float, float] | None:
@@ -27,6 +36,25 @@ def _parse_center(value: str | None) -> tuple[float, float] | None:
     except ValueError as err:
         raise IngestError("--lens-center", f"{value!r} is not 'x,y' in pixels", "pass e.g. --lens-center 640,640") \
             from err
+
+
+def summary_line(results: Sequence[SourceResult]) -> str:
+    """One line for the whole call: recordings per status, then frames and positives.
+
+    Frames and positives count every recording the call covered (up to date ones included), unflipped; a dry run
+    gives its frame estimate ("about"). Statuses without a recording are left out, e.g.
+    ``summary: 3 ingested, 1 up to date, 1 failed; 1,234 frames, 456 positive``.
+    """
+    counts = Counter(r.status for r in results)
+    parts = [f"{counts[s]} {s}" for s in STATUSES if counts[s]]
+    parts += [f"{n} {s}" for s, n in sorted(counts.items()) if s not in STATUSES]
+    ok = [r for r in results if r.ok]
+    frames = sum(r.frames for r in ok)
+    if any(r.status.startswith("would") for r in ok):
+        tail = f"about {frames:,} frames"
+    else:
+        tail = f"{frames:,} frames, {sum(r.positives for r in ok):,} positive"
+    return f"summary: {', '.join(parts) or 'no recording'}; {tail}"
 
 
 def _warning_line(message: str) -> None:
@@ -107,5 +135,6 @@ def register(app: typer.Typer) -> None:
         for res in results:
             if res.ok:
                 typer.echo(res.summary())
+        typer.echo(summary_line(results))
         if any(not r.ok for r in results) or not results:
             raise typer.Exit(code=1)
