@@ -49,7 +49,7 @@ FRAMES = TableSchema(
 
 RECORDINGS = TableSchema(
     name="recordings",
-    version=2,
+    version=3,
     path="recordings.parquet",
     description="One row per ingested source recording, with the parameters used to ingest it.",
     columns=(
@@ -72,7 +72,13 @@ RECORDINGS = TableSchema(
         Column("camera_profile", pa.string(), "crop profile (theta-s-1280, theta-s-1920, dual-fisheye, plain)"),
         Column("lens", pa.string(), "lens cropped", allowed=LENSES),
         Column("image_size", pa.int32(), "side of the square output images", unit="px"),
-        Column("fps", pa.float64(), "sampling rate", unit="Hz"),
+        Column("fps", pa.float64(), "target sampling rate (--fps)", unit="Hz"),
+        Column("camera_hz", pa.float64(), "the camera's own rate, fitted to its stamps; null before version 3",
+               unit="Hz", nullable=True),
+        Column("sample_hz", pa.float64(), "rate of the sampled sequence (the camera's own when it is slower than "
+               "1.5 x fps); null before version 3", unit="Hz", nullable=True),
+        Column("sampling_mode", pa.string(), "native (every camera frame a sample) or grid (down to fps); null "
+               "before version 3", nullable=True),
         Column("v_th", pa.float64(), "Algorithm 1 speed threshold", unit="m/s"),
         Column("past", pa.int32(), "Algorithm 1 frames before"),
         Column("future", pa.int32(), "Algorithm 1 frames after"),

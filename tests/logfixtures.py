@@ -124,6 +124,7 @@ def write_log(
     odom_lag_ns: int = 4_000_000,
     odom_lead_s: float = 0.5,
     jitter_s: float = 0.0,
+    first_frame_offset_s: float = 0.0,
     drop: Sequence[int] = (),
     zero_stamps: bool = False,
     with_camera: bool = True,
@@ -152,6 +153,7 @@ def write_log(
         odom_lag_ns: Odometry log time minus header stamp.
         odom_lead_s: Odometry starts this long before the first frame and ends this long after the last.
         jitter_s: Uniform jitter (+-) of camera stamps (not for video).
+        first_frame_offset_s: Added to the first frame's stamp only (a first frame off its slot; not for video).
         drop: Indices on the fps grid that are not written (dropped frames).
         zero_stamps: Write camera header stamps as 0 (the truth still holds the true times).
         with_camera: Write camera frames.
@@ -168,6 +170,8 @@ def write_log(
     grid = np.arange(n_frames)
     keep = np.array([i for i in grid if i not in set(drop)], np.int64)
     offsets = rng.uniform(-jitter_s, jitter_s, n_frames) if (jitter_s > 0 and fmt != "video") else np.zeros(n_frames)
+    if fmt != "video":
+        offsets[0] += first_frame_offset_s
     frame_t_s = grid / fps + offsets
     frame_stamp = t0_ns + np.rint(frame_t_s * 1e9).astype(np.int64)
     if fmt == "video":

@@ -58,3 +58,31 @@ def auto_labels(
     idx = np.nonzero(inside)[0]
     out[idx] = (csum[hi[idx] + 1] - csum[lo[idx]]) == past + future + 1
     return out
+
+
+def gap_broken(
+    slots: npt.ArrayLike, speeds: npt.ArrayLike, *, v_th: float, past: int, future: int, n_slots: int | None = None,
+) -> int:
+    """How many frames are not positive only because their window holds a sampling gap.
+
+    Those windows lie inside the recording and every frame present in them is fast; a gap (a slot without a
+    frame) is all that keeps them from Algorithm 1's GO. Same arguments as :func:`auto_labels`.
+    """
+    s = np.asarray(slots, dtype=np.int64)
+    v = np.asarray(speeds, dtype=np.float64)
+    if s.size == 0:
+        return 0
+    total = int(s[-1]) + 1 if n_slots is None else int(n_slots)
+    present = np.zeros(total, dtype=bool)
+    slow = np.zeros(total, dtype=bool)
+    present[s] = True
+    with np.errstate(invalid="ignore"):
+        slow[s] = ~(np.isfinite(v) & (v > v_th))
+    c_present = np.concatenate(([0], np.cumsum(present, dtype=np.int64)))
+    c_slow = np.concatenate(([0], np.cumsum(slow, dtype=np.int64)))
+    lo, hi = s - past, s + future
+    inside = (lo >= 0) & (hi <= total - 1)
+    idx = np.nonzero(inside)[0]
+    n_present = c_present[hi[idx] + 1] - c_present[lo[idx]]
+    n_slow = c_slow[hi[idx] + 1] - c_slow[lo[idx]]
+    return int(((n_present < past + future + 1) & (n_slow == 0)).sum())

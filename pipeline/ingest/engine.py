@@ -39,9 +39,9 @@ from pipeline import __version__
 from pipeline.dataset import dataset_lock, open_dataset
 from pipeline.errors import IngestError, SourceError
 from pipeline.images import encode_png
-from pipeline.ingest.algorithm1 import POSITIVE, UNLABELED, auto_labels
+from pipeline.ingest.algorithm1 import POSITIVE, UNLABELED, auto_labels, gap_broken
 from pipeline.ingest.crop import PROFILES, CropSpec, resolve_crop
-from pipeline.ingest.sampling import GridSampler, Sampled
+from pipeline.ingest.sampling import REORDER_FRAMES, SAMPLING_VERSION, RateSampler, Sampled, SamplingReport
 from pipeline.ingest.speed import build_track, motion_at
 from pipeline.ingest.timebase import PREFIX_FRAMES, CameraClock, TimeBase, decide_time_base, motion_times
 from pipeline.ingest.topics import SPEED_SOURCES, TopicChoice, choose_topics
@@ -58,6 +58,10 @@ from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES, RECORDINGS
 
 Report = Callable[[str], None]
+
+#: Version of the ingest's output for equal inputs and parameters: recorded in every recording's ``params``, so a
+#: code change that alters what an ingest writes (e.g. the sampling) makes existing recordings out of date.
+ALGORITHM_VERSION = 2 * 1000 + SAMPLING_VERSION
 
 #: Parameters whose change only relabels a recording (speed, pose and Algorithm 1 on the frames it has).
 LABEL_KEYS = frozenset({"v_th", "past", "future", "max_odom_gap_s", "building"})
@@ -251,11 +255,11 @@ class _RecordingIngest:
     # -- the camera stream ------------------------------------------------------------------------------
 
     def _stream(self, reader: Any, choice: TopicChoice, rid: str, video: bool) -> tuple[
-            list[_Sample], CameraClock, CropSpec | None, int, int, int]:
+            list[_Sample], CameraClock, CropSpec | None, int, int, int, SamplingReport]:
         p = self.params
         task = self.progress.add_task(f"{self.path.parent.name}/{self.path.name}", total=choice.camera.count or None,
                                       info="")
-        sampler: GridSampler[RawFrame] = GridSampler(p.fps)
+        sampler: RateSampler[RawFrame] = RateSampler(p.fps)
         samples: list[_Sample] = []
         inflight: deque[tuple[_Sample, Future[bool]]] = deque()
         crop: CropSpec | None = None
@@ -295,11 +299,11 @@ class _RecordingIngest:
             nonlocal first_stamp, last_stamp
             assert clock is not None
             stamp = clock.stamp(raw.log_time_ns, raw.header_stamp_ns)
-            if sampler.t0 is None:
+            if sampler.frames == 0:
                 first_stamp = stamp
+            first_stamp = min(first_stamp, stamp)
             last_stamp = max(last_stamp, stamp)
-            chosen = sampler.push(stamp, raw)
-            if chosen is not None:
+            for chosen in sampler.push(stamp, raw):
                 submit(pool, chosen)
 
         with ThreadPoolExecutor(max_workers=p.workers, thread_name_prefix="gonogo-decode") as pool:
@@ -324,18 +328,34 @@ class _RecordingIngest:
                     clock = self._clock(prefix, video)
                     for f in prefix:
                         feed(pool, f)
-                last = sampler.finish()
-                if last is not None:
+                for last in sampler.finish():
                     submit(pool, last)
                 drain(0)
             finally:
                 for _, fut in inflight:
                     fut.cancel()
         self.progress.update(task, completed=n_msgs, total=n_msgs, info=f"{len(samples)} frames")
-        if sampler.late:
-            self.warn(f"{sampler.late} camera messages arrived out of order on the {clock.base.kind} clock "
-                      "and were skipped")
-        return samples, clock, crop, n_msgs, first_stamp, last_stamp
+        report = sampler.report()
+        if report.late:
+            self.warn(f"{report.late} camera messages arrived more than {REORDER_FRAMES} frames out of order on the "
+                      f"{clock.base.kind} clock and were skipped")
+        if report.duplicates:
+            self.warn(f"{report.duplicates} camera messages fell on the instant of another (the camera runs at "
+                      f"{report.camera_hz:.2f} Hz); the one nearer the instant was kept")
+        return samples, clock, crop, n_msgs, first_stamp, last_stamp, report
+
+    def _note_sampling(self, r: SamplingReport, n_slots: int, n_samples: int) -> None:
+        """Say how the camera was sampled when it is not plain (a slow camera, dropped frames)."""
+        p = self.params
+        window_s = (p.past + p.future + 1) / r.sample_hz if r.sample_hz > 0 else float("nan")
+        if r.mode == "native" and r.camera_hz < p.fps * 0.99:
+            self.warn(f"the camera runs at {r.camera_hz:.2f} Hz, below --fps {p.fps:g}: every camera frame is a "
+                      f"sample ({r.sample_hz:.2f} Hz), so Algorithm 1's window of {p.past + p.future + 1} samples "
+                      f"lasts {window_s:.1f} s")
+        gaps = n_slots - n_samples
+        if n_slots >= 10 and gaps > 0.02 * n_slots:
+            self.warn(f"{gaps} of {n_slots} samples have no camera frame ({r.missing_camera_frames} camera frames "
+                      f"missing at {r.camera_hz:.2f} Hz): sampling gaps, never inside a positive window")
 
     @staticmethod
     def _clock(prefix: Sequence[RawFrame], video: bool) -> CameraClock:
@@ -354,7 +374,8 @@ class _RecordingIngest:
         with open_source(self.spec) as reader:
             choice = choose_topics(self.path, reader.topics(), p.camera_topic, p.odom_topic, p.speed_source)
             key = {**p.output_key(), "building": building, "camera_topic": choice.camera.topic,
-                   "motion_topic": choice.motion.topic, "source": _spec_key(self.spec)}
+                   "motion_topic": choice.motion.topic, "source": _spec_key(self.spec),
+                   "algorithm": ALGORITHM_VERSION}
             params_json = json.dumps(key, sort_keys=True, default=_json_default)
             current = self._up_to_date(rid, params_json)
             if current is not None:
@@ -369,7 +390,7 @@ class _RecordingIngest:
                 return self._plan(reader, choice, rid, building, motion, relabel_row is not None, video)
             if relabel_row is not None:
                 return self._relabel(rid, relabel_row, motion, choice, building, params_json, video, started)
-            samples, clock, crop, n_msgs, t_first, t_last = self._stream(reader, choice, rid, video)
+            samples, clock, crop, n_msgs, t_first, t_last, sampling = self._stream(reader, choice, rid, video)
             for w in getattr(reader, "warnings", []):
                 self.warn(str(w).removeprefix(f"{self.path}: "))
         if crop is None:
@@ -382,13 +403,8 @@ class _RecordingIngest:
         if clock.repaired:
             self.warn(f"{clock.repaired} camera header stamps were zero or jumped; those frames use log time "
                       "minus the header offset")
-        n_slots = int((t_last - t_first) / 1e9 * p.fps + 0.5) + 1 if samples else 0  # as _relabel computes it
-        if n_slots >= 10 and len(samples) < 0.8 * n_slots:
-            rate = (n_msgs - 1) / ((t_last - t_first) / 1e9) if t_last > t_first else 0.0
-            hint = (f"; --fps {p.fps:g} is above the camera's {rate:.1f} Hz" if rate < p.fps * 1.5 else
-                    "; the camera dropped frames or paused")
-            self.warn(f"{n_slots - len(samples)} of {n_slots} grid instants have no camera frame within half a "
-                      f"period (sampling gaps, never inside a positive window){hint}")
+        n_slots = samples[-1].slot + 1 if samples else 0
+        self._note_sampling(sampling, n_slots, len(samples))
         good = [s for s in samples if s.ok]
         offset_s = clock.header_log_offset_s()
         base = clock.base
@@ -406,7 +422,8 @@ class _RecordingIngest:
             "motion_topic": choice.motion.topic, "motion_type": choice.motion.msgtype,
             "camera_messages": n_msgs, "motion_messages": len(motion), "duration_s": (t_last - t_first) / 1e9,
             "time_base": base.kind, "header_log_offset_s": offset_s, "camera_profile": crop.profile,
-            "lens": crop.lens, "image_size": p.image_size, "fps": p.fps, "v_th": p.v_th, "past": p.past,
+            "lens": crop.lens, "image_size": p.image_size, "fps": p.fps, "camera_hz": sampling.camera_hz,
+            "sample_hz": sampling.sample_hz, "sampling_mode": sampling.mode, "v_th": p.v_th, "past": p.past,
             "future": p.future, "building": building, "frames": len(good), "auto_positive": positives,
             "ingested_at": datetime.now(UTC).isoformat(timespec="seconds"), "tool_version": __version__,
             "params": params_json,
@@ -475,7 +492,7 @@ class _RecordingIngest:
                 for r in unflipped]
         offset = float(row["header_log_offset_s"])
         base = TimeBase(str(row["time_base"]), round(offset * 1e9) if np.isfinite(offset) else 0)
-        n_slots = int(float(row["duration_s"]) * float(row["fps"]) + 0.5) + 1
+        n_slots = max((s.slot for s in good), default=-1) + 1
         lens = unflipped[0]["lens"] if unflipped else str(row["lens"])
         table, positives, source = self._frames_table(rid, building, good, n_slots, motion, base, lens)
         write_frames_part(self.layout, rid, table)
@@ -503,6 +520,10 @@ class _RecordingIngest:
         fm = motion_at(track, stamps)
         slots = np.array([s.slot for s in good], np.int64)
         pos = auto_labels(slots, fm.speed, v_th=p.v_th, past=p.past, future=p.future, n_slots=n_slots)
+        broken = gap_broken(slots, fm.speed, v_th=p.v_th, past=p.past, future=p.future, n_slots=n_slots)
+        if broken:
+            self.warn(f"{broken} frames whose Algorithm 1 window is all fast stay unlabeled because the window "
+                      "holds a sampling gap (a sample without a camera frame: dropped or undecodable frames)")
         n = len(good)
         cols: dict[str, list[Any]] = {name: [] for name in FRAMES.names}
         for k, s in enumerate(good):

@@ -15,16 +15,25 @@ from tests.pipeline.ingest.test_crop import _assert_upright, theta_frame, uprigh
 S = 1_000_000_000
 
 
-def expected_choice(stamps: np.ndarray, fps: float = 3.0) -> dict[int, int]:
-    """Slot -> index of the frame nearest each grid instant (within half a period): the sampling contract."""
-    period = S / fps
-    t0 = int(stamps[0])
-    slots = np.floor((stamps - t0) / period + 0.5).astype(int)
+def expected_choice(truth: FixtureTruth, fps: float = 3.0) -> dict[int, int]:
+    """Sample -> position (among the written frames) of the frame the sampling contract picks.
+
+    The camera's own index of each written frame is its place on the fixture's grid (drops leave holes). With
+    ``r = camera fps / fps`` below 1.5 every index is a sample; otherwise sample ``k`` is the written index
+    nearest to ``k r`` within half a sample period (data/README.md, "Sampling").
+    """
+    dropped = set(truth.dropped)
+    grid = [i for i in range(truth.n_frames + len(dropped)) if i not in dropped]
+    r = truth.fps / fps
+    if r < 1.5:
+        return {i - grid[0]: pos for pos, i in enumerate(grid)}
     out: dict[int, int] = {}
-    for i, (t, k) in enumerate(zip(stamps, slots, strict=True)):
-        d = abs(t - (t0 + k * period))
-        if k not in out or d < abs(stamps[out[k]] - (t0 + k * period)):
-            out[k] = i
+    best: dict[int, float] = {}
+    for pos, i in enumerate(grid):
+        k = int(np.floor(i / r + 0.5))
+        d = abs(i / r - k)
+        if k not in out or d < best[k]:
+            out[k], best[k] = pos, d
     return out
 
 
@@ -35,7 +44,7 @@ def check_recording(dataset: Path, truth, *, time_base: str = "header", speed_so
     twins = frames_of(dataset, flipped=True)
     (rec,) = recordings_of(dataset)
     stamps = truth.frame_stamp_ns if time_base != "log" else truth.frame_log_ns
-    choice = expected_choice(stamps)
+    choice = expected_choice(truth)
     assert [r["sample_index"] for r in rows] == sorted(choice)
     assert [r["stamp_ns"] for r in rows] == [int(stamps[choice[k]]) for k in sorted(choice)]
     assert rec["time_base"] == time_base and rec["frames"] == len(rows) == len(twins)
@@ -127,7 +136,7 @@ def test_ingest_video_with_explicit_odometry_and_time_offset(tmp_path: Path) -> 
     rows = frames_of(tmp_path / "ds")
     first_odom = int(np.loadtxt(odo, delimiter=",", skiprows=1, usecols=0, ndmin=1)[0] * S)
     assert abs(rows[0]["stamp_ns"] - (first_odom + S // 2)) < 1_000_000
-    assert len(rows) == len(expected_choice(truth.frame_stamp_ns))
+    assert len(rows) == len(expected_choice(truth))
 
 
 @pytest.mark.parametrize("width", [1280, 1920])
@@ -345,14 +354,16 @@ def test_ingest_non_monotonic_clocks_are_repaired_or_skipped_and_reported(tmp_pa
             (w.write_camera if kind == 0 else w.write_odom)(sample)  # type: ignore[operator]
     res = run_ingest(path, "--dataset", tmp_path / "ds")
     assert res.exit_code == 0, res.output
-    assert "1 camera messages arrived out of order on the header clock and were skipped" in res.stderr
+    # frame 40's stamp stepped back 0.45 s, onto frame 33's instant: the reorder buffer puts it there, and the
+    # one nearer the instant (33 itself) is kept
+    assert "1 camera messages fell on the instant of another" in res.stderr
     assert "1 camera header stamps were zero or jumped" in res.stderr
     assert "1 motion messages were out of order on the header clock; sorted" in res.stderr
     rows = frames_of(tmp_path / "ds")
     assert [r["sample_index"] for r in rows] == list(range(19))  # nothing shifted
     assert rows[12]["source_index"] == 60 and rows[12]["stamp_ns"] == T0_NS + 4 * S  # repaired from log time
-    # frame 40 (slot 8) came late and was skipped: slot 8 takes the nearest remaining frame, 41
-    want = {k: 5 * k for k in range(18)} | {8: 41, 18: 89}
+    # frame 40 (sample 8) is gone: sample 8 takes the nearest remaining index, 39 (the earlier of 39 and 41)
+    want = {k: 5 * k for k in range(18)} | {8: 39, 18: 89}
     assert {r["sample_index"]: r["source_index"] for r in rows} == want
     assert all(r["stamp_ns"] == T0_NS + round(r["source_index"] * S / 15) for r in rows)
     assert all(r["speed_mps"] == pytest.approx(0.5) for r in rows)
@@ -362,7 +373,10 @@ def test_ingest_fps_above_the_camera_rate_warns_and_preview_is_written(tmp_path:
     write_log(tmp_path / "b" / "slow.bag", "rosbag1", n_frames=30, fps=5.0, width=160, height=120)
     res = run_ingest(tmp_path / "b" / "slow.bag", "--dataset", tmp_path / "ds", "--fps", "8")
     assert res.exit_code == 0, res.output
-    assert "grid instants have no camera frame" in res.stderr and "--fps 8 is above the camera's 5.0 Hz" in res.stderr
+    assert "the camera runs at 5.00 Hz, below --fps 8: every camera frame is a sample (5.00 Hz)" in res.stderr
+    assert "window of 9 samples lasts 1.8 s" in res.stderr
+    (rec,) = recordings_of(tmp_path / "ds")
+    assert rec["sampling_mode"] == "native" and rec["camera_hz"] == pytest.approx(5.0)
     (rec,) = recordings_of(tmp_path / "ds")
     preview = tmp_path / "ds" / "figures" / "ingest" / f"{rec['recording_id']}.png"
     import cv2
@@ -370,6 +384,6 @@ def test_ingest_fps_above_the_camera_rate_warns_and_preview_is_written(tmp_path:
     img = cv2.imread(str(preview))
     assert img is not None and img.shape[1] > 600
     res = run_ingest(tmp_path / "b" / "slow.bag", "--dataset", tmp_path / "ds2", "--no-preview")
-    assert res.exit_code == 0 and "grid instants" not in res.stderr
+    assert res.exit_code == 0 and "below --fps" not in res.stderr
     assert not (tmp_path / "ds2" / "figures").exists()
 
