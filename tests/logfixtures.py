@@ -132,6 +132,8 @@ def write_log(
     with_cmd_vel: bool = True,
     frame_fn: Callable[[int, int, int], npt.NDArray[np.uint8]] = fixture_frame,
     seed: int = 0,
+    odom_edit: Callable[[int, OdomSample], OdomSample] | None = None,
+    odom_child_frame: str = "base_link",
     **writer_kwargs: object,
 ) -> FixtureTruth:
     """Write a small robot log of ``fmt`` at ``path`` and return its truth.
@@ -161,6 +163,9 @@ def write_log(
         with_cmd_vel: Write cmd_vel (same speed as the odometry).
         frame_fn: ``(i, width, height) -> BGR frame``.
         seed: Seed for the jitter.
+        odom_edit: ``(k, sample) -> sample`` applied to odometry message ``k`` before it is written (NaN values, a
+            world-frame or inverted twist); the truth keeps the true motion.
+        odom_child_frame: The Odometry ``child_frame_id`` (the frame of its twist; not for video).
         **writer_kwargs: Passed to :class:`simulator.writers.LogWriter` (``compression``, ``mcap_profile`` ...).
 
     Returns:
@@ -209,17 +214,21 @@ def write_log(
                 stamp = 0 if zero_stamps else int(frame_stamp[idx])
                 writer.write_camera(CameraSample(log_ns, stamp, frame_fn(i, width, height)))
             elif kind == 1:
-                writer.write_odom(
-                    OdomSample(
-                        log_ns,
-                        int(odom_stamp[idx]),
-                        float(x[idx]),
-                        float(y[idx]),
-                        float(yaw[idx]),
-                        float(vx[idx]),
-                        float(wz[idx]),
-                    )
+                sample = OdomSample(
+                    log_ns,
+                    int(odom_stamp[idx]),
+                    float(x[idx]),
+                    float(y[idx]),
+                    float(yaw[idx]),
+                    float(vx[idx]),
+                    float(wz[idx]),
                 )
+                if odom_edit is not None:
+                    sample = odom_edit(idx, sample)
+                if odom_child_frame != "base_link":
+                    _write_odometry_in(writer, sample, odom_child_frame)
+                else:
+                    writer.write_odom(sample)
             else:
                 writer.write_cmd_vel(TwistSample(log_ns, int(odom_stamp[idx]), float(vx[idx]), float(wz[idx])))
 
@@ -247,6 +256,22 @@ def write_log(
         odom_yaw=yaw,
         dropped=tuple(int(i) for i in drop) if fmt != "video" else (),
     )
+
+
+def _write_odometry_in(writer: LogWriter, s: OdomSample, child_frame_id: str) -> None:
+    """Write one Odometry with another ``child_frame_id`` (``LogWriter`` always writes ``base_link``)."""
+    from dataclasses import replace
+
+    if writer.fmt == "video":
+        raise ValueError("odom_child_frame is for bags and MCAP, not a video's sidecar")
+    backend = writer._backend  # a test-only frame name: re-serialise the writer's own message with it
+    msgs = backend.msgs  # type: ignore[union-attr]
+    odom = "nav_msgs/msg/Odometry"
+    data = msgs.odometry(s)
+    msg = msgs.ts.deserialize_ros1(data, odom) if msgs.ros1 else msgs.ts.deserialize_cdr(data, odom)
+    payload = msgs.serialize(replace(msg, child_frame_id=child_frame_id), odom)
+    backend.write(writer.odom_topic, odom, s.log_time_ns, payload)  # type: ignore[union-attr]
+    writer.counts["odom"] += 1
 
 
 # --- damage helpers ---------------------------------------------------------------------------------------

@@ -463,6 +463,8 @@ class _RecordingIngest:
         mclock = motion_times(motion.log_time_ns, motion.header_stamp_ns, clock.base)
         track = build_track(motion, mclock.t_ns, mclock.order, csv=motion.msgtype == CSV_ODOMETRY_TYPE,
                             max_gap_s=p.max_odom_gap_s)
+        for w in track.warnings:
+            self.warn(w)
         return SourceResult(self.path, "would relabel" if relabel else "would ingest", rid, building,
                             min(frames, choice.camera.count), 0, clock.base.kind, track.source, crop.profile,
                             camera_topic=choice.camera.topic, motion_topic=choice.motion.topic)
@@ -516,7 +518,10 @@ class _RecordingIngest:
         if mclock.out_of_order:
             self.warn(f"{mclock.out_of_order} motion messages were out of order on the {base.kind} clock; sorted")
         is_csv = motion.msgtype == CSV_ODOMETRY_TYPE
-        track = build_track(motion, mclock.t_ns, mclock.order, csv=is_csv, max_gap_s=p.max_odom_gap_s)
+        track = build_track(motion, mclock.t_ns, mclock.order, csv=is_csv, max_gap_s=p.max_odom_gap_s,
+                            reverse=lens == "back")
+        for w in track.warnings:
+            self.warn(w)
         fm = motion_at(track, stamps)
         slots = np.array([s.slot for s in good], np.int64)
         pos = auto_labels(slots, fm.speed, v_th=p.v_th, past=p.past, future=p.future, n_slots=n_slots)
