@@ -5,7 +5,8 @@ Import accepts a CSV or Parquet file with a ``label`` column and, per row, eithe
 - ``frame_id`` (a ``:flip`` id counts for its unflipped twin), or
 - ``recording`` (a source file or folder name as in ``recordings.parquet`` ``name``, its stem, the ingest
   ``path``, ``<building>/<name>``, or a ``recording_id``; a ``recording_id`` column works too) plus ``stamp_ns``:
-  matched to the nearest sampled frame of that recording within half a sampling period (``1 / (2 fps)``).
+  matched to the nearest sampled frame of that recording within half its sampling period
+  (``1 / (2 sample_hz)``, the recording's own sample rate).
 
 Accepted labels (case and surrounding spaces ignored): ``go``; ``no_go``, ``nogo``, ``no-go``, ``no go``;
 ``unsure``, ``?``; ``retract`` (clears the annotator's current label). Numbers such as ``0``/``1`` are refused:
@@ -159,7 +160,8 @@ def _recording_index(layout: DatasetLayout) -> tuple[dict[str, _Recording], dict
     """Per recording, its sampled stamps; and every accepted recording key -> recording ids."""
     frames = read_frames(layout, columns=["frame_id", "recording_id", "stamp_ns", "flipped"])
     recs = read_recordings(layout)
-    fps = dict(zip(recs.column("recording_id").to_pylist(), recs.column("fps").to_pylist(), strict=True))
+    # the recording's own sample rate (a 2.5 Hz camera is sampled at 2.5 Hz); the target fps for older rows
+    fps = {str(r["recording_id"]): r.get("sample_hz") or r["fps"] for r in recs.to_pylist()}
     keys: dict[str, set[str]] = {}
     for r in recs.to_pylist():
         name, path, rid = str(r["name"]), str(r["path"]), str(r["recording_id"])

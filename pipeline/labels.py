@@ -81,6 +81,23 @@ def _check_source(source: str) -> str:
     return source
 
 
+def _migrate(con: sqlite3.Connection) -> None:
+    """Bring an older store's table to the current definition, every event kept (inside the caller's transaction).
+
+    Version 1 allowed the sources ``app`` and ``import`` only (a CHECK constraint, which SQLite cannot alter): the
+    table is rebuilt under the current definition and every row copied.
+    """
+    row = con.execute("SELECT sql FROM sqlite_master WHERE type = 'table' AND name = ?", (_TABLE,)).fetchone()
+    if row is None or "'reattach'" in str(row[0]):
+        return
+    names = ", ".join(LABEL_EVENTS.names)
+    con.execute(f"ALTER TABLE {_TABLE} RENAME TO {_TABLE}_v1")
+    con.execute(f"DROP INDEX IF EXISTS {_TABLE}_by_frame")
+    con.execute(sqlite_ddl(LABEL_EVENTS))
+    con.execute(f"INSERT INTO {_TABLE} ({names}) SELECT {names} FROM {_TABLE}_v1 ORDER BY event_id")
+    con.execute(f"DROP TABLE {_TABLE}_v1")
+
+
 class LabelStore:
     """The append-only label log of one dataset (``DatasetLayout.labels_db``).
 
@@ -150,10 +167,12 @@ class LabelStore:
                         raise LabelError(self.path, f"label store version {version} is newer than this tool's "
                                          f"{LABEL_EVENTS.version}", "upgrade gonogo-data")
                     con.execute("BEGIN IMMEDIATE")
+                    if 0 < version < LABEL_EVENTS.version:
+                        _migrate(con)
                     con.execute(sqlite_ddl(LABEL_EVENTS))
                     con.execute(f"CREATE INDEX IF NOT EXISTS {_TABLE}_by_frame "
                                 f"ON {_TABLE} (annotator, frame_id, event_id)")
-                    if version == 0:
+                    if version < LABEL_EVENTS.version:
                         con.execute(f"PRAGMA user_version = {LABEL_EVENTS.version}")
                     con.execute("COMMIT")
                 return
@@ -172,7 +191,7 @@ class LabelStore:
             frame_id: the frame (a ``:flip`` id is stored as its unflipped twin).
             label: ``go``, ``no_go``, ``unsure`` or ``retract`` (clears the annotator's current label).
             annotator: who labels.
-            source: ``app`` or ``import``.
+            source: ``app``, ``import`` or ``reattach``.
             queue: the queue the label was given in (e.g. ``train/candidates``), or None.
 
         Raises:

@@ -17,7 +17,7 @@ HAND_LABELS = ("go", "no_go", "unsure", "retract")
 SET_LABELS = ("go", "no_go")
 ROLES = ("positive", "negative")
 SPLITS = ("train", "test")
-LABEL_SOURCES = ("app", "import")
+LABEL_SOURCES = ("app", "import", "reattach")
 TIME_BASES = ("header", "log", "video")
 
 FRAMES = TableSchema(
@@ -149,7 +149,7 @@ GAN_POOL = TableSchema(
 
 LABEL_EXPORT = TableSchema(
     name="label_export",
-    version=1,
+    version=2,
     path="(any path given to `labels export`, .csv or .parquet)",
     description="Current labels (or with --events, every event) exported from labels.sqlite.",
     columns=(
@@ -158,7 +158,8 @@ LABEL_EXPORT = TableSchema(
         Column("label", pa.string(), "hand label", allowed=HAND_LABELS),
         Column("annotator", pa.string(), "who labelled"),
         Column("labeled_at", pa.string(), "UTC ISO 8601"),
-        Column("source", pa.string(), "app or import", allowed=LABEL_SOURCES),
+        Column("source", pa.string(), "app, import, or reattach (moved by a re-ingest to the nearest new frame)",
+               allowed=LABEL_SOURCES),
         Column("queue", pa.string(), "queue the label was given in (e.g. train/candidates); null if none",
                nullable=True),
     ),
@@ -244,7 +245,7 @@ ALL_TABLES: tuple[TableSchema, ...] = (
 
 LABEL_EVENTS = TableSchema(
     name="label_events",
-    version=1,
+    version=2,
     path="labels.sqlite (table label_events)",
     description="Append-only log of label events; the current label is an annotator's latest event.",
     columns=LABEL_EXPORT.columns,

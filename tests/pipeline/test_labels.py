@@ -30,7 +30,35 @@ def test_store_is_wal_with_declared_table(tmp_path: Path) -> None:
     assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     cols = [r[1] for r in con.execute("PRAGMA table_info(label_events)")]
     assert cols == ["event_id", "frame_id", "label", "annotator", "labeled_at", "source", "queue"]
-    assert con.execute("PRAGMA user_version").fetchone()[0] == 1
+    assert con.execute("PRAGMA user_version").fetchone()[0] == 2
+
+
+def test_a_version_1_store_is_migrated_with_every_event_and_takes_reattach_events(tmp_path: Path) -> None:
+    path = tmp_path / "labels.sqlite"
+    con = sqlite3.connect(path)
+    con.execute("""CREATE TABLE label_events (
+      event_id INTEGER PRIMARY KEY AUTOINCREMENT,
+      frame_id TEXT NOT NULL,
+      label TEXT NOT NULL CHECK (label IN ('go', 'no_go', 'unsure', 'retract')),
+      annotator TEXT NOT NULL,
+      labeled_at TEXT NOT NULL,
+      source TEXT NOT NULL CHECK (source IN ('app', 'import')),
+      queue TEXT)""")
+    con.execute("INSERT INTO label_events (frame_id, label, annotator, labeled_at, source, queue) VALUES "
+                "('r:1:front', 'go', 'ann', '2026-01-01T00:00:00+00:00', 'app', 'train/candidates'), "
+                "('r:2:front', 'no_go', 'ann', '2026-01-01T00:00:01+00:00', 'import', NULL)")
+    con.execute("PRAGMA user_version = 1")
+    con.commit()
+    con.close()
+    store = LabelStore(path)
+    events = store.events()
+    assert [(e.event_id, e.frame_id, e.label, e.source, e.queue) for e in events] == [
+        (1, "r:1:front", "go", "app", "train/candidates"), (2, "r:2:front", "no_go", "import", None)]
+    moved = store.add("r:3:front", "go", "ann", source="reattach")
+    assert moved.event_id == 3 and moved.source == "reattach"
+    con = sqlite3.connect(path)
+    assert con.execute("PRAGMA user_version").fetchone()[0] == 2
+    assert con.execute("SELECT COUNT(*) FROM sqlite_master WHERE name = 'label_events_v1'").fetchone()[0] == 0
 
 
 def test_add_normalises_flipped_ids_and_current_is_latest_per_annotator(tmp_path: Path) -> None:
