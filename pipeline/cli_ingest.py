@@ -112,6 +112,9 @@ def register(app: typer.Typer) -> None:
         ] = True,
         dry_run: Annotated[bool, typer.Option(
             "--dry-run", help="Show what would be ingested (topics, clock, camera profile); write nothing.")] = False,
+        force: Annotated[bool, typer.Option(
+            "--force", help="Re-ingest even where hand labels cannot be re-attached to a new frame (they stay in "
+            "labels.sqlite, detached; without it such a re-ingest is refused and changes nothing).")] = False,
     ) -> None:
         """Ingest robot logs into a GoNoGo dataset: sample, crop, auto-label (Algorithm 1), write manifests.
 
@@ -126,7 +129,7 @@ def register(app: typer.Typer) -> None:
             camera_topic=camera_topic, odom_topic=odom_topic, fps=fps, camera=camera, lens=lens,
             lens_center=_parse_center(lens_center), lens_radius=lens_radius, rotate=rotate, image_size=image_size,
             v_th=v_th, past=past, future=future, max_odom_gap_s=max_odom_gap, building=building, workers=workers,
-            preview=preview, dry_run=dry_run, speed_source=speed_source,
+            preview=preview, dry_run=dry_run, speed_source=speed_source, force=force,
         )
         results = ingest_paths(
             sources, dataset, params, odometry=odometry, odometry_columns=odometry_columns,

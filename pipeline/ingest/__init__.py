@@ -4,7 +4,8 @@ Public API:
 
 - :func:`pipeline.ingest.engine.ingest_paths` / :func:`~pipeline.ingest.engine.ingest_source` with
   :class:`~pipeline.ingest.engine.IngestParams`, returning :class:`~pipeline.ingest.engine.SourceResult`;
-- :func:`pipeline.ingest.sampling.sample_stream` / :class:`~pipeline.ingest.sampling.RateSampler` (sampling at any camera rate);
+- :func:`pipeline.ingest.sampling.sample_stream` / :class:`~pipeline.ingest.sampling.RateSampler` (sampling at any
+  camera rate);
 - :func:`pipeline.ingest.algorithm1.auto_labels` (GONet's Algorithm 1);
 - :func:`pipeline.ingest.crop.resolve_crop` / :class:`~pipeline.ingest.crop.CropSpec` (camera profiles);
 - :func:`pipeline.ingest.speed.build_track` / :func:`~pipeline.ingest.speed.motion_at` (speed and pose at frame times);

@@ -41,15 +41,17 @@ from pipeline.errors import IngestError, SourceError
 from pipeline.images import encode_png
 from pipeline.ingest.algorithm1 import POSITIVE, UNLABELED, auto_labels, gap_broken
 from pipeline.ingest.crop import PROFILES, CropSpec, resolve_crop
+from pipeline.ingest.reattach import apply_reattach, plan_reattach
 from pipeline.ingest.sampling import REORDER_FRAMES, SAMPLING_VERSION, RateSampler, Sampled, SamplingReport
 from pipeline.ingest.speed import build_track, motion_at
 from pipeline.ingest.timebase import PREFIX_FRAMES, CameraClock, TimeBase, decide_time_base, motion_times
 from pipeline.ingest.topics import SPEED_SOURCES, TopicChoice, choose_topics
+from pipeline.labels import LabelStore
 from pipeline.manifest import read_recordings, write_frames_part, write_recordings
 from pipeline.readers.base import CSV_ODOMETRY_TYPE, MotionSeries, RawFrame
 from pipeline.readers.decode import decode_frame
 from pipeline.readers.errors import CorruptImageError
-from pipeline.readers.identity import recording_identity
+from pipeline.readers.identity import content_digest, recording_identity
 from pipeline.readers.motion import parse_columns
 from pipeline.readers.sources import discover_sources, open_source
 from schemas.errors import GoNoGoError
@@ -89,6 +91,7 @@ class IngestParams:
     preview: bool = True
     dry_run: bool = False
     speed_source: str = "odometry"  # or cmd_vel: allowed where a log has no odometry (keyed by motion_topic)
+    force: bool = False  # ingest even where hand labels cannot be re-attached (they stay in labels.sqlite)
 
     def validate(self) -> None:
         """Raise :class:`IngestError` for an option out of range."""
@@ -116,7 +119,7 @@ class IngestParams:
     def output_key(self) -> dict[str, Any]:
         """The parameters recorded with a recording (everything but ``workers``/``preview``)."""
         d = dataclasses.asdict(self)
-        for k in ("workers", "preview", "dry_run", "speed_source"):
+        for k in ("workers", "preview", "dry_run", "speed_source", "force"):
             d.pop(k)
         d["lens_center"] = list(self.lens_center) if self.lens_center else None
         return d
@@ -166,6 +169,7 @@ class _Sample:
     log_time_ns: int
     index: int
     relpath: str
+    id_ns: int  # the stamp in the frame id: stamp_ns, or a video frame's own presentation time
     ok: bool = True
 
 
@@ -277,8 +281,9 @@ class _RecordingIngest:
         def submit(pool: ThreadPoolExecutor, chosen: Sampled[RawFrame]) -> None:
             nonlocal crop
             raw = chosen.item
-            rel = self.layout.image_relpath(rid, chosen.stamp_ns, "plain" if crop is None else crop.lens)
-            s = _Sample(chosen.slot, chosen.stamp_ns, raw.log_time_ns, raw.index, rel)
+            id_ns = raw.pts_ns if raw.pts_ns is not None else chosen.stamp_ns
+            rel = self.layout.image_relpath(rid, id_ns, "plain" if crop is None else crop.lens)
+            s = _Sample(chosen.slot, chosen.stamp_ns, raw.log_time_ns, raw.index, rel, id_ns)
             samples.append(s)
             if crop is None:
                 try:
@@ -290,7 +295,7 @@ class _RecordingIngest:
                     p.camera, int(full.shape[1]), int(full.shape[0]), lens=p.lens, out_size=p.image_size,
                     lens_center=p.lens_center, lens_radius=p.lens_radius, rotate=p.rotate, first_frame=full,
                 )
-            s.relpath = self.layout.image_relpath(rid, chosen.stamp_ns, crop.lens, crop.key)
+            s.relpath = self.layout.image_relpath(rid, id_ns, crop.lens, crop.key)
             reduce = crop.reduce_for(raw.encoding)
             inflight.append((s, pool.submit(_decode_crop_write, raw, crop, reduce, self.layout.resolve(s.relpath))))
             drain(max_inflight)
@@ -376,7 +381,10 @@ class _RecordingIngest:
             key = {**p.output_key(), "building": building, "camera_topic": choice.camera.topic,
                    "motion_topic": choice.motion.topic, "source": _spec_key(self.spec),
                    "algorithm": ALGORITHM_VERSION}
+            if getattr(self.spec, "odometry", None) is not None:  # a video's id hashes the video alone
+                key["odometry_digest"] = content_digest(Path(self.spec.odometry))
             params_json = json.dumps(key, sort_keys=True, default=_json_default)
+            self._check_one_building(rid, building)
             current = self._up_to_date(rid, params_json)
             if current is not None:
                 return current
@@ -414,6 +422,8 @@ class _RecordingIngest:
         if good and not np.isfinite(table.column("speed_mps").to_numpy()[0::2]).any():
             self.warn(f"no sampled frame lies within the motion's time span ({choice.motion.topic}); every frame "
                       "is unlabeled: check the clocks (or --time-offset for a video)")
+        half_ns = round(0.5e9 / (sampling.sample_hz if sampling.sample_hz > 0 else p.fps))
+        self._reattach(rid, table, half_ns, {s.relpath for s in good})
         write_frames_part(self.layout, rid, table)
         row = {
             "recording_id": rid, "path": str(self.spec.path), "name": self.path.name,
@@ -490,7 +500,8 @@ class _RecordingIngest:
         p = self.params
         part = read_parquet(FRAMES, self.layout.frames_part(rid))
         unflipped = part.filter(pa.compute.invert(part.column("flipped"))).to_pylist()
-        good = [_Sample(r["sample_index"], r["stamp_ns"], r["log_time_ns"], r["source_index"], r["image_path"])
+        good = [_Sample(r["sample_index"], r["stamp_ns"], r["log_time_ns"], r["source_index"], r["image_path"],
+                        _id_stamp(r["frame_id"]))
                 for r in unflipped]
         offset = float(row["header_log_offset_s"])
         base = TimeBase(str(row["time_base"]), round(offset * 1e9) if np.isfinite(offset) else 0)
@@ -533,7 +544,7 @@ class _RecordingIngest:
         cols: dict[str, list[Any]] = {name: [] for name in FRAMES.names}
         for k, s in enumerate(good):
             speed = float(fm.speed[k])
-            base_id = f"{rid}:{s.stamp_ns}:{lens}"
+            base_id = f"{rid}:{s.id_ns}:{lens}"
             for flipped in (False, True):
                 cols["frame_id"].append(base_id + (":flip" if flipped else ""))
                 cols["recording_id"].append(rid)
@@ -585,6 +596,72 @@ class _RecordingIngest:
         return SourceResult(self.path, "up to date", rid, row["building"], row["frames"], row["auto_positive"],
                             row["time_base"], _speed_source_of(self.layout, rid), row["camera_profile"])
 
+    def _check_one_building(self, rid: str, building: str) -> None:
+        """The same log content under two buildings is an error, not a silent move between splits."""
+        row = self._row(rid)
+        if row is None or row["building"] == building or _same_path(str(row["path"]), self.path.resolve()):
+            return
+        if Path(str(row["path"])).exists():
+            raise SourceError(
+                self.path, f"same content as {row['path']} (recording {rid}), which is in building "
+                f"{row['building']!r}, not {building!r}; one log cannot be in two buildings",
+                f"remove one of the copies, or pass --building {row['building']} to keep it where it is")
+        self.warn(f"moved from building {row['building']!r} (at {row['path']}, now gone) to {building!r}")
+
+    def _old_frames(self, rid: str) -> tuple[list[tuple[str, int]], set[str]]:
+        """The unflipped ``(frame_id, stamp_ns)`` and image paths this recording has now: its own part and the
+        parts of the recordings it replaces (an older id of the file at this path)."""
+        me = self.path.resolve()
+        rids = [rid] + [str(r["recording_id"]) for r in read_recordings(self.layout).to_pylist()
+                        if r["recording_id"] != rid and _same_path(str(r["path"]), me)]
+        frames: list[tuple[str, int]] = []
+        images: set[str] = set()
+        for r in rids:
+            part = self.layout.frames_part(r)
+            if not part.exists():
+                continue
+            t = read_parquet(FRAMES, part, columns=["frame_id", "stamp_ns", "flipped", "image_path"])
+            for fid, stamp, flipped, img in zip(*(t.column(c).to_pylist() for c in
+                                                  ("frame_id", "stamp_ns", "flipped", "image_path")), strict=True):
+                images.add(str(img))
+                if not flipped:
+                    frames.append((str(fid), int(stamp)))
+        return frames, images
+
+    def _reattach(self, rid: str, table: pa.Table, half_ns: int, written: set[str]) -> None:
+        """Move the hand labels of frames this ingest makes vanish (see :mod:`pipeline.ingest.reattach`), or
+        refuse (nothing changed: the images just written are removed) when some cannot be placed."""
+        if not self.layout.labels_db.exists():
+            return
+        old, old_images = self._old_frames(rid)
+        if not old:
+            return
+        flipped = table.column("flipped").to_pylist()
+        new = [(str(f), int(s)) for f, s, fl in zip(table.column("frame_id").to_pylist(),
+                                                    table.column("stamp_ns").to_pylist(), flipped, strict=True)
+               if not fl]
+        store = LabelStore(self.layout.labels_db)
+        plan = plan_reattach(store, old, new, half_ns)
+        if not plan.needed:
+            return
+        if plan.unplaced and not self.params.force:
+            for rel in written - old_images:
+                with contextlib.suppress(FileNotFoundError):
+                    self.layout.resolve(rel).unlink()
+            raise SourceError(
+                self.path, f"re-ingesting would detach {len(plan.unplaced)} hand label(s) that no new frame can take "
+                f"({plan.describe_unplaced()}); {len(plan.moves)} others could be re-attached; nothing was changed",
+                "keep the old parameters, or pass --force to ingest anyway (the detached labels stay in "
+                "labels.sqlite; `gonogo-data labels export --events` lists them)")
+        moved = apply_reattach(store, plan)
+        if moved:
+            worst = max(abs(m.shift_ns) for m in plan.moves) / 1e6
+            self.warn(f"re-attached {moved} hand label(s) to the nearest new frame (source reattach; the largest "
+                      f"shift {worst:.0f} ms, within half a sampling period, {half_ns / 1e6:.0f} ms)")
+        if plan.unplaced:
+            self.warn(f"--force: {len(plan.unplaced)} hand label(s) are detached and stay in labels.sqlite: "
+                      f"{plan.describe_unplaced()}")
+
     def _commit(self, rid: str, row: dict[str, Any], keep: set[str]) -> None:
         """Record the new row (under the lock), then remove what the new part no longer references."""
         me = self.path.resolve()
@@ -608,6 +685,11 @@ class _RecordingIngest:
                 if e.name.endswith(".png") and e.name not in keep_names:
                     with contextlib.suppress(FileNotFoundError):
                         os.unlink(e.path)
+
+
+def _id_stamp(frame_id: str) -> int:
+    """The stamp inside a frame id ``<recording_id>:<stamp>:<lens>[:flip]``."""
+    return int(frame_id.split(":")[1])
 
 
 def _same_path(stored: str, resolved: Path) -> bool:

@@ -53,6 +53,7 @@ class RawFrame:
     height: int = 0
     step: int = 0
     is_bigendian: bool = False
+    pts_ns: int | None = None  # a video frame's own presentation time (its frame id's stamp); None for messages
 
 
 @dataclass(frozen=True)

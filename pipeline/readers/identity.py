@@ -3,7 +3,9 @@
 The fingerprint is the SHA-256 over, for each storage file in a fixed order: its size and the SHA-256 of its
 first and last MiB (the whole file when smaller than 2 MiB). Storage files are: the file itself (``.bag``,
 ``.db3``, ``.mcap``); for a ROS2 bag folder, ``metadata.yaml`` and the storage files it lists (in its order;
-every ``.db3``/``.mcap`` in the folder by name when it lists none); for a video, the video and its odometry file.
+every ``.db3``/``.mcap`` in the folder by name when it lists none); for a video, the video alone: its odometry
+file and ``--time-offset`` change its speeds and labels, never its id (the ingest keeps a digest of the odometry
+file among the recording's parameters, so a corrected file is re-ingested).
 File names and paths are **not** hashed, so a moved or renamed log keeps its id; any change to the content at
 either end, or to the size, gives a new one. The first and last MiB hold a log's header and its index/summary
 (or the last messages), which change whenever messages are added or changed. ``recording_id`` is the first 16
@@ -44,7 +46,7 @@ def storage_files(spec: SourceSpec) -> list[Path]:
     """
     path = spec.path
     if spec.kind == "video":
-        files = [path] + ([spec.odometry] if spec.odometry is not None else [])
+        files = [path]
     elif path.is_dir():
         meta = path / "metadata.yaml"
         listed: list[str] = []
@@ -63,6 +65,19 @@ def storage_files(spec: SourceSpec) -> list[Path]:
         if not f.is_file():
             raise SourceError(f, "is missing", "check the path; a ROS2 bag folder needs metadata.yaml and its storage")
     return files
+
+
+def content_digest(path: Path) -> str:
+    """Hex digest of one file's size and first and last MiB (as the fingerprint hashes it).
+
+    Raises:
+        SourceError: the file cannot be read.
+    """
+    try:
+        size, digest = _file_digest(path)
+    except OSError as err:
+        raise SourceError(path, f"cannot be read ({err.strerror})", "check the file's permissions") from err
+    return hashlib.sha256(size.to_bytes(8, "little") + digest).hexdigest()[:16]
 
 
 def _file_digest(path: Path) -> tuple[int, bytes]:

@@ -189,6 +189,7 @@ class VideoReader:
                     width=w,
                     height=h,
                     step=w * 3,
+                    pts_ns=round(pos_ms * 1e6),
                 )
                 index += 1
         finally:

@@ -51,7 +51,12 @@ def check_recording(dataset: Path, truth, *, time_base: str = "header", speed_so
     assert rec["camera_messages"] == truth.n_frames
     for r, t in zip(rows, twins, strict=True):
         assert t["frame_id"] == r["frame_id"] + ":flip" and t["image_path"] == r["image_path"]
-        assert r["frame_id"] == f"{r['recording_id']}:{r['stamp_ns']}:{r['lens']}"
+        rid, id_stamp, lens = r["frame_id"].split(":")
+        assert rid == r["recording_id"] and lens == r["lens"]
+        if truth.fmt == "video":  # a video frame's id holds its own presentation time, not the odometry clock
+            assert abs(int(id_stamp) - (r["stamp_ns"] - int(stamps[0]))) < 1_000_000
+        else:
+            assert int(id_stamp) == r["stamp_ns"]
         i = choice[r["sample_index"]]
         assert r["speed_source"] == speed_source
         assert abs(r["speed_mps"] - truth.frame_speed[i]) < 0.02

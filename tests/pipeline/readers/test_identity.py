@@ -27,7 +27,8 @@ def test_recording_identity_survives_a_move_and_rename(tmp_path: Path, fmt: str,
     ident = recording_identity(_spec(truth.path))
     assert len(ident.recording_id) == 16 and int(ident.recording_id, 16) >= 0
     assert ident.fingerprint.startswith(ident.recording_id) and len(ident.fingerprint) == 64
-    assert ident.size_bytes == sum(f.stat().st_size for f in truth.storage_files)
+    hashed = truth.storage_files[:1] if fmt == "video" else truth.storage_files  # a video's id: the video alone
+    assert ident.size_bytes == sum(f.stat().st_size for f in hashed)
     new_name = ("renamed" + Path(name).suffix) if Path(name).suffix else name
     moved = tmp_path / "two" / "deeper" / new_name
     moved.parent.mkdir(parents=True)
@@ -73,6 +74,10 @@ def test_recording_identity_ros2_folder_and_video_odometry(tmp_path: Path) -> No
     side = tmp_path / "v.odometry.csv"
     assert recording_identity(_spec(video.path)) == v_before  # deterministic
     side.write_text(side.read_text() + "99999.0,0,0,0,0,0\n")
+    # a video's id hashes the video alone: correcting its odometry must not orphan its labels (contracts.md)
+    assert recording_identity(_spec(video.path)) == v_before
+    with video.path.open("ab") as fh:
+        fh.write(b"x")
     assert recording_identity(_spec(video.path)) != v_before
 
 
