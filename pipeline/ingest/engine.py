@@ -42,7 +42,15 @@ from pipeline.images import encode_png
 from pipeline.ingest.algorithm1 import POSITIVE, UNLABELED, auto_labels, gap_broken
 from pipeline.ingest.crop import PROFILES, CropSpec, resolve_crop
 from pipeline.ingest.reattach import apply_reattach, plan_reattach
-from pipeline.ingest.sampling import REORDER_FRAMES, SAMPLING_VERSION, RateSampler, Sampled, SamplingReport
+from pipeline.ingest.sampling import (
+    NATIVE_BELOW,
+    REORDER_FRAMES,
+    SAMPLING_VERSION,
+    RateSampler,
+    Sampled,
+    SamplingReport,
+    estimate_period,
+)
 from pipeline.ingest.speed import build_track, motion_at
 from pipeline.ingest.timebase import PREFIX_FRAMES, CameraClock, TimeBase, decide_time_base, motion_times
 from pipeline.ingest.topics import SPEED_SOURCES, TopicChoice, choose_topics
@@ -393,6 +401,7 @@ class _RecordingIngest:
             if len(motion) < 2:
                 raise SourceError(self.path, f"motion topic {choice.motion.topic} has {len(motion)} messages",
                                   "record odometry (at least two messages) or choose another with --odom-topic")
+            self._note_upgrade(rid)
             relabel_row = self._relabel_candidate(rid, key, video)
             if p.dry_run:
                 return self._plan(reader, choice, rid, building, motion, relabel_row is not None, video)
@@ -467,9 +476,7 @@ class _RecordingIngest:
                               "check the camera topic's encoding or choose another with --camera-topic")
         clock = self._clock(prefix, video)
         stamps = [clock.stamp(f.log_time_ns, f.header_stamp_ns) for f in prefix]
-        span = (max(stamps) - min(stamps)) / 1e9
-        rate = (len(prefix) - 1) / span if span > 0 else 0.0
-        frames = round(choice.camera.count / rate * p.fps) if rate > 0 else 1
+        frames = _expected_samples(stamps, choice.camera.count, p.fps)
         mclock = motion_times(motion.log_time_ns, motion.header_stamp_ns, clock.base)
         track = build_track(motion, mclock.t_ns, mclock.order, csv=motion.msgtype == CSV_ODOMETRY_TYPE,
                             max_gap_s=p.max_odom_gap_s)
@@ -596,6 +603,17 @@ class _RecordingIngest:
         return SourceResult(self.path, "up to date", rid, row["building"], row["frames"], row["auto_positive"],
                             row["time_base"], _speed_source_of(self.layout, rid), row["camera_profile"])
 
+    def _note_upgrade(self, rid: str) -> None:
+        """Say so when a recording is re-ingested because the ingest itself changed (e.g. its sampling)."""
+        row = self._row(rid)
+        if row is None or not row.get("params"):
+            return
+        old = json.loads(str(row["params"])).get("algorithm")
+        if old != ALGORITHM_VERSION:
+            self.warn(f"ingested by an older ingest (algorithm {old or 'before versions'}, now {ALGORITHM_VERSION}: "
+                      "sampling at the camera's own rate, video frame ids from presentation times); re-ingesting, "
+                      "and hand labels of frames that change are re-attached to the nearest new frame")
+
     def _check_one_building(self, rid: str, building: str) -> None:
         """The same log content under two buildings is an error, not a silent move between splits."""
         row = self._row(rid)
@@ -685,6 +703,15 @@ class _RecordingIngest:
                 if e.name.endswith(".png") and e.name not in keep_names:
                     with contextlib.suppress(FileNotFoundError):
                         os.unlink(e.path)
+
+
+def _expected_samples(prefix_stamps: Sequence[int], count: int, fps: float) -> int:
+    """Samples a steady camera of ``count`` messages gives, as :class:`RateSampler` takes them (``--dry-run``)."""
+    if len(set(prefix_stamps)) < 2:
+        return min(1, count)
+    period_ns, _ = estimate_period(prefix_stamps)
+    ratio = 1e9 / period_ns / fps
+    return count if ratio < NATIVE_BELOW else round((count - 1) / ratio) + 1
 
 
 def _id_stamp(frame_id: str) -> int:

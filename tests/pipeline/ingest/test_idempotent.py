@@ -6,6 +6,8 @@ import csv
 import shutil
 from pathlib import Path
 
+import pytest
+
 from pipeline.manifest import read_frames
 from schemas.layout import DatasetLayout
 from tests.logfixtures import copy_log, write_log
@@ -139,10 +141,11 @@ def test_ingest_dry_run_writes_nothing_and_says_what_would_happen(tmp_path: Path
     ds = tmp_path / "ds"
     res = run_ingest(tmp_path / "alpha" / "a.bag", "--dataset", ds, "--dry-run")
     assert res.exit_code == 0, res.output
-    want = "would ingest: about 9 frames from /camera/image_raw/compressed, motion /odom, time base header"
+    want = "would ingest: about 10 frames from /camera/image_raw/compressed, motion /odom, time base header"
     assert want in res.stdout
     assert not ds.exists()
     assert run_ingest(tmp_path / "alpha" / "a.bag", "--dataset", ds).exit_code == 0
+    assert recordings_of(ds)[0]["frames"] == 10  # the estimate is what a real run writes
     before = _snapshot(ds)
     assert "up to date" in run_ingest(tmp_path / "alpha" / "a.bag", "--dataset", ds, "--dry-run").stdout
     assert "would relabel" in run_ingest(tmp_path / "alpha" / "a.bag", "--dataset", ds, "--dry-run",
@@ -151,3 +154,13 @@ def test_ingest_dry_run_writes_nothing_and_says_what_would_happen(tmp_path: Path
                                         "--image-size", "64").stdout
     assert _snapshot(ds) == before
 
+
+
+@pytest.mark.parametrize(("hz", "n"), [(2.5, 50), (5.0, 90), (15.0, 301), (30.0, 400)])
+def test_ingest_dry_run_estimate_agrees_with_the_real_run(tmp_path: Path, hz: float, n: int) -> None:
+    write_log(tmp_path / "alpha" / "a.bag", "rosbag1", n_frames=n, fps=hz, width=160, height=120)
+    res = run_ingest(tmp_path / "alpha" / "a.bag", "--dataset", tmp_path / "ds", "--dry-run")
+    assert res.exit_code == 0, res.output
+    estimate = int(res.stdout.split("about ")[1].split()[0])
+    assert run_ingest(tmp_path / "alpha" / "a.bag", "--dataset", tmp_path / "ds").exit_code == 0
+    assert recordings_of(tmp_path / "ds")[0]["frames"] == estimate

@@ -123,3 +123,39 @@ def test_one_log_under_two_buildings_is_an_error(tmp_path: Path) -> None:
     assert rec["building"] == "alpha"
     assert set(pq.read_table(DatasetLayout(ds).frames_part(rec["recording_id"])).column("building").to_pylist()) \
         == {"alpha"}
+
+
+def test_a_dataset_from_the_older_sampling_is_reingested_with_its_labels_reattached(tmp_path: Path) -> None:
+    import json
+
+    import pyarrow as pa
+
+    from schemas.io import read_parquet, write_parquet
+    from schemas.tables import FRAMES, RECORDINGS
+
+    write_log(tmp_path / "alpha" / "a.bag", "rosbag1", n_frames=150, width=160, height=120)
+    ds = tmp_path / "ds"
+    assert run_ingest(tmp_path / "alpha" / "a.bag", "--dataset", ds).exit_code == 0
+    layout = DatasetLayout(ds)
+    (rec,) = recordings_of(ds)
+    rid = rec["recording_id"]
+    # make it look like the older grid sampler's output: every sample one camera frame (67 ms) later, and no
+    # algorithm version among the parameters
+    part = read_parquet(FRAMES, layout.frames_part(rid)).to_pylist()
+    for r in part:
+        r["stamp_ns"] += 66_666_667
+        fid = r["frame_id"].split(":")
+        r["frame_id"] = ":".join([fid[0], str(int(fid[1]) + 66_666_667), *fid[2:]])
+    write_parquet(FRAMES, FRAMES.from_rows(part, layout.frames_part(rid)), layout.frames_part(rid))
+    params = json.loads(rec["params"])
+    params.pop("algorithm")
+    rec["params"] = json.dumps(params, sort_keys=True)
+    write_parquet(RECORDINGS, RECORDINGS.from_rows([rec], layout.recordings), layout.recordings)
+    old_ids = [r["frame_id"] for r in part if not r["flipped"]]
+    store = _label(ds, [(old_ids[k], "go" if k % 3 else "no_go") for k in range(0, 20)])
+    res = run_ingest(tmp_path / "alpha" / "a.bag", "--dataset", ds)
+    assert res.exit_code == 0, res.output
+    assert "ingested by an older ingest" in res.stderr and "re-attached 20 hand label(s)" in res.stderr
+    attached = _attached(ds, store)
+    assert len(attached) == 20 and sorted(attached.values()) == sorted("go" if k % 3 else "no_go" for k in range(20))
+    assert pa.array(list(attached)).to_pylist() == [r["frame_id"] for r in frames_of(ds)][:20]
