@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from simulator.writers import CameraSample, LogWriter, OdomSample
-from tests.logfixtures import T0_NS, fixture_frame, frame_level, write_log
+from tests.logfixtures import T0_NS, FixtureTruth, fixture_frame, frame_level, write_log
 from tests.pipeline.ingest.conftest import frames_of, image_of, recordings_of, run_ingest
 from tests.pipeline.ingest.test_crop import _assert_upright, theta_frame, upright_pattern
 

@@ -152,7 +152,7 @@ def test_a_dataset_from_the_older_sampling_is_reingested_with_its_labels_reattac
     rec["params"] = json.dumps(params, sort_keys=True)
     write_parquet(RECORDINGS, RECORDINGS.from_rows([rec], layout.recordings), layout.recordings)
     old_ids = [r["frame_id"] for r in part if not r["flipped"]]
-    store = _label(ds, [(old_ids[k], "go" if k % 3 else "no_go") for k in range(0, 20)])
+    store = _label(ds, [(old_ids[k], "go" if k % 3 else "no_go") for k in range(20)])
     res = run_ingest(tmp_path / "alpha" / "a.bag", "--dataset", ds)
     assert res.exit_code == 0, res.output
     assert "ingested by an older ingest" in res.stderr and "re-attached 20 hand label(s)" in res.stderr
