@@ -185,9 +185,10 @@ TRUTH = TableSchema(
 
 TABLE4 = TableSchema(
     name="table4",
-    version=1,
+    version=2,
     path="RUN_DIR/table4.parquet",
-    description="The paper's Table IV on this dataset: one row per method/variant.",
+    description="The paper's Table IV on this dataset: one row per method/variant, with the paper's own figures "
+    "(on its own data) for the Table IV row the variant reproduces.",
     columns=(
         Column("variant", pa.string(), "variant folder name (fc-RDF, unsup-RD, anogan-R, resnet50, ...)"),
         Column("method", pa.string(), "method family (near-unsupervised, unsupervised, AnoGAN, ResNet, trivial)"),
@@ -203,8 +204,51 @@ TABLE4 = TableSchema(
         Column("hz_batched", pa.float64(), "frames per second batched", unit="Hz", nullable=True),
         Column("peak_mem_mb", pa.float64(), "peak memory of the pipeline", unit="MB", nullable=True),
         Column("n_test", pa.int64(), "number of test images scored"),
-        Column("paper_accuracy", pa.float64(), "the paper's Table IV accuracy, for comparison", nullable=True),
+        Column("paper_accuracy", pa.float64(), "the paper's Table IV accuracy (fraction; on the paper's own data); "
+               "null when the variant has no Table IV row", nullable=True),
         Column("notes", pa.string(), "caveats: subset sizes, steps, random init, ...", nullable=True),
+        Column("paper_recall", pa.float64(), "the paper's Table IV recall of GO (fraction); null as above; "
+               "since version 2", nullable=True),
+        Column("paper_precision", pa.float64(), "the paper's Table IV precision of GO (fraction); null as above; "
+               "since version 2", nullable=True),
+        Column("paper_f1", pa.float64(), "the paper's Table IV F1 of GO (fraction); null as above; since version 2",
+               nullable=True),
+        Column("paper_hz", pa.float64(), "the paper's Table IV frame rate (a GeForce GTX TITAN X); null as above; "
+               "since version 2", unit="Hz", nullable=True),
+        Column("paper_mb", pa.float64(), "the paper's Table IV memory (a GeForce GTX TITAN X); null as above; "
+               "since version 2", unit="MB", nullable=True),
+        Column("paper_row", pa.string(), "the Table IV row the variant reproduces (e.g. `GONet near-unsupervised: "
+               "R+D+F`); null when it has none (`trivial`); since version 2", nullable=True),
+    ),
+)
+
+SWEEP_METRICS = ("accuracy", "recall_go", "recall_no_go", "precision", "f1", "auroc", "hz_batch1", "hz_batched",
+                 "peak_mem_mb")
+
+TABLE4_SWEEP = TableSchema(
+    name="table4_sweep",
+    version=1,
+    path="RUN_DIR/table4.parquet of a sweep (gonogo-train sweep; the seeds' own runs are RUN_DIR/seed-K/)",
+    description="Table IV over seeds: one row per variant and metric, aggregated over the seeds' "
+    "`seed-K/<variant>/metrics.json`, with the paper's figure for that metric beside ours. No best seed.",
+    columns=(
+        Column("variant", pa.string(), "variant folder name (fc-RDF, unsup-RD, ...)"),
+        Column("method", pa.string(), "method family (near-unsupervised, unsupervised, AnoGAN, ResNet, trivial)"),
+        Column("features", pa.string(), "features used (R, D, F, R+D, ...)"),
+        Column("metric", pa.string(), "which metric of the `table4` columns this row aggregates",
+               allowed=SWEEP_METRICS),
+        Column("n", pa.int64(), "number of seeds with a value for this variant and metric"),
+        Column("seeds", pa.string(), "those seeds, comma-separated in sweep order"),
+        Column("mean", pa.float64(), "mean over the n seeds"),
+        Column("std", pa.float64(), "sample standard deviation over the n seeds (ddof = 1); null when n < 2",
+               nullable=True),
+        Column("min", pa.float64(), "smallest value over the n seeds"),
+        Column("max", pa.float64(), "largest value over the n seeds"),
+        Column("paper_value", pa.float64(), "the paper's Table IV figure for this metric (fraction, Hz or MB; on "
+               "the paper's own data); null when the paper has none (recall of NO GO, AUROC, batched Hz) or the "
+               "variant has no Table IV row", nullable=True),
+        Column("paper_row", pa.string(), "the Table IV row the variant reproduces; null when it has none",
+               nullable=True),
     ),
 )
 
@@ -239,7 +283,7 @@ MAP_PREDICTIONS = TableSchema(
 )
 
 ALL_TABLES: tuple[TableSchema, ...] = (
-    FRAMES, RECORDINGS, POSITIVES, CANDIDATES, LABELED, GAN_POOL, LABEL_EXPORT, TRUTH, TABLE4, PLAN_PATH,
+    FRAMES, RECORDINGS, POSITIVES, CANDIDATES, LABELED, GAN_POOL, LABEL_EXPORT, TRUTH, TABLE4, TABLE4_SWEEP, PLAN_PATH,
     MAP_PREDICTIONS,
 )
 

@@ -1,10 +1,15 @@
 """The paper's Table IV on this dataset: collect every variant's ``metrics.json`` into one table.
 
 Every trainer and baseline writes ``RUN_DIR/<variant>/metrics.json`` with the TABLE4 columns of
-:mod:`schemas.tables` (all but ``paper_accuracy``, which lives here). :func:`write_table4` reads them,
+:mod:`schemas.tables` (all but the ``paper_*`` ones, which live here). :func:`write_table4` reads them,
 orders them as the paper does, and writes ``RUN_DIR/table4.md`` (markdown, hardware and timing method
 stated, the paper's figures beside ours), ``RUN_DIR/table4.parquet`` (the TABLE4 schema) and a bar chart
 of accuracy and frame rate (``RUN_DIR/figures/table4.png``).
+
+The paper's figures are its Table IV in full (:data:`PAPER_TABLE4`): accuracy, recall, precision and F1 of GO,
+frame rate and memory for each of its 15 rows, on the paper's own test set (800 real images, 400 GO and 400
+NO GO; Hz and MB on a GeForce GTX TITAN X). Each of our variants maps to the row it reproduces
+(:data:`PAPER_ROW_OF`); ``trivial`` has no counterpart there, and every Table IV row has one of ours.
 """
 
 from __future__ import annotations
@@ -62,18 +67,98 @@ CANONICAL_ROWS: tuple[VariantSpec, ...] = (
 )
 CANONICAL_VARIANTS: tuple[str, ...] = tuple(s.variant for s in CANONICAL_ROWS)
 
-# The paper's own accuracies, only where a figure was actually found in a stored public source.
-# - fc-RDF: the authors' repository states the test accuracy of the core (monocular) GONet,
-#   "GONet(92.55%)" (github.com/NHirose/GONET, README.md, "Step1: Choose the method"). Core GONet is the
-#   near-unsupervised R+D+F model of the paper.
-# The other rows of the paper's Table IV (arXiv 1803.03254) were not found in the stored copies of the paper
-# searched for this project (only its abstract and introduction were reachable), so they stay null: no
-# figure here is invented or recalled from memory.
-PAPER_ACCURACY: Mapping[str, float] = {"fc-RDF": 0.9255}
-PAPER_SOURCES: Mapping[str, str] = {
-    "fc-RDF": "NHirose/GONET README.md: test accuracy of core GONet (monocular), 92.55%",
-}
-PAPER_HZ_NOTE = "The paper reports 89.7 Hz for GONet on a TITAN X GPU (as quoted in this project's issue 6)."
+
+@dataclass(frozen=True)
+class PaperRow:
+    """One row of the paper's Table IV, exactly as printed there (the four rates in percent)."""
+
+    group: str  # the row group: "AnoGAN", "GONet unsupervised", "ResNet (ImageNet features)", ...
+    model: str  # the row within its group: "R", "R+D+F", "ResNet 50", ...
+    accuracy_pct: float
+    recall_pct: float  # of GO
+    precision_pct: float  # of GO
+    f1_pct: float  # of GO, printed x 100 as the others
+    hz: float  # frames per second on a GeForce GTX TITAN X
+    mb: float  # memory, as the paper reports it, on the same GPU
+
+    @property
+    def label(self) -> str:
+        """``GONet near-unsupervised: R+D+F``."""
+        return f"{self.group}: {self.model}"
+
+    @property
+    def accuracy(self) -> float:
+        return _fraction(self.accuracy_pct)
+
+    @property
+    def recall(self) -> float:
+        return _fraction(self.recall_pct)
+
+    @property
+    def precision(self) -> float:
+        return _fraction(self.precision_pct)
+
+    @property
+    def f1(self) -> float:
+        return _fraction(self.f1_pct)
+
+    def value(self, metric: str) -> float | None:
+        """The paper's figure for one of our metric names (fractions for rates); None where it reports none.
+
+        ``recall`` and ``recall_go`` are the same (GO is the positive class); the paper reports no recall of
+        NO GO, no AUROC and no batched rate, and its Hz is per image (our ``hz_batch1``).
+        """
+        return {"accuracy": self.accuracy, "recall": self.recall, "recall_go": self.recall,
+                "precision": self.precision, "f1": self.f1, "hz_batch1": self.hz, "peak_mem_mb": self.mb}.get(metric)
+
+
+def _fraction(pct: float) -> float:
+    return round(pct / 100.0, 6)
+
+
+_ANOGAN = "AnoGAN"
+_UNSUP = "GONet unsupervised"
+_RESNET = "ResNet (ImageNet features + trained FC)"
+_NEAR = "GONet near-unsupervised"
+
+#: The paper's Table IV in full, in its order (Hirose et al., GONet). Test set: 800 images of the paper's own
+#: data, 400 GO and 400 NO GO; GO is the positive class; Hz and MB measured on a GeForce GTX TITAN X.
+PAPER_TABLE4: tuple[PaperRow, ...] = (
+    PaperRow(_ANOGAN, "R", 57.25, 66.75, 56.09, 60.95, 0.127, 323),
+    PaperRow(_ANOGAN, "D", 59.75, 58.50, 60.00, 59.24, 0.127, 323),
+    PaperRow(_ANOGAN, "R+D", 60.00, 72.25, 58.03, 64.36, 0.125, 323),
+    PaperRow(_UNSUP, "R", 67.88, 66.75, 68.29, 67.51, 175.18, 339),
+    PaperRow(_UNSUP, "D", 72.00, 77.50, 69.81, 73.46, 102.381, 352),
+    PaperRow(_UNSUP, "R+D", 72.50, 68.50, 74.46, 71.35, 93.07, 354),
+    PaperRow(_RESNET, "ResNet 50", 91.63, 95.75, 87.64, 91.52, 34.46, 705),
+    PaperRow(_RESNET, "ResNet 152", 92.25, 94.75, 90.23, 92.44, 12.21, 1357),
+    PaperRow(_NEAR, "R", 85.38, 83.50, 86.75, 85.10, 175.17, 338),
+    PaperRow(_NEAR, "D", 91.63, 94.50, 89.36, 91.86, 103.17, 356),
+    PaperRow(_NEAR, "F", 92.25, 95.50, 89.67, 92.49, 329.37, 326),
+    PaperRow(_NEAR, "R+D", 91.63, 94.00, 89.74, 91.81, 94.11, 358),
+    PaperRow(_NEAR, "D+F", 93.00, 96.50, 90.19, 93.24, 96.41, 357),
+    PaperRow(_NEAR, "R+F", 93.13, 95.00, 91.56, 93.25, 119.99, 348),
+    PaperRow(_NEAR, "R+D+F", 94.25, 95.75, 92.96, 94.33, 89.69, 359),
+)
+
+#: Our variant for each Table IV row (same order); ``trivial`` has none: it is our own colour-shortcut floor.
+PAPER_ROW_OF: Mapping[str, PaperRow] = dict(zip(
+    ("anogan-R", "anogan-D", "anogan-RD", "unsup-R", "unsup-D", "unsup-RD", "resnet50", "resnet152",
+     "fc-R", "fc-D", "fc-F", "fc-RD", "fc-DF", "fc-RF", "fc-RDF"),
+    PAPER_TABLE4, strict=True,
+))
+NO_PAPER_ROW: tuple[str, ...] = tuple(v for v in CANONICAL_VARIANTS if v not in PAPER_ROW_OF)
+PAPER_ACCURACY: Mapping[str, float] = {v: r.accuracy for v, r in PAPER_ROW_OF.items()}
+PAPER_SOURCE = (
+    "the paper's Table IV (Hirose et al., GONet), on its own data: a test set of 800 real images, 400 GO and "
+    "400 NO GO; accuracy, recall, precision and F1 of GO; Hz and MB measured on a GeForce GTX TITAN X"
+)
+PAPER_NOTE = (
+    "The paper's figures are on its own data and hardware; ours are on the dataset and hardware stated here, so "
+    "the columns compare methods, not datasets or machines. `trivial` has no Table IV row; every Table IV row has "
+    "a variant of ours. (The 92.55 % in the authors' repository README is a later monocular figure on other "
+    "data, not Table IV.)"
+)
 
 _REQUIRED = ("accuracy", "precision", "recall", "f1", "recall_go", "recall_no_go", "n_test")
 _OPTIONAL_FLOAT = ("auroc", "hz_batch1", "hz_batched", "peak_mem_mb")
@@ -99,6 +184,12 @@ class Table4Row:
     n_test: int
     paper_accuracy: float | None
     notes: str | None
+    paper_recall: float | None = None
+    paper_precision: float | None = None
+    paper_f1: float | None = None
+    paper_hz: float | None = None
+    paper_mb: float | None = None
+    paper_row: str | None = None
 
 
 @dataclass(frozen=True)
@@ -182,6 +273,7 @@ def read_metrics(path: Path, spec: VariantSpec | None = None) -> Table4Row:
     except (TypeError, ValueError) as err:
         raise RunError(path, f"n_test is {raw['n_test']!r}, not an integer", "re-run the evaluation") from err
     notes = raw.get("notes")
+    paper = PAPER_ROW_OF.get(variant)
     return Table4Row(
         variant=variant,
         method=method,
@@ -197,8 +289,14 @@ def read_metrics(path: Path, spec: VariantSpec | None = None) -> Table4Row:
         hz_batched=optional["hz_batched"],
         peak_mem_mb=optional["peak_mem_mb"],
         n_test=n_test,
-        paper_accuracy=PAPER_ACCURACY.get(variant),
+        paper_accuracy=paper.accuracy if paper else None,
         notes=str(notes) if notes else None,
+        paper_recall=paper.recall if paper else None,
+        paper_precision=paper.precision if paper else None,
+        paper_f1=paper.f1 if paper else None,
+        paper_hz=paper.hz if paper else None,
+        paper_mb=paper.mb if paper else None,
+        paper_row=paper.label if paper else None,
     )
 
 
@@ -244,6 +342,46 @@ def _fmt_hz(value: float | None) -> str:
     return f"{value:.1f}" if value < 1000 else f"{value:.0f}"
 
 
+def _fmt_paper(value: float | None) -> str:
+    """A paper rate as printed there (94.25 % -> 0.9425): four digits, so nothing is rounded away."""
+    return "–" if value is None else f"{value:.4f}"
+
+
+def _fmt_plain(value: float | None) -> str:
+    """Hz and MB as the paper prints them (0.127, 102.381, 1357)."""
+    return "–" if value is None else f"{value:g}"
+
+
+def paper_comparison(rows: list[Table4Row]) -> list[str]:
+    """Markdown lines: every row of the paper's Table IV, our variant for it, and our figures beside the paper's."""
+    ours = {r.variant: r for r in rows}
+    lines = [
+        "## The paper's Table IV beside ours",
+        "",
+        f"Paper: {PAPER_SOURCE}. Rates are fractions here (the paper prints percent: 94.25 % is 0.9425); "
+        "\"ours\" is this run (– where the variant has not run).",
+        "",
+        "| Table IV row | Variant | Accuracy: paper | ours | Recall GO: paper | ours | Precision: paper | ours "
+        "| F1: paper | ours | Hz: paper | ours (batch 1) | MB: paper | ours (peak) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for variant, p in PAPER_ROW_OF.items():
+        r = ours.get(variant)
+        lines.append("| " + " | ".join([
+            _cell(p.label), f"`{variant}`",
+            _fmt_paper(p.accuracy), _fmt(r.accuracy if r else None),
+            _fmt_paper(p.recall), _fmt(r.recall if r else None),
+            _fmt_paper(p.precision), _fmt(r.precision if r else None),
+            _fmt_paper(p.f1), _fmt(r.f1 if r else None),
+            _fmt_plain(p.hz), _fmt_hz(r.hz_batch1 if r else None),
+            _fmt_plain(p.mb), _fmt(r.peak_mem_mb if r else None, 0),
+        ]) + " |")
+    extra = [f"`{v}`" for v in NO_PAPER_ROW] + [f"`{r.variant}`" for r in rows
+                                                 if r.variant not in PAPER_ROW_OF and r.variant not in NO_PAPER_ROW]
+    lines += ["", f"No Table IV row: {', '.join(extra)}. {PAPER_NOTE}", ""]
+    return lines
+
+
 def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
@@ -267,7 +405,7 @@ def render_markdown(rows: list[Table4Row], missing: list[str], hardware: str, ti
         lines.append(
             "| " + " | ".join([
                 _cell(r.method), _cell(r.features), f"`{r.variant}`", _fmt(r.accuracy),
-                _fmt(r.paper_accuracy) + ("¹" if r.paper_accuracy is not None else ""),
+                _fmt_paper(r.paper_accuracy),
                 _fmt(r.precision), _fmt(r.recall), _fmt(r.f1), _fmt(r.recall_go), _fmt(r.recall_no_go),
                 _fmt(r.auroc), _fmt_hz(r.hz_batch1), _fmt_hz(r.hz_batched), _fmt(r.peak_mem_mb, 0),
                 str(r.n_test), _cell(r.notes or ""),
@@ -282,21 +420,7 @@ def render_markdown(rows: list[Table4Row], missing: list[str], hardware: str, ti
         lines += [f"Not run yet: {', '.join(f'`{m}`' for m in missing)}.", ""]
     lines += ["## Hardware", "", hardware, "", "## Timing method", ""]
     lines += [f"- {t}" for t in timing]
-    lines += [
-        "",
-        "## The paper's figures",
-        "",
-    ]
-    for variant, source in PAPER_SOURCES.items():
-        lines.append(f"¹ `{variant}`: {source}.")
-    lines += [
-        "",
-        "The other rows of the paper's Table IV (arXiv 1803.03254) could not be read from the stored copies of "
-        "the paper available to this project, so their paper column is empty (null in `table4.parquet`) rather "
-        "than filled from memory. " + PAPER_HZ_NOTE + " The paper's numbers are on its own data (GO Stanford, "
-        "real fisheye images); ours are on the dataset named above, so the columns compare methods, not datasets.",
-        "",
-    ]
+    lines += ["", *paper_comparison(rows)]
     return "\n".join(lines)
 
 
@@ -345,7 +469,7 @@ def plot_table4(rows: list[Table4Row], path: Path) -> None:
     px = [i for i, r in enumerate(rows) if r.paper_accuracy is not None]
     if px:
         ax_acc.scatter(px, [rows[i].paper_accuracy or 0.0 for i in px], marker="D", color="black", zorder=3,
-                       label="paper")
+                       label="paper (its own data)")
         ax_acc.legend(loc="lower right")
     ax_acc.axhline(0.5, color="black", lw=0.6, ls=":")
     ax_acc.set_ylim(0, 1)

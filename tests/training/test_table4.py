@@ -13,10 +13,18 @@ from schemas.io import read_parquet
 from schemas.layout import RunLayout
 from schemas.tables import TABLE4
 from training.errors import RunError
-from training.table4 import CANONICAL_VARIANTS, PAPER_ACCURACY, read_metrics, write_table4
+from training.table4 import (
+    CANONICAL_VARIANTS,
+    NO_PAPER_ROW,
+    PAPER_ACCURACY,
+    PAPER_ROW_OF,
+    PAPER_TABLE4,
+    read_metrics,
+    write_table4,
+)
 
 
-def _metrics(variant: str, accuracy: float, **extra: Any) -> dict[str, Any]:
+def _metrics(variant: str, accuracy: Any, **extra: Any) -> dict[str, Any]:
     return {"variant": variant, "accuracy": accuracy, "precision": 0.8, "recall": 0.7, "f1": 0.75,
             "recall_go": 0.7, "recall_no_go": 0.9, "auroc": 0.88, "hz_batch1": 25.0, "hz_batched": 190.0,
             "peak_mem_mb": 120.0, "n_test": 800, **extra}
@@ -36,7 +44,8 @@ def test_write_table4_orders_rows_canonically_and_lists_missing(tmp_path: Path) 
     assert [r.variant for r in report.rows] == ["anogan-R", "resnet50", "fc-RDF", "trivial"]
     assert set(report.missing) == set(CANONICAL_VARIANTS) - {"trivial", "fc-RDF", "anogan-R", "resnet50"}
     md = run.table4_md.read_text()
-    body = [line for line in md.splitlines() if line.startswith("| ") and "`" in line]
+    ours = md.split("## Hardware", 1)[0]
+    body = [line for line in ours.splitlines() if line.startswith("| ") and "`" in line]
     assert [line.split("|")[3].strip() for line in body] == ["`anogan-R`", "`resnet50`", "`fc-RDF`", "`trivial`"]
     assert "## Hardware" in md and "## Timing method" in md and "`demo-ds`" in md
     assert "Not run yet:" in md and "`unsup-RD`" in md
@@ -50,15 +59,23 @@ def test_write_table4_parquet_matches_schema_and_paper_column(tmp_path: Path) ->
     table = read_parquet(TABLE4, run.table4_parquet).to_pylist()
     by = {r["variant"]: r for r in table}
     assert list(by) == ["unsup-RD", "fc-RDF"]
-    assert by["fc-RDF"]["paper_accuracy"] == pytest.approx(PAPER_ACCURACY["fc-RDF"])
-    assert by["unsup-RD"]["paper_accuracy"] is None  # not found in the sources: left null, never invented
+    rdf = by["fc-RDF"]  # Table IV's R+D+F row, exactly: 94.25 / 95.75 / 92.96 / 94.33, 89.69 Hz, 359 MB
+    assert (rdf["paper_accuracy"], rdf["paper_recall"], rdf["paper_precision"], rdf["paper_f1"]) == \
+        (0.9425, 0.9575, 0.9296, 0.9433)
+    assert (rdf["paper_hz"], rdf["paper_mb"]) == (89.69, 359.0)
+    assert rdf["paper_row"] == "GONet near-unsupervised: R+D+F"
+    ud = by["unsup-RD"]  # GONet unsupervised R+D: 72.50 / 68.50 / 74.46 / 71.35, 93.07 Hz, 354 MB
+    assert (ud["paper_accuracy"], ud["paper_recall"], ud["paper_precision"], ud["paper_f1"]) == \
+        (0.725, 0.685, 0.7446, 0.7135)
+    assert (ud["paper_hz"], ud["paper_mb"], ud["paper_row"]) == (93.07, 354.0, "GONet unsupervised: R+D")
     assert by["unsup-RD"]["auroc"] is None and by["unsup-RD"]["hz_batch1"] is None
     assert by["unsup-RD"]["method"] == "unsupervised" and by["unsup-RD"]["features"] == "R+D"
     assert by["unsup-RD"]["notes"] == "a_th = 0.2" and by["fc-RDF"]["n_test"] == 800
     md = run.table4_md.read_text()
     fc_line = next(line for line in md.splitlines() if "`fc-RDF`" in line and line.startswith("|"))
-    assert "0.925¹" in fc_line and "0.930" in fc_line
-    assert "NHirose/GONET" in md and "null in `table4.parquet`" in md
+    assert "0.9425" in fc_line and "0.930" in fc_line
+    assert "9255" not in md  # the authors' later README figure is not Table IV
+    assert "## The paper's Table IV beside ours" in md and "on its own data" in md
 
 
 def test_write_table4_figure_is_a_png(tmp_path: Path) -> None:
@@ -102,3 +119,50 @@ def test_read_metrics_reports_bad_files(tmp_path: Path) -> None:
     run.metrics("fc-R").write_text(json.dumps(_metrics("fc-R", "high")))
     with pytest.raises(RunError, match="accuracy is 'high', not a number"):
         read_metrics(run.metrics("fc-R"))
+
+
+def test_paper_table4_is_the_papers_table_in_full() -> None:
+    assert len(PAPER_TABLE4) == 15
+    rows = {(r.group, r.model): r for r in PAPER_TABLE4}
+    anogan_rd = rows[("AnoGAN", "R+D")]
+    assert (anogan_rd.accuracy_pct, anogan_rd.recall_pct, anogan_rd.precision_pct, anogan_rd.f1_pct,
+            anogan_rd.hz, anogan_rd.mb) == (60.00, 72.25, 58.03, 64.36, 0.125, 323)
+    r152 = rows[("ResNet (ImageNet features + trained FC)", "ResNet 152")]
+    assert (r152.accuracy, r152.recall, r152.precision, r152.f1, r152.hz, r152.mb) == \
+        (0.9225, 0.9475, 0.9023, 0.9244, 12.21, 1357)
+    f = rows[("GONet near-unsupervised", "F")]
+    assert (f.accuracy_pct, f.hz, f.mb) == (92.25, 329.37, 326)
+    assert rows[("GONet unsupervised", "D")].hz == 102.381
+    # mean F1 of the near-unsupervised group, a check sum over the seven rows as printed
+    near = [r for r in PAPER_TABLE4 if r.group == "GONet near-unsupervised"]
+    assert sum(r.f1_pct for r in near) == pytest.approx(85.10 + 91.86 + 92.49 + 91.81 + 93.24 + 93.25 + 94.33)
+
+
+def test_every_table4_row_has_one_variant_and_trivial_has_none() -> None:
+    assert sorted(map(id, PAPER_ROW_OF.values())) == sorted(map(id, PAPER_TABLE4))
+    assert set(PAPER_ROW_OF) | set(NO_PAPER_ROW) == set(CANONICAL_VARIANTS)
+    assert NO_PAPER_ROW == ("trivial",)
+    assert PAPER_ROW_OF["fc-DF"].model == "D+F" and PAPER_ROW_OF["fc-RF"].model == "R+F"
+    assert PAPER_ROW_OF["resnet50"].model == "ResNet 50" and PAPER_ROW_OF["anogan-R"].group == "AnoGAN"
+    assert PAPER_ACCURACY["fc-RDF"] == 0.9425 and "trivial" not in PAPER_ACCURACY
+    assert PAPER_ROW_OF["fc-RDF"].value("recall_no_go") is None and PAPER_ROW_OF["fc-RDF"].value("auroc") is None
+
+
+def test_write_table4_lists_every_paper_row_beside_ours(tmp_path: Path) -> None:
+    run = RunLayout(tmp_path / "run")
+    _write(run, "fc-RDF", _metrics("fc-RDF", 0.91))
+    _write(run, "trivial", _metrics("trivial", 0.61))
+    write_table4(run)
+    md = run.table4_md.read_text()
+    section = md.split("## The paper's Table IV beside ours", 1)[1]
+    body = [line for line in section.splitlines() if line.startswith("| ") and "`" in line]
+    assert [line.split("|")[2].strip() for line in body] == [f"`{v}`" for v in PAPER_ROW_OF]
+    rdf = next(line for line in body if "`fc-RDF`" in line).split("|")
+    assert [c.strip() for c in rdf[3:5]] == ["0.9425", "0.910"]
+    assert [c.strip() for c in rdf[11:15]] == ["89.69", "25.0", "359", "120"]
+    unrun = next(line for line in body if "`fc-R`" in line).split("|")
+    assert [c.strip() for c in unrun[3:5]] == ["0.8538", "–"]
+    assert "No Table IV row: `trivial`" in section
+    table = read_parquet(TABLE4, run.table4_parquet).to_pylist()
+    trivial = next(r for r in table if r["variant"] == "trivial")
+    assert all(trivial[k] is None for k in ("paper_accuracy", "paper_recall", "paper_f1", "paper_row"))
