@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from string import Template
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pyarrow.parquet as pq
 import torch
@@ -22,6 +22,9 @@ import yaml
 from schemas.io import atomic_write_text
 from schemas.layout import DatasetLayout, RunLayout
 from training.run import read_run_info
+
+if TYPE_CHECKING:
+    from training.checkpoint import Backbone, Checkpoint
 
 # next to this module (package data); not importlib.resources: an editable install can make `training` a
 # namespace package when imported from outside the source tree
@@ -87,6 +90,39 @@ def front_matter(variant: str, metrics: Mapping[str, Any], dataset_name: str, te
             }],
         }],
     }
+
+
+def backbone_stages(backbone: Backbone) -> str:
+    """Card lines on how the run's DCGAN and Gen^-1 were trained."""
+    g, i = backbone.gan, backbone.invgen
+    note = f"; {g.extra['pool_note']}" if g.extra.get("pool_note") else ""
+    return (f"- DCGAN: {g.step} steps of batch {g.extra.get('batch_size')} on {g.extra.get('pool_size')} pool "
+            f"images{note}, {g.elapsed_s:.0f} s ({g.extra.get('runtime', '')})\n"
+            f"- Gen^-1: {i.step} steps, {i.elapsed_s:.0f} s, lambda {i.train_config.invgen.lam}")
+
+
+def gonet_summary(ckpt: Checkpoint) -> str:
+    """The card's opening paragraph for an ``fc-*`` or ``unsup-*`` variant."""
+    subset = str(ckpt.extra.get("subset"))
+    if ckpt.kind == "fc":
+        return (f"Near-unsupervised GONet (Fig. 5): linear maps of {', '.join(subset)} to scalars, a linear map of "
+                "those to a logit, sigmoid. The GAN and Gen^-1 saw positives only; the FC layer was trained on the "
+                "train split's labeled set (positives and hand NO GO frames).")
+    return (f"Unsupervised GONet: anomaly score A from {'+'.join(subset)} (eq. 5), GO when A < a_th (eq. 6); "
+            f"a_th chosen without negatives as the {float(ckpt.extra.get('percentile', 0)):g}th percentile of A on "
+            "training positives. `predict_go` returns sigmoid((a_th - A) / scale).")
+
+
+def gonet_variant_stage(ckpt: Checkpoint) -> str:
+    """The card line on the variant's own stage (the FC layer, or the threshold a_th)."""
+    e = ckpt.extra
+    if ckpt.kind == "fc":
+        return (f"\n- FC layer: best epoch {e.get('best_epoch')} of {ckpt.step}, hold-out loss "
+                f"{float(e.get('val_loss', float('nan'))):.4f}, hold-out accuracy "
+                f"{float(e.get('val_accuracy', float('nan'))):.3f} ({e.get('n_fit')} fit / {e.get('n_val')} "
+                "hold-out frames)")
+    return (f"\n- a_th = {float(e['threshold']):.4f} ({float(e.get('percentile', 0)):g}th percentile of A on "
+            f"{e.get('n_positives')} training positives), lambda {e.get('lam')}")
 
 
 def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *, summary: str = "",

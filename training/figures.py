@@ -7,12 +7,15 @@
 * ``fc_weights_R``: the FC layer's weight image for R (Fig. 9b; mean over colour, diverging colours).
 * ``anomaly_score``: histograms of A on test GO vs NO GO with a_th and the paper's 0.17.
 * ``gan_samples``: Gen(z) for random z.
+
+:func:`draw_run_figures` draws them all for an evaluated run; the other functions draw one each.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -25,8 +28,13 @@ from matplotlib.figure import Figure
 from torch import Tensor
 
 from schemas.io import temp_path
-from training.features import GONetClassifier
-from training.model import from_model_output, to_model_input
+from schemas.layout import RunLayout
+from training.checkpoint import Backbone, build_module, load_checkpoint
+from training.config import TrainConfig
+from training.data import LabeledSet
+from training.features import ExtractedFeatures, GONetClassifier, anomaly_score, reconstruct
+from training.model import FCHead, feature_shapes, from_model_output, to_model_input
+from training.runtime import Runtime
 
 
 def _save(fig: Figure, path: Path) -> Path:
@@ -164,3 +172,58 @@ def sample_grid(path: Path, samples: Tensor, title: str = "Gen(z)") -> Path:
             ax.imshow(imgs[i])
     fig.suptitle(title, fontsize=10)
     return _save(fig, path)
+
+
+def draw_run_figures(run: RunLayout, cfg: TrainConfig, backbone: Backbone, test: LabeledSet,
+                     feats: ExtractedFeatures, rt: Runtime, fc_histories: dict[str, dict[str, list[float]]],
+                     rows: list[dict[str, Any]]) -> list[Path]:
+    """Write every figure of an evaluated run (see the module docstring).
+
+    Args:
+        run: the run directory.
+        cfg: the run's resolved config.
+        backbone: the run's GAN and Gen^-1.
+        test: the test split's labeled set.
+        feats: the backbone's features of ``test``.
+        rt: where to compute.
+        fc_histories: the FC layers' training curves by variant.
+        rows: the evaluation's metrics rows (for the thresholds drawn).
+
+    Returns:
+        The paths written.
+    """
+    out: list[Path] = []
+    out.append(training_curves(run.figure("training_curves"), backbone.gan.history, backbone.invgen.history,
+                               fc_histories))
+    go = test.go.numpy()
+    n = cfg.eval.n_grid
+    for label, mask in (("go", go), ("no_go", ~go)):
+        idx = np.flatnonzero(mask)[:n]
+        if idx.size:
+            sel = test.images[torch.as_tensor(idx)]
+            rec = reconstruct(backbone.module, sel, rt)
+            out.append(reconstruction_grid(run.figure(f"reconstruction_{label}"), sel, rec, feats.r_s[idx].tolist(),
+                                           f"test {'GO' if label == 'go' else 'NO GO'}: X (top) and X' (bottom)"))
+    a = anomaly_score(feats.r_s, feats.d_s, cfg.features.lam)
+    ths = {r["variant"]: float(r["threshold"]) for r in rows if r["variant"] == "unsup-RD"}
+    ths["paper 0.17"] = cfg.eval.paper_threshold
+    out.append(anomaly_histogram(run.figure("anomaly_score"), a[go], a[~go], ths))
+    with torch.no_grad():
+        z = torch.randn(16, cfg.model.nz, generator=torch.Generator().manual_seed(cfg.seed)).to(rt.device)
+        with rt.autocast():
+            samples = backbone.module.generator(z).float().cpu()
+    out.append(sample_grid(run.figure("gan_samples"), samples))
+    rdf = run.checkpoint("fc-RDF")
+    if rdf.exists():
+        head = build_module(load_checkpoint(rdf, "fc"), "head")
+        assert isinstance(head, FCHead)
+        model = GONetClassifier(backbone.module, head).to(rt.device).float()
+        go_imgs = test.images[torch.as_tensor(np.flatnonzero(go)[:64])]
+        if go_imgs.shape[0]:
+            sal = gradient_saliency(model, go_imgs, rt.device)
+            mean_img = go_imgs.float().mean(0).permute(1, 2, 0).round().to(torch.uint8).numpy()
+            out.append(saliency_figure(run.figure("saliency_go"), sal, mean_img))
+        shapes = feature_shapes(cfg.model)
+        out.append(weight_image_figure(run.figure("fc_weights_R"), head.weight_image("R", shapes["R"]),
+                                       "fc-RDF: weights of the linear map of R (Fig. 9b)"))
+    return out

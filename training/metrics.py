@@ -1,11 +1,24 @@
-"""Binary classification metrics as in the paper's Table IV (GO is the positive class)."""
+"""A variant's metrics as in the paper's Table IV (GO is the positive class), and its ``metrics.json``.
+
+:func:`binary_metrics` and :func:`auroc` score predictions; :func:`metrics_row` assembles the row every
+trainer and baseline writes to ``RUN_DIR/<variant>/metrics.json`` (:func:`write_metrics`): the TABLE4 columns
+of :mod:`schemas.tables` except ``paper_accuracy``, then the variant's extras.
+"""
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
+
+from schemas.io import atomic_write_json
+from schemas.layout import RunLayout
+
+if TYPE_CHECKING:
+    from training.speed import Throughput
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -77,3 +90,35 @@ def auroc(y_true_go: npt.ArrayLike, score_go: npt.ArrayLike) -> float | None:
 def percentile_threshold(scores_of_positives: npt.ArrayLike, percentile: float = 95.0) -> float:
     """Anomaly threshold without negatives: the given percentile of the score on training positives."""
     return float(np.percentile(np.asarray(scores_of_positives, dtype=np.float64), percentile))
+
+
+def features_label(subset: str) -> str:
+    """``RDF`` -> ``R+D+F``."""
+    return "+".join(subset)
+
+
+def metrics_row(variant: str, method: str, features: str, y_true_go: npt.ArrayLike, y_pred_go: npt.ArrayLike,
+                score_go: npt.ArrayLike | None, speed: Throughput | None, notes: str = "",
+                **extra: Any) -> dict[str, Any]:
+    """A metrics.json dict: the TABLE4 columns (except paper_accuracy) followed by ``extra``.
+
+    ``score_go`` is any score where higher means GO (for the AUROC); None leaves ``auroc`` null.
+    """
+    m = binary_metrics(y_true_go, y_pred_go)
+    row: dict[str, Any] = {
+        "variant": variant, "method": method, "features": features, "accuracy": m.accuracy,
+        "precision": m.precision, "recall": m.recall, "f1": m.f1, "recall_go": m.recall_go,
+        "recall_no_go": m.recall_no_go, "auroc": auroc(y_true_go, score_go) if score_go is not None else None,
+        "hz_batch1": speed.hz_batch1 if speed else None, "hz_batched": speed.hz_batched if speed else None,
+        "peak_mem_mb": speed.peak_mem_mb if speed else None, "n_test": m.n, "notes": notes or None,
+    }
+    row.update({"n_go": m.n_go, "n_no_go": m.n_no_go})
+    row.update(extra)
+    return row
+
+
+def write_metrics(run: RunLayout, variant: str, row: dict[str, Any]) -> Path:
+    """Write ``RUN_DIR/<variant>/metrics.json`` atomically."""
+    path = run.metrics(variant)
+    atomic_write_json(path, row)
+    return path

@@ -14,11 +14,14 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 import torch
+
+if TYPE_CHECKING:
+    from training.classifier import GoNoGoClassifier
 
 TIMING_METHOD = (
     "uint8 RGB in, GO probability out, whole pipeline incl. preprocessing; warm-up then repeated calls for a "
@@ -130,3 +133,22 @@ def module_bytes(*modules: torch.nn.Module) -> int:
         total += sum(p.numel() * p.element_size() for p in m.parameters())
         total += sum(b.numel() * b.element_size() for b in m.buffers())
     return total
+
+
+def measure_classifier(clf: GoNoGoClassifier, images_u8: torch.Tensor, batch_size: int,
+                       seconds: float) -> Throughput:
+    """Hz at batch 1 / batched and peak memory of one classifier's own pipeline on sample images.
+
+    Args:
+        clf: the classifier (it runs only the networks its variant needs).
+        images_u8: sample images, uint8 N x 3 x H x W (repeated if fewer than ``batch_size``).
+        batch_size: the batched measurement's batch.
+        seconds: how long each measurement runs.
+    """
+    images = images_u8[: max(batch_size, 1)].permute(0, 2, 3, 1).contiguous().numpy()
+
+    def fn(batch: npt.NDArray[np.uint8]) -> npt.NDArray[np.float64]:
+        return clf.predict_go(batch, batch_size=batch_size)
+
+    return measure_throughput(fn, images, batch_size=batch_size, seconds=seconds, device=clf.runtime.device,
+                              param_bytes=clf.param_bytes)

@@ -14,7 +14,6 @@ from tests.factories import FactoryDataset
 from training.checkpoint import load_checkpoint, save_checkpoint
 from training.data import load_labeled
 from training.errors import CheckpointError
-from training.evaluate import check_consistency
 from training.inference import load_classifier
 from training.metrics import binary_metrics
 
@@ -51,14 +50,6 @@ def test_unsup_score_is_half_at_the_threshold(tiny_run: Path, gonet_dataset: Fac
     # GO iff A < a_th iff score > 0.5
     m = binary_metrics(test.go.numpy(), p > 0.5)
     assert abs(m.accuracy - metrics["accuracy"]) <= 2 / len(test)
-
-
-def test_consistency_helper(tiny_run: Path, gonet_dataset: FactoryDataset) -> None:
-    clf = load_classifier(tiny_run, "fc-D", device="cpu")
-    test = load_labeled(gonet_dataset.layout, "test", clf.image_size)
-    with torch.no_grad():
-        expected = clf.predict_go(test.images.permute(0, 2, 3, 1).numpy())
-    assert check_consistency(clf, test, expected) < 1e-6
 
 
 def test_load_classifier_errors(run_copy: Path) -> None:

@@ -34,10 +34,10 @@ from clikit import make_progress
 from training.baselines.common import BaselineInputs, BaselineOutcome, finish_variant
 from training.baselines.errors import BaselineError
 from training.checkpoint import Checkpoint, build_module, load_checkpoint, new_checkpoint, save_checkpoint
+from training.classifier import GoNoGoClassifier
 from training.config import FeatureConfig
 from training.data import LabeledSet, images_to_tensor
 from training.features import GONetBackbone, anomaly_score
-from training.inference import GoNoGoClassifier
 from training.metrics import binary_metrics, percentile_threshold
 from training.model import Discriminator, Generator, InverseGenerator, to_model_input
 from training.runtime import Runtime

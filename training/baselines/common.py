@@ -1,8 +1,8 @@
 """What every baseline shares: its inputs, scoring the test set, and writing ``metrics.json`` and the card.
 
 A baseline gets a :class:`BaselineInputs` (the run, its resolved config, the runtime and both labeled sets,
-loaded once by :mod:`training.data`), scores the test set through a :class:`~training.inference.GoNoGoClassifier`,
-measures it with the evaluation's :func:`~training.evaluate.measure_classifier`, and writes
+loaded once by :mod:`training.data`), scores the test set through a :class:`~training.classifier.GoNoGoClassifier`,
+measures it with :func:`training.speed.measure_classifier`, and writes
 ``RUN_DIR/<variant>/metrics.json`` (the evaluation's row format: the TABLE4 columns plus details) and the
 model card (:func:`training.card.write_model_card`) through :func:`finish_variant`.
 """
@@ -21,12 +21,12 @@ import torch
 
 from schemas.layout import RunLayout
 from training.card import write_model_card
+from training.classifier import GoNoGoClassifier
 from training.config import TrainConfig
 from training.data import LabeledSet, flip
-from training.evaluate import measure_classifier, metrics_row, write_metrics
-from training.inference import GoNoGoClassifier
+from training.metrics import metrics_row, write_metrics
 from training.runtime import Runtime
-from training.speed import TIMING_METHOD, Throughput
+from training.speed import TIMING_METHOD, Throughput, measure_classifier
 from training.table4 import CANONICAL_ROWS, VariantSpec
 from training.train_fc import holdout_split
 
@@ -77,9 +77,10 @@ def test_probabilities(clf: GoNoGoClassifier, test: LabeledSet, batch_size: int 
 
 
 def evaluate_classifier(clf: GoNoGoClassifier, inputs: BaselineInputs) -> tuple[npt.NDArray[np.float64], Throughput]:
-    """P(GO) of the test set, and the pipeline's speed and memory (:func:`training.evaluate.measure_classifier`)."""
+    """P(GO) of the test set, and the pipeline's speed and memory (:func:`training.speed.measure_classifier`)."""
     probs = test_probabilities(clf, inputs.test)
-    return probs, measure_classifier(clf, inputs.test, inputs.config)
+    ev = inputs.config.eval
+    return probs, measure_classifier(clf, inputs.test.images, ev.speed_batch, ev.speed_seconds)
 
 
 def split_summary(s: LabeledSet) -> dict[str, Any]:

@@ -44,7 +44,7 @@ from training.baselines.common import (
 from training.baselines.errors import BaselineError
 from training.baselines.probe import LinearProbe, ProbeConfig, fit_probe
 from training.checkpoint import Checkpoint, new_checkpoint, save_checkpoint
-from training.inference import GoNoGoClassifier
+from training.classifier import GoNoGoClassifier
 from training.model import to_model_input
 from training.runtime import Runtime
 
@@ -292,7 +292,7 @@ def extract_features(backbone: ResNet, images_u8: Tensor, runtime: Runtime, batc
 
 def build_classifier(backbone: ResNet, probe: LinearProbe, runtime: Runtime, image_size: int = 128,
                      input_size: int = INPUT_SIZE) -> GoNoGoClassifier:
-    """The ResNet pipeline as a :class:`~training.inference.GoNoGoClassifier` (uint8 RGB in, P(GO) out)."""
+    """The ResNet pipeline as a :class:`~training.classifier.GoNoGoClassifier` (uint8 RGB in, P(GO) out)."""
     model = ResNetPipeline(backbone, probe, input_size).eval()
     runtime.prepare(model)
 

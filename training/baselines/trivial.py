@@ -17,7 +17,7 @@ from torch import Tensor, nn
 from training.baselines.common import BaselineInputs, BaselineOutcome, evaluate_classifier, finish_variant, holdout_rows
 from training.baselines.probe import LinearProbe, ProbeConfig, fit_probe
 from training.checkpoint import Checkpoint, new_checkpoint, save_checkpoint
-from training.inference import GoNoGoClassifier
+from training.classifier import GoNoGoClassifier
 from training.model import to_model_input
 from training.runtime import Runtime
 
@@ -67,7 +67,7 @@ def extract(images_u8: Tensor, size: int = THUMB, batch: int = 512) -> Tensor:
 
 
 def build_classifier(probe: LinearProbe, runtime: Runtime, image_size: int = 128) -> GoNoGoClassifier:
-    """The trivial pipeline as a :class:`~training.inference.GoNoGoClassifier` (uint8 RGB in, P(GO) out)."""
+    """The trivial pipeline as a :class:`~training.classifier.GoNoGoClassifier` (uint8 RGB in, P(GO) out)."""
     model = TrivialPipeline(probe).eval()
     runtime.prepare(model)
 
