@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from tests.factories import FactoryDataset
-from tests.training.baseline_fixtures import baseline_inputs
+from tests.training.baselines.fixtures import baseline_inputs
 from training.baselines.anogan import AnoGANConfig, balanced_subset, search_images, train_anogan
 from training.card import read_front_matter
 from training.checkpoint import build_module, load_checkpoint

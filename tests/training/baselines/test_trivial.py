@@ -11,7 +11,7 @@ import torch
 
 from schemas.layout import RunLayout
 from tests.factories import FactoryDataset
-from tests.training.baseline_fixtures import baseline_inputs
+from tests.training.baselines.fixtures import baseline_inputs
 from training.baselines import load_baseline_classifier
 from training.baselines.errors import BaselineError
 from training.baselines.probe import ProbeConfig, fit_probe
