@@ -15,6 +15,7 @@ import pytest
 
 from pipeline.errors import LabelError
 from pipeline.labels import LabelStore, unflipped_id
+from tests.cpuload import cpu_load  # noqa: F401  (a fixture)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -166,6 +167,7 @@ def test_concurrent_writer_processes_lose_no_label(tmp_path: Path) -> None:
     assert store.integrity_check() == "ok"
 
 
+@pytest.mark.usefixtures("cpu_load")  # beside a CPU-bound process (tests.cpuload)
 def test_sigkill_mid_write_loses_at_most_the_inflight_label(tmp_path: Path) -> None:
     path = tmp_path / "labels.sqlite"
     total_committed = 0

@@ -1,4 +1,8 @@
-"""SIGKILL an ingest at random moments: no partial part is ever visible, and a re-run completes it."""
+"""SIGKILL an ingest at random moments: no partial part is ever visible, and a re-run completes it.
+
+Every test here runs beside a CPU-bound process (``tests.cpuload``: one spinning Python process), so that the
+kills land as they would on a busy machine.
+"""
 
 from __future__ import annotations
 
@@ -17,11 +21,14 @@ from pipeline.manifest import read_recordings
 from schemas.io import read_parquet, temp_owner
 from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES
+from tests.cpuload import cpu_load
 from tests.logfixtures import write_log
 from tests.pipeline.ingest.conftest import frames_of
 
 REPO = Path(__file__).resolve().parents[3]
 KILLS = 12
+pytestmark = pytest.mark.usefixtures("cpu_load")
+__all__ = ["cpu_load"]  # the fixture, imported for pytest
 
 
 def _ingest_cmd(sources: list[Path], dataset: Path, *extra: str) -> list[str]:
