@@ -5,12 +5,14 @@ minimise eq. 2 with Gen and f (the discriminator's last convolution) fixed::
 
     L(z) = (1 - lambda) mean|X - Gen(z)| + lambda mean|f(X) - f(Gen(z))|
 
-Then X' = Gen(z*) gives the same residuals as GONet (R_s, D_s with the saliency weighting of eq. 7-8, computed
-by :class:`training.features.GONetBackbone` with z* in place of Gen^-1(X)) and the anomaly score A(X) of
-eq. 5: ``anogan-R`` uses R_s, ``anogan-D`` D_s, ``anogan-RD`` (1 - lambda) R_s + lambda D_s. A frame is GO when
-A < a_th (eq. 6). Two thresholds are reported: a_th chosen as for our unsupervised variant (a high percentile
-of A on a seeded subset of training positives, searched the same way; the row's main figures) and the
-paper's fixed a_th = 0.17. One search serves the three variants (the search does not depend on the score).
+Then X' = Gen(z*) gives AnoGAN's own residuals, eq. 3-4 of the paper, **unweighted**: the residual loss
+R_s = mean|X - X'| and the discrimination loss D_s = mean|f(X) - f(X')| (:func:`anogan_residuals`). GONet's
+saliency weighting of the bottom rows (eq. 7-8) is GONet's, not the baseline's, so it is not applied here.
+The anomaly score is eq. 5's: ``anogan-R`` uses R_s, ``anogan-D`` D_s, ``anogan-RD`` (1 - lambda) R_s +
+lambda D_s. A frame is GO when A < a_th (eq. 6). Two thresholds are reported: a_th chosen as for our
+unsupervised variant (a high percentile of A on training positives the GAN never saw, searched the same way;
+the row's main figures) and the paper's fixed a_th = 0.17. One search serves the three variants (the search
+does not depend on the score).
 
 Images are searched in batches: every image has its own z and the loss is a sum over images, so each z
 follows exactly the path it would follow alone (Adam is element-wise; Gen and Dis run in eval mode). The
@@ -35,16 +37,16 @@ from training.baselines.common import BaselineInputs, BaselineOutcome, finish_va
 from training.baselines.errors import BaselineError
 from training.checkpoint import Checkpoint, build_module, load_checkpoint, new_checkpoint, save_checkpoint
 from training.classifier import GoNoGoClassifier
-from training.config import FeatureConfig
 from training.data import LabeledSet, images_to_tensor
-from training.features import GONetBackbone, anomaly_score
+from training.features import anomaly_score
 from training.metrics import binary_metrics, percentile_threshold
-from training.model import Discriminator, Generator, InverseGenerator, to_model_input
+from training.model import Discriminator, Generator, to_model_input
 from training.runtime import Runtime
 from training.speed import Throughput
 
 SUBSETS = ("R", "D", "RD")
 PAPER_THRESHOLD = 0.17
+RESIDUALS = "unweighted eq. 3-4"  # recorded in the checkpoint: thresholds chosen on other residuals are refused
 
 
 @dataclass(frozen=True)
@@ -74,17 +76,6 @@ class SearchResult:
         return int(self.r_s.shape[0])
 
 
-class _FixedLatent(nn.Module):
-    """Stands in for Gen^-1 in :class:`GONetBackbone`: returns the searched z whatever the image."""
-
-    def __init__(self, z: Tensor) -> None:
-        super().__init__()
-        self.z = z
-
-    def forward(self, x: Tensor) -> Tensor:
-        return self.z
-
-
 def _freeze(module: nn.Module, runtime: Runtime) -> nn.Module:
     runtime.prepare(module)
     module.eval()
@@ -93,13 +84,31 @@ def _freeze(module: nn.Module, runtime: Runtime) -> nn.Module:
     return module
 
 
+def anogan_residuals(x: Tensor, x_rec: Tensor, f_x: Tensor, f_rec: Tensor) -> tuple[Tensor, Tensor]:
+    """AnoGAN's residual and discrimination losses (the paper's eq. 3-4) per image, without any weighting.
+
+    Args:
+        x: the images X (N x 3 x S x S, in [-1, 1]).
+        x_rec: Gen(z) for each image.
+        f_x: f(X), the discriminator's last convolution of X.
+        f_rec: f(Gen(z)).
+
+    Returns:
+        R_s = mean|X - Gen(z)| and D_s = mean|f(X) - f(Gen(z))|, each (N,) float32.
+    """
+    r = (x.float() - x_rec.float()).abs().flatten(1).mean(1)
+    d = (f_x.float() - f_rec.float()).abs().flatten(1).mean(1)
+    return r, d
+
+
 def search_batch(gen: Generator, dis: Discriminator, x: Tensor, runtime: Runtime, cfg: AnoGANConfig,
-                 features: FeatureConfig, seed: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+                 seed: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """Search z for a batch ``x`` (model input in [-1, 1], on the device); image ``i`` starts from the z drawn
     with seed ``seed + i``.
 
     Returns:
-        z* (N x nz), R_s (N,), D_s (N,) and the final loss of eq. 2 (N,), on the CPU.
+        z* (N x nz), R_s and D_s of Gen(z*) (:func:`anogan_residuals`, (N,) each) and the loss of eq. 2 at the
+        last step's z (N,), on the CPU.
     """
     with torch.inference_mode(False), torch.enable_grad():
         x = x.detach().clone()
@@ -115,23 +124,22 @@ def search_batch(gen: Generator, dis: Discriminator, x: Tensor, runtime: Runtime
             with runtime.autocast():
                 x_rec = gen(z)
                 f_rec = dis.features(x_rec)
-            per_r = (x - x_rec.float()).abs().flatten(1).mean(1)
-            per_d = (f_x - f_rec.float()).abs().flatten(1).mean(1)
+            per_r, per_d = anogan_residuals(x, x_rec, f_x, f_rec)
             per_img = (1.0 - cfg.lam) * per_r + cfg.lam * per_d
             opt.zero_grad(set_to_none=True)
             per_img.sum().backward()  # type: ignore[no-untyped-call]
             opt.step()
             per = per_img.detach().cpu()
     z_star = z.detach()
-    backbone = GONetBackbone(gen, dis, cast(InverseGenerator, _FixedLatent(z_star)), features)
-    runtime.prepare(backbone)
     with torch.no_grad(), runtime.autocast():
-        fb = backbone(x)
-    return z_star.cpu(), fb.R_s.float().cpu(), fb.D_s.float().cpu(), per
+        x_star = gen(z_star)
+        f_star = dis.features(x_star)
+    r_s, d_s = anogan_residuals(x, x_star, f_x, f_star)
+    return z_star.cpu(), r_s.cpu(), d_s.cpu(), per
 
 
 def search_images(gen: Generator, dis: Discriminator, images_u8: Tensor, runtime: Runtime, cfg: AnoGANConfig,
-                  features: FeatureConfig, seed: int, what: str = "images") -> SearchResult:
+                  seed: int, what: str = "images") -> SearchResult:
     """Search z for every image (uint8 N x 3 x S x S), in batches, with a progress bar."""
     _freeze(gen, runtime)
     _freeze(dis, runtime)
@@ -144,7 +152,7 @@ def search_images(gen: Generator, dis: Discriminator, images_u8: Tensor, runtime
         task = progress.add_task(f"AnoGAN z search ({cfg.steps} steps) on {what}", total=n, info="")
         for start in range(0, n, cfg.batch_size):
             x = runtime.batch(to_model_input(images_u8[start:start + cfg.batch_size]))
-            _, r, d, per = search_batch(gen, dis, x, runtime, cfg, features, seed + start)
+            _, r, d, per = search_batch(gen, dis, x, runtime, cfg, seed + start)
             stop = start + x.shape[0]
             r_s[start:stop], d_s[start:stop], loss[start:stop] = r.double().numpy(), d.double().numpy(), \
                 per.double().numpy()
@@ -183,8 +191,8 @@ def _resized(s: LabeledSet, size: int) -> LabeledSet:
     return replace(s, images=images_to_tensor(s.images.permute(0, 2, 3, 1).numpy(), size))
 
 
-def build_classifier(gen: Generator, dis: Discriminator, cfg: AnoGANConfig, features: FeatureConfig, subset: str,
-                     threshold: float, scale: float, runtime: Runtime, seed: int = 0) -> GoNoGoClassifier:
+def build_classifier(gen: Generator, dis: Discriminator, cfg: AnoGANConfig, subset: str, threshold: float,
+                     scale: float, runtime: Runtime, seed: int = 0) -> GoNoGoClassifier:
     """AnoGAN as a classifier: P(GO) = sigmoid((a_th - A) / scale), 0.5 exactly at a_th (slow: a z search
     per call)."""
     _freeze(gen, runtime)
@@ -192,7 +200,7 @@ def build_classifier(gen: Generator, dis: Discriminator, cfg: AnoGANConfig, feat
     scale = max(float(scale), 1e-6)
 
     def forward(x: Tensor) -> Tensor:
-        _, r, d, _ = search_batch(gen, dis, x, runtime, cfg, features, seed)
+        _, r, d, _ = search_batch(gen, dis, x, runtime, cfg, seed)
         a = torch.from_numpy(anomaly_score(r, d, cfg.lam, subset)).float()
         return torch.sigmoid((threshold - a) / scale)
 
@@ -211,7 +219,6 @@ def train_anogan(inputs: BaselineInputs, cfg: AnoGANConfig, subsets: tuple[str, 
     gan = load_checkpoint(inputs.run.gan_checkpoint, "gan")
     gen = cast(Generator, build_module(gan, "generator"))
     dis = cast(Discriminator, build_module(gan, "discriminator"))
-    feat_cfg = inputs.config.features
     test_idx = balanced_subset(inputs.test.go, cfg.test_images, inputs.seed)
     pos_idx = positives_subset(inputs.train, cfg.threshold_images, inputs.seed)
     if not pos_idx or not test_idx:
@@ -221,12 +228,12 @@ def train_anogan(inputs: BaselineInputs, cfg: AnoGANConfig, subsets: tuple[str, 
     test = _resized(inputs.test.subset(test_idx), size)
     train_pos = _resized(inputs.train.subset(pos_idx), size)
     rt = inputs.runtime
-    th_search = search_images(gen, dis, train_pos.images, rt, cfg, feat_cfg, inputs.seed + 7919,
+    th_search = search_images(gen, dis, train_pos.images, rt, cfg, inputs.seed + 7919,
                               f"{len(train_pos)} training positives")
-    test_search = search_images(gen, dis, test.images, rt, cfg, feat_cfg, inputs.seed, f"{len(test)} test images")
+    test_search = search_images(gen, dis, test.images, rt, cfg, inputs.seed, f"{len(test)} test images")
     # frame rate: images per second of the full search, batched (the run above) and for one image alone
     hz_batched = len(test) / max(test_search.seconds, 1e-9)
-    one = search_images(gen, dis, test.images[:1], rt, cfg, feat_cfg, inputs.seed, "1 image (timing)")
+    one = search_images(gen, dis, test.images[:1], rt, cfg, inputs.seed, "1 image (timing)")
     hz_batch1 = 1.0 / max(one.seconds, 1e-9)
     go = test.go.numpy()
     outcomes: list[BaselineOutcome] = []
@@ -251,12 +258,13 @@ def train_anogan(inputs: BaselineInputs, cfg: AnoGANConfig, subsets: tuple[str, 
         ckpt.modules = {}  # AnoGAN has no weights of its own: it searches z on the run's GAN
         ckpt.extra = {"variant": variant, "subset": subset, "gan_token": gan.token, "anogan": asdict(cfg),
                       "threshold": a_th, "paper_threshold": cfg.paper_threshold, "scale": scale,
-                      "features": asdict(feat_cfg)}
+                      "residuals": RESIDUALS}
         save_checkpoint(inputs.run.checkpoint(variant), ckpt)
         score = {"R": "R_s", "D": "D_s", "RD": "(1 - lambda) R_s + lambda D_s"}[subset]
         summary = (f"The AnoGAN baseline of Table IV (the paper's ref. [5]), score {score}: for each image, z is "
-                   f"searched by back-propagation ({cfg.steps} Adam steps, Gen and f fixed) to minimise eq. 2, and "
-                   f"the frame is GO when A(X) < a_th. No negatives are used.")
+                   f"searched by back-propagation ({cfg.steps} Adam steps, Gen and f fixed) to minimise eq. 2, "
+                   "R_s and D_s are AnoGAN's unweighted residual and discrimination losses (eq. 3-4, without "
+                   "GONet's saliency weighting), and the frame is GO when A(X) < a_th. No negatives are used.")
         stages = (f"- GAN: the run's DCGAN (`gan/checkpoint.pt`, {gan.step} steps).\n"
                   f"- z search: {cfg.steps} Adam steps, lr {cfg.lr}, lambda {cfg.lam}, batches of {cfg.batch_size} "
                   f"(each image keeps its own z), {rt.description}.\n"
@@ -288,12 +296,15 @@ def load_anogan(run_gan: Checkpoint, ckpt: Checkpoint, runtime: Runtime) -> GoNo
     Raises:
         BaselineError: the run's GAN is not the one the threshold was chosen on.
     """
+    if ckpt.extra.get("residuals") != RESIDUALS:
+        raise BaselineError(str(ckpt.extra.get("variant", "anogan")),
+                            "its threshold was chosen on saliency-weighted residuals (an older version)",
+                            "re-run `gonogo-train ablation --retrain --variants anogan-R,anogan-D,anogan-RD`")
     if ckpt.extra.get("gan_token") != run_gan.token:
         raise BaselineError(str(ckpt.extra.get("variant", "anogan")), "its threshold was chosen on another GAN",
                             "re-run `gonogo-train ablation --retrain`")
     gen = cast(Generator, build_module(run_gan, "generator"))
     dis = cast(Discriminator, build_module(run_gan, "discriminator"))
     cfg = AnoGANConfig(**ckpt.extra["anogan"])
-    feat = FeatureConfig(**ckpt.extra["features"])
-    return build_classifier(gen, dis, cfg, feat, str(ckpt.extra["subset"]), float(ckpt.extra["threshold"]),
+    return build_classifier(gen, dis, cfg, str(ckpt.extra["subset"]), float(ckpt.extra["threshold"]),
                             float(ckpt.extra["scale"]), runtime)
