@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from schemas.layout import RunLayout
 from tests.factories import FactoryDataset
