@@ -1,8 +1,9 @@
 """Training configuration: frozen dataclasses of plain, commented values, and the two profiles.
 
-``paper`` is the paper's Tables I-III at 128x128 with batch 100 (meant for a GPU). ``cpu`` keeps the same
-architecture and batch but bounds every stage by a wall-clock budget so that a whole run fits in about ten
-minutes on two cores (bf16 autocast + channels_last where the CPU supports it). Overrides are dotted
+``paper`` is the paper's architecture (Tables I-III, with the authors' code where the two differ: see
+:mod:`training.model`) at 128x128 with batch 100, in float32 for training and evaluation (meant for a GPU;
+``precision=bf16`` or ``auto`` is an override away). ``cpu`` (:func:`cpu_profile`) is the same pipeline at
+reduced size and schedule for two CPU cores, in bf16 autocast where the CPU has it. Overrides are dotted
 ``section.key=value`` strings; an unknown key or a value of the wrong type is an error.
 """
 
@@ -192,7 +193,7 @@ class TrainConfig:
 
     profile: str = "paper"
     seed: int = 0
-    precision: str = "auto"  # "auto" (bf16 where supported), "bf16" or "fp32"
+    precision: str = "fp32"  # "fp32" (the paper profile's), "bf16", or "auto" (bf16 where supported: the cpu profile's)
     device: str = "auto"  # "auto" (cuda if present), "cpu" or "cuda"
     threads: int = 0  # CPU threads for torch; 0 = every core, or 1 while the machine is busy with other work
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -276,47 +277,27 @@ def _coerce(key: str, current: Any, value: Any) -> Any:
 
 
 def cpu_profile() -> TrainConfig:
-    """About ten minutes on 2 cores: GAN ~5 min, Gen^-1 ~3 min, FC 1 min, the rest for evaluation.
+    """A whole run on two CPU cores in about ten minutes: the GONet pipeline at reduced size and schedule.
 
-    The layer structure of Tables I-III at 64x64 with halved widths (f(X) is 256 x 4 x 4): measured on these
-    2 cores with bf16 autocast + channels_last, a DCGAN step runs at about 500 images/s, against about 44
-    images/s for the paper's 128x128 network, i.e. about 1500 instead of 130 batches of 100 in 5 minutes,
-    which a DCGAN needs to learn the GO manifold at all. The paper's sizes stay one override away
-    (``--set model.image_size=128 --set model.width=64``) or ``--profile paper``.
+    What it is, against the paper profile:
 
-    The generator ends in tanh and Dis learns with one-sided label smoothing (real label 0.9): with the
-    reference code's linear output and hard labels, Dis wins within the few hundred steps a budget allows
-    (generated pixels outside [-1, 1] give fakes away) and its features stop generalising. Measured on the
-    simulated data (3 train buildings, 1 held out, 200 + 200 frames per split, this profile on a busy
-    2-core machine): fc-RDF test accuracy 0.948 with tanh + 0.9, against 0.855 (388 GAN steps) and 0.565
-    (561 steps) with linear + hard labels.
+    * the layer structure of Tables I-III (with the authors' code where they differ) at 64x64 with halved
+      widths (``model.image_size=64``, ``model.width=32``: f(X) is 256 x 4 x 4), batch 100;
+    * a tanh generator output and one-sided label smoothing of Dis (real label 0.9), which keep a short GAN
+      schedule from being won by Dis;
+    * fixed step counts (GAN 1,200, Gen^-1 1,100) with wall-clock budgets (480 s, 240 s, FC 60 s) only as a
+      ceiling on slower machines, so a run is the same run wherever it has the time;
+    * photometric augmentation (:class:`AugmentConfig`: gains, contrast, brightness, a random channel order
+      for half of the images, 10 % grey) for the GAN, Gen^-1 and the FC layer, whose copies are also blurred
+      and noisy; the train labeled set's frames are left out of the GAN's pool (``gan.exclude_labeled``);
+    * bf16 autocast + channels_last where the CPU has native bf16 (``precision="auto"``), float32 elsewhere.
 
-    Photometric augmentation (:class:`AugmentConfig`) is on for the GAN, Gen^-1 and the FC layer: without
-    it the FC layer fits the train buildings' palette and lighting (hold-out accuracy ~1.0 on them) and its
-    0.5 cut lands in a different place on a new building, so fc-RDF test accuracy varied between 0.818 and
-    0.948 over three runs at an AUROC of 0.92-0.96. On the same data and held-out building, with the cut
-    still at 0.5: refitting only the FC layer with augmentation on a run's backbone raised fc-RDF from 0.818
-    to 0.910 (AUROC 0.920 -> 0.949); two whole runs with it reached 0.950 (AUROC 0.967; seed 0) and 0.853
-    (AUROC 0.943; seed 1), fc-F 0.963 and 0.927: better and steadier, not yet steady. It does not help the
-    unsupervised variants (a_th comes from unaltered positives; their AUROC stays below 0.55 at these budgets).
-
-    Those strengths (0.2/0.3/0.2) proved too weak on an idle machine (about 1,000 GAN steps): fc-RDF 0.500
-    at an AUROC of 0.63, the residual R inverted on the test building's light floor (AUROC of the bottom rows'
-    residual 0.97 on the train buildings, 0.21 on the test one). Hence wider jitter, a random channel order
-    for half of the images and 10 % grey ones: the GAN meets new palettes with the same structure, and the
-    test AUROC of fc-RDF rose to 0.92-0.98 over three runs. The labeled frames are left out of the GAN's pool
-    (``gan.exclude_labeled``) and the FC layer's copies are blurred and noisy (``augment.fc_blur``,
-    ``augment.fc_noise``): both make the train GO frames look less like memorised images, as a new
-    building's will. Still, R and D fall by a building-specific amount on an unseen building (the R
-    branch's contribution to the logit dropped by 10-17 for both classes), so the 0.5 cut is not yet stable.
-    With indoor palettes in the simulator, fc-RDF reached 0.907 and 0.953 (seeds 0 and 1) and 0.688 (seed 0
-    again: the budgets gave 1,088 instead of 1,260 GAN steps) on the demo data. So the stages now run a fixed
-    number of steps (GAN 1,200, Gen^-1 1,100: about 300 s and 170 s on 2 idle cores), the budgets only a
-    ceiling for slower machines: a run is the same run wherever it has the time. Measured with them on the
-    demo data: fc-RDF 0.953 (seed 0, AUROC 0.992) and 0.910 (seed 1, AUROC 0.978).
+    The paper's sizes stay one override away (``--set model.image_size=128 --set model.width=64``) or
+    ``--profile paper``. How these settings were arrived at is in ``docs/cpu_profile.md``.
     """
     return TrainConfig(
         profile="cpu",
+        precision="auto",
         model=ModelConfig(image_size=64, width=32, gen_output="tanh"),
         gan=GanConfig(steps=1200, budget_s=480.0, pool_limit=0, real_label=0.9, exclude_labeled=True),
         invgen=InvGenConfig(steps=1100, budget_s=240.0),
@@ -328,7 +309,8 @@ def cpu_profile() -> TrainConfig:
 
 
 def paper_profile() -> TrainConfig:
-    """The paper's architecture (Tables I-III), 128x128, batch 100, no budgets (for a GPU)."""
+    """The paper's architecture (Tables I-III, with the authors' code where they differ), 128x128, batch 100,
+    float32, no budgets (for a GPU)."""
     return TrainConfig(profile="paper")
 
 

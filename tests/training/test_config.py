@@ -6,6 +6,7 @@ import pytest
 
 from training.config import FEATURE_SUBSETS, TrainConfig, resolve_config
 from training.errors import ConfigError
+from training.runtime import cpu_bf16_supported, make_runtime
 
 
 def test_config_paper_profile_is_tables_1_to_3() -> None:
@@ -14,6 +15,17 @@ def test_config_paper_profile_is_tables_1_to_3() -> None:
     assert cfg.gan.batch_size == 100 and cfg.gan.budget_s == 0
     assert cfg.invgen.lam == 0.1 and cfg.features.lam == 0.1
     assert cfg.fc.subsets == FEATURE_SUBSETS
+
+
+def test_config_paper_profile_computes_in_float32_and_bf16_stays_an_option() -> None:
+    paper = resolve_config("paper")
+    assert paper.precision == "fp32"
+    assert not make_runtime("cpu", paper.precision, threads=1).bf16  # even where the CPU has bf16
+    assert resolve_config("paper", ["precision=bf16"]).precision == "bf16"
+    assert resolve_config("paper", ["precision=auto"]).precision == "auto"
+    cpu = resolve_config("cpu")
+    assert cpu.precision == "auto"  # the cpu profile's choice: bf16 where the CPU has it
+    assert make_runtime("cpu", cpu.precision, threads=1).bf16 == cpu_bf16_supported()
 
 
 def test_config_cpu_profile_has_fixed_steps_and_budget_ceilings() -> None:

@@ -32,3 +32,6 @@ def test_paper_profile_smoke(gonet_dataset: FactoryDataset, tmp_path: Path) -> N
     assert head.modules["head"]["maps.R.weight"].shape == (1, 3 * 128 * 128)
     metrics = json.loads(run.metrics("fc-RDF").read_text())
     assert metrics["image_size"] == 128 and metrics["n_test"] > 0
+    # trained and evaluated in float32 (bf16 is an override away), whatever the CPU offers
+    assert "float32" in gan.extra["runtime"] and "bf16" not in gan.extra["runtime"]
+    assert "float32" in metrics["hardware"] and "bf16" not in metrics["hardware"]
