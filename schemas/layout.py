@@ -189,6 +189,19 @@ class RunLayout:
     def figure(self, name: str) -> Path:
         return self.figures_dir / f"{name}.png"
 
+    def seed_dir(self, seed: int) -> Path:
+        """``RUN_DIR/seed-K``: one seed's complete run of a `gonogo-train sweep`."""
+        return self.root / f"seed-{seed}"
+
+    def seed_run(self, seed: int) -> RunLayout:
+        """The run layout of one seed of a sweep."""
+        return RunLayout(self.seed_dir(seed))
+
+    @property
+    def sweep_json(self) -> Path:
+        """``RUN_DIR/sweep.json``: a sweep's settings and which seeds finished (with what config)."""
+        return self.root / "sweep.json"
+
 
 @dataclass(frozen=True)
 class MapLayout:

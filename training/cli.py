@@ -3,6 +3,7 @@
     gonogo-train all --dataset DIR --out RUN_DIR [--profile cpu|paper] [--set gan.steps=50 ...]
     gonogo-train gan|invgen|fc --dataset DIR --out RUN_DIR
     gonogo-train evaluate --out RUN_DIR
+    gonogo-train sweep --dataset DIR --out RUN_DIR --seeds 0,1,2 [--profile cpu] [--set ...]
 
 Each command parses its options, calls one library function and prints a summary.
 """
@@ -140,6 +141,39 @@ def all_cmd(out: OutOpt, dataset: DatasetOpt = None, profile: ProfileOpt = "cpu"
 
     rows = train_all(_context(dataset, out, profile, sets, restart), restart=restart)
     _print_rows(rows)
+
+
+@app.command("sweep")
+@handle_errors
+def sweep_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Sweep directory RUN_DIR: seed-K/ runs, sweep.json, table4.md "
+                                      "and table4.parquet.")],
+    seeds: Annotated[list[str], typer.Option("--seeds", help="Seeds to run, comma-separated or repeated "
+                                             "(--seeds 0,1,2 or --seeds 0 --seeds 1).")],
+    dataset: Annotated[Path | None, typer.Option("--dataset", help="Dataset directory DIR (with `sets/`); "
+                                                 "default: the one of the sweep's earlier call.")] = None,
+    profile: ProfileOpt = "cpu", sets: SetOpt = None,
+    restart: Annotated[bool, typer.Option("--restart", help="Train every seed again from scratch (finished "
+                                          "seeds too).")] = False,
+) -> None:
+    """Run `all` once per seed into RUN_DIR/seed-K/ and write Table IV as mean, sample sd, min, max over seeds.
+
+    A seed that finished with the same config and sets is skipped; an interrupted one resumes as `all` does.
+
+    \b
+    Example: gonogo-train sweep --dataset DIR --out runs/sweep --profile cpu --seeds 0,1,2
+    """
+    from training.errors import ConfigError
+    from training.sweep import SweepOptions, parse_seeds, run_sweep
+
+    try:
+        seed_list = parse_seeds(seeds)
+    except ConfigError as err:
+        raise typer.BadParameter(f"{err.problem}; {err.hint}", param_hint="--seeds") from err
+    report = run_sweep(SweepOptions(run_dir=out, seeds=seed_list, dataset=dataset, profile=profile,
+                                    overrides=tuple(sets or ()), restart=restart))
+    for line in report.summary_lines():
+        typer.echo(line)
 
 
 if importlib.util.find_spec("training.cli_ablation") is not None:

@@ -358,7 +358,7 @@ def paper_comparison(rows: list[Table4Row]) -> list[str]:
     lines = [
         "## The paper's Table IV beside ours",
         "",
-        f"Paper: {PAPER_SOURCE}. Rates are fractions here (the paper prints percent: 94.25 % is 0.9425); "
+        f"Source: {PAPER_SOURCE}. Rates are fractions here (the paper prints percent: 94.25 % is 0.9425); "
         "\"ours\" is this run (– where the variant has not run).",
         "",
         "| Table IV row | Variant | Accuracy: paper | ours | Recall GO: paper | ours | Precision: paper | ours "
