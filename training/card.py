@@ -119,8 +119,8 @@ def gonet_variant_stage(ckpt: Checkpoint) -> str:
     if ckpt.kind == "fc":
         return (f"\n- FC layer: best epoch {e.get('best_epoch')} of {ckpt.step}, hold-out loss "
                 f"{float(e.get('val_loss', float('nan'))):.4f}, hold-out accuracy "
-                f"{float(e.get('val_accuracy', float('nan'))):.3f} ({e.get('n_fit')} fit / {e.get('n_val')} "
-                "hold-out frames)")
+                f"{float(e.get('val_accuracy', float('nan'))):.3f} ({e.get('n_fit')} fit rows with twins and copies, "
+                f"{e.get('n_val')} hold-out frames; {e.get('holdout', 'hold-out drawn frame by frame')})")
     return (f"\n- a_th = {float(e['threshold']):.4f} ({float(e.get('percentile', 0)):g}th percentile of A on "
             f"{e.get('n_positives')} training positives), lambda {e.get('lam')}")
 

@@ -112,7 +112,8 @@ class FCConfig:
     batch_size: int = 64
     lr: float = 1e-3  # Adam
     weight_decay: float = 1e-4
-    val_fraction: float = 0.2  # the seeded held-out fifth for early stopping
+    val_fraction: float = 0.2  # share of frames in the early-stopping hold-out (whole recordings, see holdout.py)
+    holdout_guard_s: float = 30.0  # one recording only: seconds of frames dropped each side of the hold-out block
     patience: int = 30  # epochs without a better validation loss before stopping
     min_epochs: int = 20  # the budget never stops a subset before this many epochs
     flips: bool = True  # add each training frame's mirrored twin (it inherits the label)
@@ -124,6 +125,8 @@ class FCConfig:
                 raise ConfigError("fc.subsets", f"{s!r} is not a subset of R, D, F", f"use {FEATURE_SUBSETS}")
         if not 0.0 < self.val_fraction < 1.0:
             raise ConfigError("fc.val_fraction", f"{self.val_fraction} not in (0, 1)", "use e.g. 0.2")
+        if self.holdout_guard_s < 0:
+            raise ConfigError("fc.holdout_guard_s", f"{self.holdout_guard_s} < 0", "use e.g. 30")
 
 
 AUGMENT_STAGES = ("gan", "invgen", "fc")

@@ -39,6 +39,8 @@ class LabeledSet:
     go: torch.Tensor  # bool N
     frame_ids: tuple[str, ...]
     buildings: tuple[str, ...]
+    recording_ids: tuple[str, ...]
+    stamps_ns: tuple[int, ...]  # each frame's time on its recording's time base
     roles: tuple[str, ...]
     split_fingerprint: str
     labels_fingerprint: str
@@ -61,6 +63,7 @@ class LabeledSet:
         return LabeledSet(
             split=self.split, images=self.images[idx], go=self.go[idx],
             frame_ids=tuple(self.frame_ids[i] for i in pick), buildings=tuple(self.buildings[i] for i in pick),
+            recording_ids=tuple(self.recording_ids[i] for i in pick), stamps_ns=tuple(self.stamps_ns[i] for i in pick),
             roles=tuple(self.roles[i] for i in pick), split_fingerprint=self.split_fingerprint,
             labels_fingerprint=self.labels_fingerprint,
         )
@@ -148,7 +151,8 @@ def load_labeled(dataset: Path | DatasetLayout, split: str, image_size: int = 12
                                 "re-ingest the recording or re-run `gonogo-data sets`") from err
     return LabeledSet(
         split=split, images=images, go=torch.tensor([lab == "go" for lab in d["label"]], dtype=torch.bool),
-        frame_ids=tuple(d["frame_id"]), buildings=tuple(d["building"]), roles=tuple(d["role"]),
+        frame_ids=tuple(d["frame_id"]), buildings=tuple(d["building"]), recording_ids=tuple(d["recording_id"]),
+        stamps_ns=tuple(int(t) for t in d["stamp_ns"]), roles=tuple(d["role"]),
         split_fingerprint=_one(d["split_fingerprint"], path, "split_fingerprint"),
         labels_fingerprint=_one(d["labels_fingerprint"], path, "labels_fingerprint"),
     )

@@ -2,8 +2,9 @@
 unsupervised variants (``unsup-<subset>``).
 
 The FC layer is trained on the train split's ``labeled`` set (auto-positives = GO, hand NO GO), with early
-stopping on a seeded, stratified held-out fifth of it; with ``fc.flips`` each training frame's mirrored twin
-joins it with the same label (twins stay on the same side of the hold-out). Features come from the fixed
+stopping on a hold-out of whole recordings (a guarded time block where there is one recording only:
+:func:`training.holdout.holdout_split`); with ``fc.flips`` each training frame's mirrored twin joins it with the
+same label (twins stay on the same side of the hold-out). Features come from the fixed
 backbone once, so every subset of {R, D, F} trains in seconds. Binary cross-entropy on the logit, Adam.
 
 The unsupervised variants use no negatives: a_th is the ``eval.unsup_percentile`` percentile of A (eq. 5) on
@@ -25,8 +26,8 @@ from schemas.layout import RunLayout
 from training.checkpoint import Backbone, load_backbone, new_checkpoint, save_checkpoint
 from training.config import TrainConfig
 from training.data import LabeledSet, augment, degrade, flip, load_labeled, random_flip
-from training.errors import TrainingDataError
 from training.features import ExtractedFeatures, anomaly_score, extract_features
+from training.holdout import holdout_split
 from training.loop import Log, default_log
 from training.metrics import percentile_threshold
 from training.model import FCHead, feature_shapes
@@ -53,28 +54,6 @@ class UnsupResult:
     threshold: float
     scale: float
     n_positives: int
-
-
-def holdout_split(train: LabeledSet, fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """Seeded, stratified split of frame indices into (fit, validation); validation is ``fraction`` of each class.
-
-    Raises:
-        TrainingDataError: a class has fewer than 2 frames.
-    """
-    rng = np.random.default_rng(seed)
-    go = train.go.numpy()
-    fit, val = [], []
-    for cls in (True, False):
-        idx = np.flatnonzero(go == cls)
-        if idx.size < 2:
-            name = "GO" if cls else "NO GO"
-            raise TrainingDataError(f"sets/{train.split}/labeled.parquet", f"only {idx.size} {name} frame(s)",
-                                    "label more frames (`gonogo-data status` shows the counts)")
-        idx = rng.permutation(idx)
-        n_val = max(1, round(fraction * idx.size))
-        val.append(idx[:n_val])
-        fit.append(idx[n_val:])
-    return np.sort(np.concatenate(fit)), np.sort(np.concatenate(val))
 
 
 def _features(backbone: Backbone, images: torch.Tensor, rt: Runtime) -> ExtractedFeatures:
@@ -150,9 +129,10 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
     backbone = load_backbone(ctx.run, cfg.features)
     rt.prepare(backbone.module)
     train = load_labeled(ctx.dataset, "train", cfg.model.image_size)
-    fit_idx, val_idx = holdout_split(train, cfg.fc.val_fraction, cfg.seed)
-    log(f"fc: train set {len(train)} frames ({train.n_go} GO, {train.n_no_go} NO GO): fit {fit_idx.size}, "
-        f"hold-out {val_idx.size}{' + mirrored twins' if cfg.fc.flips else ''}"
+    split = holdout_split(train, cfg.fc.val_fraction, cfg.seed, cfg.fc.holdout_guard_s)
+    fit_idx, val_idx = split.fit, split.val
+    log(f"fc: train set {len(train)} frames ({train.n_go} GO, {train.n_no_go} NO GO): {split.describe()}"
+        f"{'; + mirrored twins' if cfg.fc.flips else ''}"
         f"{f' + {cfg.augment.fc_copies} photometric copies' if cfg.augment.on('fc') else ''}"
         f"{' (blurred)' if cfg.augment.on('fc') and cfg.augment.fc_blur else ''}"
         f"{f' (noise {cfg.augment.fc_noise:g})' if cfg.augment.on('fc') and cfg.augment.fc_noise > 0 else ''}")
@@ -192,7 +172,9 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
             ckpt.step, ckpt.done, ckpt.history = res.epochs, True, history
             ckpt.extra = {**base_extra, "subset": head.subset, "best_epoch": res.best_epoch,
                           "val_loss": res.val_loss, "val_accuracy": res.val_accuracy, "threshold": 0.5,
-                          "n_fit": int(y_fit.shape[0]), "n_val": int(y_val.shape[0])}
+                          "n_fit": int(y_fit.shape[0]), "n_val": int(y_val.shape[0]),
+                          "holdout": split.describe(), "holdout_method": split.method,
+                          "holdout_recordings": list(split.val_recordings)}
             save_checkpoint(ctx.run.checkpoint(res.variant), ckpt)
             results.append(res)
             progress.update(task, advance=1, info=f"{res.variant} val acc {res.val_accuracy:.3f}")

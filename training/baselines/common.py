@@ -24,11 +24,11 @@ from training.card import write_model_card
 from training.classifier import GoNoGoClassifier
 from training.config import TrainConfig
 from training.data import LabeledSet, flip
+from training.holdout import holdout_split
 from training.metrics import metrics_row, write_metrics
 from training.runtime import Runtime
 from training.speed import TIMING_METHOD, Throughput, measure_classifier
 from training.table4 import CANONICAL_ROWS, VariantSpec
-from training.train_fc import holdout_split
 
 SPECS: Mapping[str, VariantSpec] = {s.variant: s for s in CANONICAL_ROWS}
 
@@ -149,13 +149,14 @@ class HoldoutRows:
 
 
 def holdout_rows(train: LabeledSet, config: TrainConfig, seed: int) -> HoldoutRows:
-    """The same seeded, stratified held-out fifth as the FC layer (:func:`training.train_fc.holdout_split`),
-    with each frame's mirrored twin on its side when ``fc.flips`` (as for the FC layer).
+    """The same hold-out of whole recordings as the FC layer's (:func:`training.holdout.holdout_split`), with
+    each frame's mirrored twin on its side when ``fc.flips`` (as for the FC layer).
 
     Raises:
-        TrainingDataError: a class has fewer than two frames.
+        TrainingDataError: no hold-out leaves two frames of each class to fit on.
     """
-    fit_idx, val_idx = holdout_split(train, config.fc.val_fraction, seed)
+    split = holdout_split(train, config.fc.val_fraction, seed, config.fc.holdout_guard_s)
+    fit_idx, val_idx = split.fit, split.val
     fit_t, val_t = torch.from_numpy(fit_idx).long(), torch.from_numpy(val_idx).long()
 
     def rows(idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -1,4 +1,4 @@
-"""A linear probe: logistic regression on fixed features, with early stopping on a seeded held-out fifth.
+"""A linear probe: logistic regression on fixed features, with early stopping on a hold-out of whole recordings.
 
 The ResNet baselines train only this layer on their global-pool features, the trivial baseline on 16x16
 thumbnails. Features are standardised with the mean and standard deviation of the fitting part (stored in
@@ -66,7 +66,7 @@ def fit_probe(x_fit: Tensor, y_fit: Tensor, x_val: Tensor, y_val: Tensor, cfg: P
     Args:
         x_fit: features of the fitting rows (N x d, float).
         y_fit: their GO labels (N, bool).
-        x_val: features of the held-out rows (the seeded fifth of :func:`training.train_fc.holdout_split`).
+        x_val: features of the held-out rows (:func:`training.holdout.holdout_split`).
         y_val: their labels.
         cfg: training settings.
         seed: seed of the optimiser.

@@ -322,7 +322,7 @@ def train_resnet(inputs: BaselineInputs, cfg: ResNetBaselineConfig, probe_cfg: P
     t_feat = time.perf_counter()
     f_fit = extract_features(backbone, rows.fit_images, inputs.runtime, cfg.batch_size, "the train set",
                              cfg.input_size)
-    f_val = extract_features(backbone, rows.val_images, inputs.runtime, cfg.batch_size, "the held-out fifth",
+    f_val = extract_features(backbone, rows.val_images, inputs.runtime, cfg.batch_size, "the hold-out",
                              cfg.input_size)
     feat_rate = (f_fit.shape[0] + f_val.shape[0]) / max(time.perf_counter() - t_feat, 1e-9)
     probe, fit = fit_probe(f_fit, rows.fit_go, f_val, rows.val_go, pcfg, inputs.seed)

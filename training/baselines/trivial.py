@@ -2,7 +2,8 @@
 
 Each image is averaged down to 16 x 16 x 3 (area pooling of the stored 128 x 128 RGB), scaled to [0, 1] and
 flattened (768 values); a :class:`~training.baselines.probe.LinearProbe` is fitted on the train split's
-``labeled`` set (flipped twins added, as for the FC layer) with early stopping on a seeded held-out fifth.
+``labeled`` set (flipped twins added, as for the FC layer) with early stopping on the FC layer's hold-out of
+whole recordings.
 """
 
 from __future__ import annotations
