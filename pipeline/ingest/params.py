@@ -21,7 +21,9 @@ from pipeline.ingest.topics import SPEED_SOURCES
 Report = Callable[[str], None]
 
 #: Version of the ingest's output for equal inputs and parameters: recorded in every recording's ``params``, so a
-#: code change that alters what an ingest writes (e.g. the sampling) makes existing recordings out of date.
+#: code change that alters what an ingest writes makes existing recordings out of date. Bump it (the thousands)
+#: for any such change outside the sampler: a crop geometry (schemas/camera.py), the frame ids, the speed rules.
+#: 2: THETA S geometry at GONet's (310, 321) +-275 px, video frame ids from presentation times; sampler version 2.
 ALGORITHM_VERSION = 2 * 1000 + SAMPLING_VERSION
 
 #: Parameters whose change only relabels a recording (speed, pose and Algorithm 1 on the frames it has).
