@@ -110,7 +110,8 @@ def gonet_summary(ckpt: Checkpoint) -> str:
                 "train split's labeled set (positives and hand NO GO frames).")
     return (f"Unsupervised GONet: anomaly score A from {'+'.join(subset)} (eq. 5), GO when A < a_th (eq. 6); "
             f"a_th chosen without negatives as the {float(ckpt.extra.get('percentile', 0)):g}th percentile of A on "
-            "training positives. `predict_go` returns sigmoid((a_th - A) / scale).")
+            "training positives that the GAN and Gen^-1 never trained on. `predict_go` returns "
+            "sigmoid((a_th - A) / scale).")
 
 
 def gonet_variant_stage(ckpt: Checkpoint) -> str:
@@ -121,8 +122,9 @@ def gonet_variant_stage(ckpt: Checkpoint) -> str:
                 f"{float(e.get('val_loss', float('nan'))):.4f}, hold-out accuracy "
                 f"{float(e.get('val_accuracy', float('nan'))):.3f} ({e.get('n_fit')} fit rows with twins and copies, "
                 f"{e.get('n_val')} hold-out frames; {e.get('holdout', 'hold-out drawn frame by frame')})")
-    return (f"\n- a_th = {float(e['threshold']):.4f} ({float(e.get('percentile', 0)):g}th percentile of A on "
-            f"{e.get('n_positives')} training positives), lambda {e.get('lam')}")
+    source = e.get("threshold_positives", f"{e.get('n_positives')} training positives")
+    return (f"\n- a_th = {float(e['threshold']):.4f}, the {float(e.get('percentile', 0)):g}th percentile of A on "
+            f"{source}; lambda {e.get('lam')}")
 
 
 def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *, summary: str = "",

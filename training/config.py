@@ -66,12 +66,16 @@ class GanConfig:
     budget_s: float = 0.0  # total wall-clock training budget across resumptions; 0 = none
     pool_limit: int = 0  # use a seeded subset of this many pool images; 0 = the whole pool
     exclude_labeled: bool = False  # leave the train labeled set's frames out of the GAN and Gen^-1 training
+    threshold_holdout: float = 0.25  # else: share of the labeled set's positives kept out of the pool for a_th
     real_label: float = 1.0  # Dis's target for real images; 0.9 = one-sided label smoothing (keeps Dis from winning)
     checkpoint_every_s: float = 60.0  # write a checkpoint at least this often
 
     def __post_init__(self) -> None:
         if not 0.5 < self.real_label <= 1.0:
             raise ConfigError("gan.real_label", f"{self.real_label} not in (0.5, 1]", "use 1.0 or e.g. 0.9")
+        if not 0.0 < self.threshold_holdout <= 1.0:
+            raise ConfigError("gan.threshold_holdout", f"{self.threshold_holdout} not in (0, 1]",
+                              "use e.g. 0.25: a_th needs train positives the GAN never saw")
 
 
 @dataclass(frozen=True)

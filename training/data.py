@@ -8,6 +8,7 @@ Nothing else of the dataset is read here: the sets are what `gonogo-data sets` m
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +27,7 @@ from schemas.errors import GoNoGoError
 from schemas.io import read_parquet
 from schemas.layout import DatasetLayout
 from schemas.tables import GAN_POOL, LABELED
-from training.config import AugmentConfig
+from training.config import AugmentConfig, GanConfig
 from training.errors import TrainingDataError
 
 
@@ -248,28 +249,61 @@ def augment(images: torch.Tensor, cfg: AugmentConfig, generator: torch.Generator
                        channel_shuffle=cfg.channel_shuffle, grayscale=cfg.grayscale)
 
 
-def gan_training_pool(dataset: Path | DatasetLayout, image_size: int, limit: int, seed: int,
-                      exclude_labeled: bool) -> tuple[GanPool, str]:
-    """The images the GAN and Gen^-1 train on, and a line saying what was left out.
+@dataclass(frozen=True)
+class GanTrainingPool:
+    """The images the GAN and Gen^-1 train on, and the train positives kept out of them for a_th."""
 
-    With ``exclude_labeled`` the train labeled set's frames (and their flipped twins) are left out of the
-    pool, so that the FC layer later sees its GO frames as new images, as it will see a new building's
-    (otherwise their residuals are those of memorised images and R's cut lands too low). When that would
-    leave less than half of the pool, the whole pool is used and the line says so.
+    pool: GanPool
+    threshold_ids: tuple[str, ...]  # unflipped ids of the train labeled set's GO frames the pool does not hold
+    note: str  # what was left out, for logs and cards ("" when nothing)
+
+
+def _labeled_go(layout: DatasetLayout) -> tuple[frozenset[str], frozenset[str]]:
+    """(every frame id, the GO frame ids) of the train labeled set; empty when the set is absent."""
+    path = layout.labeled("train")
+    if not path.exists():
+        return frozenset(), frozenset()
+    d = _read("labeled", path).select(["frame_id", "label"]).to_pydict()
+    ids = [str(v) for v in d["frame_id"]]
+    return frozenset(ids), frozenset(f for f, lab in zip(ids, d["label"], strict=True) if lab == "go")
+
+
+def gan_training_pool(dataset: Path | DatasetLayout, image_size: int, cfg: GanConfig, seed: int) -> GanTrainingPool:
+    """The images the GAN and Gen^-1 train on, with train positives always kept out of them for a_th.
+
+    The unsupervised threshold a_th (eq. 6) is a percentile of A on train positives, which must be images the
+    GAN and Gen^-1 never saw. With ``cfg.exclude_labeled`` the train labeled set's frames (and their flipped
+    twins) are all left out of the pool, so that the FC layer also sees its GO frames as new images, as it
+    will see a new building's. When that would leave less than half of the pool, or without
+    ``exclude_labeled``, only a seeded ``cfg.threshold_holdout`` share of the labeled set's positives that
+    the pool holds is left out (at least one). ``cfg.pool_limit`` then takes a seeded subset of the rest.
+
+    Raises:
+        TrainingDataError: the pool is missing, empty, or wholly excluded.
     """
-    if not exclude_labeled:
-        return load_gan_pool(dataset, image_size, limit, seed), ""
-    labeled = labeled_frame_ids(dataset, "train")
     layout = dataset if isinstance(dataset, DatasetLayout) else open_dataset(Path(dataset))
+    labeled, labeled_go = _labeled_go(layout)
     ids = [str(v) for v in _read("gan_pool", layout.gan_pool).column("frame_id").to_pylist()]
+    in_pool = {unflipped_id(f) for f in ids}
     dropped = sum(unflipped_id(f) in labeled for f in ids)
-    if dropped == 0:
-        return load_gan_pool(dataset, image_size, limit, seed), ""
-    if 2 * dropped > len(ids):
-        return (load_gan_pool(dataset, image_size, limit, seed),
-                f" (the labeled set holds {dropped} of its {len(ids)} images: all kept, too few would be left)")
-    return (load_gan_pool(dataset, image_size, limit, seed, labeled),
-            f" ({dropped} images of the labeled set left out)")
+    exclude: frozenset[str]
+    if dropped == 0:  # the labeled set's frames are not in the pool: its positives are unseen already
+        exclude, note = frozenset(), ""
+    elif cfg.exclude_labeled and 2 * dropped <= len(ids):
+        exclude, note = labeled, f"{dropped} images of the labeled set left out"
+    else:
+        go_in_pool = sorted(labeled_go & in_pool)
+        n_hold = min(len(go_in_pool), max(1, math.ceil(cfg.threshold_holdout * len(go_in_pool))))
+        pick = np.random.default_rng(seed + 13).choice(len(go_in_pool), size=n_hold, replace=False) \
+            if go_in_pool else np.empty(0, np.int64)
+        exclude = frozenset(go_in_pool[i] for i in pick.tolist())
+        note = f"{len(exclude)} of the labeled set's {len(go_in_pool)} positives in it held out for a_th"
+        if cfg.exclude_labeled:
+            note = (f"the labeled set holds {dropped} of its {len(ids)} images: all kept (too few would be left) "
+                    f"but {note}")
+    pool = load_gan_pool(layout, image_size, cfg.pool_limit, seed, exclude)
+    used = {unflipped_id(f) for f in pool.frame_ids}
+    return GanTrainingPool(pool=pool, threshold_ids=tuple(sorted(labeled_go - used)), note=note)
 
 
 def degrade(images: torch.Tensor, blur: bool, noise: float, generator: torch.Generator) -> torch.Tensor:

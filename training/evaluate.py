@@ -154,7 +154,8 @@ def _unsup_row(variant: str, ckpt: Checkpoint, feats: ExtractedFeatures, go: npt
     pm = binary_metrics(go, a < paper_th)
     pct = float(e.get("percentile", 0))
     notes = (f"{common['profile']} profile, {common['image_size']}px; a_th {th:.4f} = {pct:g}th pct of A "
-             f"on {e.get('n_positives')} train positives (no negatives); at the paper's {paper_th}: "
+             f"on {e.get('n_positives')} train positives kept out of the GAN pool (no negatives); at the paper's "
+             f"{paper_th}: "
              f"accuracy {pm.accuracy:.3f}")
     row = metrics_row(variant, "unsupervised", features_label(subset), go, a < th, -a, speed, notes,
                       threshold=th, percentile=e.get("percentile"), paper_threshold=paper_th,

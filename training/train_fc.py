@@ -8,8 +8,9 @@ same label (twins stay on the same side of the hold-out). Features come from the
 backbone once, so every subset of {R, D, F} trains in seconds. Binary cross-entropy on the logit, Adam.
 
 The unsupervised variants use no negatives: a_th is the ``eval.unsup_percentile`` percentile of A (eq. 5) on
-the training positives; ``scale`` (the standard deviation of A there) calibrates the score of
-:mod:`training.inference`.
+the train labeled set's positives that the GAN and Gen^-1 never trained on (recorded in their checkpoints by
+:func:`training.data.gan_training_pool`: in every profile some are kept out of the pool for this);
+``scale`` (the standard deviation of A there) calibrates the score of :mod:`training.inference`.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import torch
 import torch.nn.functional as F
 
@@ -26,6 +28,7 @@ from schemas.layout import RunLayout
 from training.checkpoint import Backbone, load_backbone, new_checkpoint, save_checkpoint
 from training.config import TrainConfig
 from training.data import LabeledSet, augment, degrade, flip, load_labeled, random_flip
+from training.errors import CheckpointError, TrainingDataError
 from training.features import ExtractedFeatures, anomaly_score, extract_features
 from training.holdout import holdout_split
 from training.loop import Log, default_log
@@ -121,8 +124,8 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
     """Train every configured FC subset and fit the unsupervised thresholds; writes one checkpoint per variant.
 
     Raises:
-        CheckpointError: the GAN or Gen^-1 stage is missing.
-        TrainingDataError: the train labeled set is missing or lacks a class.
+        CheckpointError: the GAN or Gen^-1 stage is missing, or records no positives kept out for a_th.
+        TrainingDataError: the train labeled set is missing or lacks a class, or no positive was kept out.
     """
     cfg = ctx.config
     rt = make_runtime(cfg.device, cfg.precision, cfg.threads)
@@ -180,15 +183,48 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
             progress.update(task, advance=1, info=f"{res.variant} val acc {res.val_accuracy:.3f}")
             log(f"fc: {res.variant}: best epoch {res.best_epoch}/{res.epochs}, hold-out loss {res.val_loss:.4f}, "
                 f"accuracy {res.val_accuracy:.3f}")
-    unsup = fit_unsupervised(ctx.run, cfg, feats, train, base_extra, log)
+    unsup = fit_unsupervised(ctx.run, cfg, feats, train, unseen_positives(ctx.run, backbone, train), base_extra, log)
     return results, unsup
 
 
+def unseen_positives(run: RunLayout, backbone: Backbone, train: LabeledSet) -> npt.NDArray[np.bool_]:
+    """Which frames of the train labeled set are GO frames that neither the GAN nor Gen^-1 trained on.
+
+    Raises:
+        CheckpointError: the GAN or Gen^-1 checkpoint does not record its held-out positives (an older run).
+        TrainingDataError: no such positive.
+    """
+    gan_ids, inv_ids = backbone.gan.extra.get("threshold_ids"), backbone.invgen.extra.get("threshold_ids")
+    if gan_ids is None or inv_ids is None:
+        path = run.gan_checkpoint if gan_ids is None else run.invgen_checkpoint
+        raise CheckpointError(path, "records no train positives kept out of its pool for a_th (an older run)",
+                              "re-run `gonogo-train all --restart`")
+    unseen = set(gan_ids) & set(inv_ids)
+    mask: npt.NDArray[np.bool_] = train.go.numpy() & np.array([f in unseen for f in train.frame_ids], dtype=bool)
+    if not mask.any():
+        raise TrainingDataError(f"sets/{train.split}/labeled.parquet",
+                                "no train positive was kept out of the GAN and Gen^-1 pool for a_th",
+                                "raise gan.threshold_holdout or label more positives, then re-run "
+                                "`gonogo-train all --restart`")
+    return mask
+
+
 def fit_unsupervised(run: RunLayout, cfg: TrainConfig, feats: ExtractedFeatures, train: LabeledSet,
-                     base_extra: dict[str, object], log: Log = default_log) -> list[UnsupResult]:
-    """Choose a_th for each unsupervised variant from the training positives alone; writes their checkpoints."""
-    pos = train.go.numpy()
+                     pos: npt.NDArray[np.bool_], base_extra: dict[str, object],
+                     log: Log = default_log) -> list[UnsupResult]:
+    """Choose a_th for each unsupervised variant from positives alone; writes their checkpoints.
+
+    Args:
+        run: the run directory.
+        cfg: the run's config.
+        feats: the backbone's features of ``train``.
+        train: the train labeled set.
+        pos: the rows of ``train`` a_th is taken from (:func:`unseen_positives`).
+        base_extra: checkpoint extras every variant shares.
+        log: where status lines go.
+    """
     out: list[UnsupResult] = []
+    n_go = train.n_go
     for subset in cfg.eval.unsup_subsets:
         a = anomaly_score(feats.r_s[pos], feats.d_s[pos], cfg.features.lam, subset)
         th = percentile_threshold(a, cfg.eval.unsup_percentile)
@@ -198,11 +234,13 @@ def fit_unsupervised(run: RunLayout, cfg: TrainConfig, feats: ExtractedFeatures,
         ckpt.done = True
         ckpt.extra = {**base_extra, "subset": subset, "threshold": th, "scale": scale, "lam": cfg.features.lam,
                       "percentile": cfg.eval.unsup_percentile, "n_positives": int(pos.sum()),
+                      "threshold_positives": f"{int(pos.sum())} of the train labeled set's {n_go} positives, "
+                                             "kept out of the GAN and Gen^-1 pool",
                       "paper_threshold": cfg.eval.paper_threshold}
         save_checkpoint(run.checkpoint(variant), ckpt)
         out.append(UnsupResult(variant, th, scale, int(pos.sum())))
         log(f"fc: {variant}: a_th = {th:.4f} ({cfg.eval.unsup_percentile:g}th percentile of A on "
-            f"{int(pos.sum())} training positives)")
+            f"{int(pos.sum())} of {n_go} train positives, kept out of the GAN and Gen^-1 pool)")
     return out
 
 

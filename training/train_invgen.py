@@ -46,8 +46,12 @@ def train_invgen(ctx: RunContext, *, restart: bool = False, log: Log = default_l
         ckpt.extra = {"gan_token": gan.token, "gan_step": gan.step}
     rt = make_runtime(cfg.device, cfg.precision, cfg.threads)
     gen_seed = seed_everything(cfg.seed + 1 + ckpt.step)
-    pool, kept = gan_training_pool(ctx.dataset, cfg.model.image_size, cfg.gan.pool_limit, cfg.seed,
-                                   cfg.gan.exclude_labeled)
+    selected = gan_training_pool(ctx.dataset, cfg.model.image_size, cfg.gan, cfg.seed)
+    pool, kept = selected.pool, f" ({selected.note})" if selected.note else ""
+    # a_th's positives: never in this stage's pool, over every resumption
+    prior = ckpt.extra.get("threshold_ids")
+    threshold_ids = sorted(set(selected.threshold_ids) & set(prior)) if prior is not None \
+        else list(selected.threshold_ids)
     if len(pool) < 2:
         raise TrainingDataError(ctx.dataset.gan_pool, f"only {len(pool)} image(s) in the GAN pool",
                                 "ingest more driving (auto-positive frames)")
@@ -95,8 +99,8 @@ def train_invgen(ctx: RunContext, *, restart: bool = False, log: Log = default_l
     def sync() -> None:
         ckpt.modules = {"invgen": {k: v.detach().cpu() for k, v in inv.state_dict().items()}}
         ckpt.optimizers = {"invgen": opt.state_dict()}
-        ckpt.extra = {**ckpt.extra, "pool_size": len(pool), "pool_note": kept.strip(" ()"), "batch_size": bs,
-                      "runtime": rt.description}
+        ckpt.extra = {**ckpt.extra, "pool_size": len(pool), "pool_note": selected.note, "batch_size": bs,
+                      "runtime": rt.description, "threshold_ids": threshold_ids}
 
     return run_steps(ckpt, path, stage="invgen", steps=cfg.invgen.steps, budget_s=cfg.invgen.budget_s,
                      checkpoint_every_s=cfg.invgen.checkpoint_every_s, batch_size=bs, step_fn=step,

@@ -1,13 +1,18 @@
-"""Photometric augmentation and random mirroring of uint8 training images."""
+"""Photometric augmentation, random mirroring, and the images the GAN and Gen^-1 train on."""
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
+import pyarrow.parquet as pq
 import pytest
 import torch
 
+from schemas.layout import DatasetLayout
 from tests.factories import FactoryDataset
-from training.config import AugmentConfig
-from training.data import augment, photometric, random_flip
+from training.config import AugmentConfig, GanConfig
+from training.data import GanTrainingPool, augment, photometric, random_flip
 
 
 def _images(n: int = 16, seed: int = 0) -> torch.Tensor:
@@ -132,16 +137,55 @@ def test_gan_pool_leaves_out_the_labeled_frames_and_their_twins(gonet_dataset: F
     assert labeled_frame_ids(root, "no-such-split") == frozenset()
 
 
-def test_gan_training_pool_keeps_the_whole_pool_when_the_labeled_set_is_most_of_it(
-        gonet_dataset: FactoryDataset) -> None:
-    from training.data import gan_training_pool, load_gan_pool
+def _check_threshold_positives_unseen(root: Path, cfg: GanConfig) -> GanTrainingPool:
+    """The pool the GAN and Gen^-1 get under ``cfg``: a_th's positives are labeled GO frames, none in it."""
+    from pipeline.labels import unflipped_id
+    from training.data import gan_training_pool
+
+    selected = gan_training_pool(root, 32, cfg, 0)
+    train = pq.read_table(DatasetLayout(root).labeled("train"), columns=["frame_id", "label"]).to_pydict()
+    go = {f for f, lab in zip(train["frame_id"], train["label"], strict=True) if lab == "go"}
+    assert selected.threshold_ids and set(selected.threshold_ids) <= go
+    assert not set(selected.threshold_ids) & {unflipped_id(f) for f in selected.pool.frame_ids}  # twins too
+    return selected
+
+
+@pytest.mark.parametrize("profile", ["cpu", "paper"])
+def test_gan_training_pool_keeps_positives_out_for_a_th_in_every_profile(
+        gonet_dataset: FactoryDataset, profile: str) -> None:
+    from training.config import resolve_config
+    from training.data import load_gan_pool
 
     root = gonet_dataset.layout.root  # every positive of this dataset is in the labeled set
     full = load_gan_pool(root, 32)
-    pool, note = gan_training_pool(root, 32, 0, 0, exclude_labeled=True)
-    assert len(pool) == len(full) and "all kept" in note
-    pool, note = gan_training_pool(root, 32, 0, 0, exclude_labeled=False)
-    assert len(pool) == len(full) and note == ""
+    cfg = resolve_config(profile).gan
+    selected = _check_threshold_positives_unseen(root, cfg)
+    # the cpu profile keeps the pool (the labeled set is most of it) and the paper one leaves the labeled set
+    # in it: either way a seeded quarter of the labeled positives is held out, with their flipped twins
+    n_go_in_pool = len({f.removesuffix(":flip") for f in full.frame_ids})
+    assert len(selected.threshold_ids) == math.ceil(cfg.threshold_holdout * n_go_in_pool)
+    assert len(selected.pool) == len(full) - 2 * len(selected.threshold_ids)
+    assert f"{len(selected.threshold_ids)} of the labeled set's" in selected.note
+    assert ("all kept" in selected.note) == (profile == "cpu")
+
+
+def test_gan_training_pool_leaves_the_labeled_set_out_when_the_pool_allows(tmp_path: Path) -> None:
+    from tests.training.gonet_fixtures import make_sets_dataset
+    from training.config import resolve_config
+    from training.data import labeled_frame_ids
+
+    ds = make_sets_dataset(tmp_path / "ds", frames_per_recording=48, positives=4, negatives=4)
+    selected = _check_threshold_positives_unseen(ds.layout.root, resolve_config("cpu").gan)
+    labeled = labeled_frame_ids(ds.layout.root, "train")
+    assert not {f.removesuffix(":flip") for f in selected.pool.frame_ids} & labeled  # the whole labeled set
+    assert "images of the labeled set left out" in selected.note
+
+
+def test_gan_config_refuses_no_threshold_holdout() -> None:
+    from training.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="a_th needs train positives the GAN never saw"):
+        GanConfig(threshold_holdout=0.0)
 
 
 def test_degrade_blurs_then_adds_seeded_noise() -> None:

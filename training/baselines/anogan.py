@@ -38,6 +38,7 @@ from training.baselines.errors import BaselineError
 from training.checkpoint import Checkpoint, build_module, load_checkpoint, new_checkpoint, save_checkpoint
 from training.classifier import GoNoGoClassifier
 from training.data import LabeledSet, images_to_tensor
+from training.errors import CheckpointError
 from training.features import anomaly_score
 from training.metrics import binary_metrics, percentile_threshold
 from training.model import Discriminator, Generator, to_model_input
@@ -58,8 +59,8 @@ class AnoGANConfig:
     lam: float = 0.1  # lambda of eq. 2 (search) and eq. 5 (score)
     batch_size: int = 32  # images searched together
     test_images: int = 0  # seeded, balanced subset of the test set; 0 = all of it
-    threshold_images: int = 0  # seeded subset of training positives for the percentile a_th; 0 = all
-    percentile: float = 95.0  # a_th = this percentile of A on the training positives
+    threshold_images: int = 0  # seeded subset of the positives the GAN never saw, for the percentile a_th; 0 = all
+    percentile: float = 95.0  # a_th = this percentile of A on those training positives
     paper_threshold: float = PAPER_THRESHOLD  # the paper's fixed a_th, reported alongside
 
 
@@ -176,9 +177,10 @@ def balanced_subset(go: Tensor, n: int, seed: int) -> list[int]:
     return sorted(int(i) for i in pick)
 
 
-def positives_subset(train: LabeledSet, n: int, seed: int) -> list[int]:
-    """A seeded subset of ``n`` training positives (GO frames; all when ``n`` <= 0)."""
-    idx = np.flatnonzero(train.go.numpy())
+def positives_subset(train: LabeledSet, n: int, seed: int, unseen: frozenset[str]) -> list[int]:
+    """A seeded subset of ``n`` training positives (GO frames) among those in ``unseen`` (the frames the GAN never
+    trained on); all of those when ``n`` <= 0."""
+    idx = np.flatnonzero(train.go.numpy() & np.array([f in unseen for f in train.frame_ids], dtype=bool))
     if 0 < n < idx.size:
         idx = np.sort(np.random.default_rng(seed + 1).choice(idx, n, replace=False))
     return [int(i) for i in idx]
@@ -213,23 +215,28 @@ def train_anogan(inputs: BaselineInputs, cfg: AnoGANConfig, subsets: tuple[str, 
 
     Raises:
         CheckpointError: the run has no GAN checkpoint.
-        BaselineError: no training positives or no test images.
+        CheckpointError: the run's GAN records no positives kept out of its pool (an older run).
+        BaselineError: no training positives kept out of the GAN's pool, or no test images.
     """
     t0 = time.perf_counter()
     gan = load_checkpoint(inputs.run.gan_checkpoint, "gan")
     gen = cast(Generator, build_module(gan, "generator"))
     dis = cast(Discriminator, build_module(gan, "discriminator"))
     test_idx = balanced_subset(inputs.test.go, cfg.test_images, inputs.seed)
-    pos_idx = positives_subset(inputs.train, cfg.threshold_images, inputs.seed)
+    unseen = gan.extra.get("threshold_ids")
+    if unseen is None:
+        raise CheckpointError(inputs.run.gan_checkpoint, "records no train positives kept out of its pool for a_th "
+                              "(an older run)", "re-run `gonogo-train all --restart`")
+    pos_idx = positives_subset(inputs.train, cfg.threshold_images, inputs.seed, frozenset(unseen))
     if not pos_idx or not test_idx:
-        raise BaselineError("labeled sets", "AnoGAN needs training positives and test images",
+        raise BaselineError("labeled sets", "AnoGAN needs training positives the GAN never saw and test images",
                             "re-run `gonogo-data sets`")
     size = gen.cfg.image_size
     test = _resized(inputs.test.subset(test_idx), size)
     train_pos = _resized(inputs.train.subset(pos_idx), size)
     rt = inputs.runtime
     th_search = search_images(gen, dis, train_pos.images, rt, cfg, inputs.seed + 7919,
-                              f"{len(train_pos)} training positives")
+                              f"{len(train_pos)} training positives the GAN never saw")
     test_search = search_images(gen, dis, test.images, rt, cfg, inputs.seed, f"{len(test)} test images")
     # frame rate: images per second of the full search, batched (the run above) and for one image alone
     hz_batched = len(test) / max(test_search.seconds, 1e-9)
@@ -249,7 +256,8 @@ def train_anogan(inputs: BaselineInputs, cfg: AnoGANConfig, subsets: tuple[str, 
             f" (a seeded, balanced subset of the {len(inputs.test)} test images)"
         notes = [
             f"z search: {cfg.steps} Adam steps (lr {cfg.lr}) per image on {len(test)} test images{subset_note}",
-            f"a_th = {a_th:.4f} = {cfg.percentile:g}th percentile of A on {len(train_pos)} training positives",
+            f"a_th = {a_th:.4f} = {cfg.percentile:g}th percentile of A on {len(train_pos)} training positives kept "
+            "out of the GAN's pool",
             f"with the paper's a_th = {cfg.paper_threshold:g}: accuracy {paper.accuracy:.3f}",
             "Hz = images per second of the full z search (no feed-forward pipeline); memory not measured",
         ]
@@ -269,14 +277,15 @@ def train_anogan(inputs: BaselineInputs, cfg: AnoGANConfig, subsets: tuple[str, 
                   f"- z search: {cfg.steps} Adam steps, lr {cfg.lr}, lambda {cfg.lam}, batches of {cfg.batch_size} "
                   f"(each image keeps its own z), {rt.description}.\n"
                   f"- Threshold: a_th = {a_th:.4f}, the {cfg.percentile:g}th percentile of A on {len(train_pos)} "
-                  f"training positives searched the same way.")
+                  f"training positives kept out of the GAN's pool, searched the same way.")
         extra_md = (f"With the paper's fixed a_th = {cfg.paper_threshold:g}: accuracy {paper.accuracy:.4f}, "
                     f"recall GO {paper.recall_go:.4f}, recall NO GO {paper.recall_no_go:.4f}. Scored on "
                     f"{len(test)} test images{subset_note}.")
         path, row, card = finish_variant(
             inputs, variant, a_test < a_th, -a_test, speed, notes, test=test, summary=summary, stages=stages,
             extra_metrics=extra_md, extra_tags=["anogan"],
-            threshold=a_th, threshold_source=f"{cfg.percentile:g}th percentile of A on training positives",
+            threshold=a_th,
+            threshold_source=f"{cfg.percentile:g}th percentile of A on training positives kept out of the GAN's pool",
             paper_threshold={"a_th": cfg.paper_threshold, "accuracy": paper.accuracy, "precision": paper.precision,
                              "recall": paper.recall, "f1": paper.f1, "recall_go": paper.recall_go,
                              "recall_no_go": paper.recall_no_go},
