@@ -38,23 +38,41 @@ def saliency_rows(height: int, cfg: FeatureConfig) -> Tensor:
     return w
 
 
+def networks_for(keep: str) -> tuple[str, ...]:
+    """The networks the features in ``keep`` need, by attribute name: F = f(X) needs Dis once; R needs Gen^-1
+    and Gen (no Dis); D needs Gen^-1, Gen and Dis twice (f(X) and f(X')).
+
+    Raises:
+        ValueError: ``keep`` is empty or names something other than R, D, F.
+    """
+    if not keep or any(ch not in "RDF" for ch in keep):
+        raise ValueError(f"bad feature subset {keep!r}: use a non-empty subset of R, D, F")
+    rec = ("invgen", "generator") if "R" in keep or "D" in keep else ()
+    return rec + (("discriminator",) if "D" in keep or "F" in keep else ())
+
+
 @dataclass(frozen=True)
 class FeatureBatch:
-    """Features of a batch (tensors on the computing device unless moved)."""
+    """Features of a batch (tensors on the computing device unless moved); None where not computed."""
 
-    R: Tensor  # N x 3 x S x S, weighted |X - X'|
-    D: Tensor  # N x C x s x s, weighted |f(X) - f(X')|
-    F: Tensor  # N x C x s x s, f(X)
-    R_s: Tensor  # N, weighted mean of |X - X'|
-    D_s: Tensor  # N, weighted mean of |f(X) - f(X')|
-    x_rec: Tensor  # N x 3 x S x S, X' in [-1, 1]
+    R: Tensor | None  # N x 3 x S x S, weighted |X - X'|
+    D: Tensor | None  # N x C x s x s, weighted |f(X) - f(X')|
+    F: Tensor | None  # N x C x s x s, f(X)
+    R_s: Tensor | None  # N, weighted mean of |X - X'| (with R)
+    D_s: Tensor | None  # N, weighted mean of |f(X) - f(X')| (with D)
+    x_rec: Tensor | None  # N x 3 x S x S, X' in [-1, 1] (with R or D)
 
     def as_dict(self) -> dict[str, Tensor]:
-        return {"R": self.R, "D": self.D, "F": self.F}
+        """The feature maps computed, by name."""
+        return {k: v for k, v in (("R", self.R), ("D", self.D), ("F", self.F)) if v is not None}
 
 
 class GONetBackbone(nn.Module):
-    """Gen^-1 -> Gen -> Dis: X -> (R, D, F, R_s, D_s, X'). All three networks are used in eval mode."""
+    """Gen^-1 -> Gen -> Dis: X -> (R, D, F, R_s, D_s, X'). All three networks are used in eval mode.
+
+    ``forward(x, keep)`` runs only the networks the features in ``keep`` need (:func:`networks_for`), so a
+    variant that uses F alone never runs Gen^-1 or Gen, and one that uses R alone never runs Dis.
+    """
 
     def __init__(self, generator: Generator, discriminator: Discriminator, invgen: InverseGenerator,
                  features: FeatureConfig) -> None:
@@ -66,20 +84,29 @@ class GONetBackbone(nn.Module):
         self.register_buffer("w_feat", saliency_rows(mcfg.feature_size, features).view(1, 1, -1, 1),
                              persistent=False)
 
-    def forward(self, x: Tensor) -> FeatureBatch:
-        """Features of ``x`` (N x 3 x S x S in [-1, 1])."""
-        x_rec = self.generator(self.invgen(x))
-        f_real = self.discriminator.features(x)
-        f_rec = self.discriminator.features(x_rec.to(x.dtype) if x_rec.dtype != x.dtype else x_rec)
+    def networks(self, keep: str = "RDF") -> list[nn.Module]:
+        """The networks ``forward(x, keep)`` runs."""
+        return [getattr(self, name) for name in networks_for(keep)]
+
+    def forward(self, x: Tensor, keep: str = "RDF") -> FeatureBatch:
+        """Features ``keep`` (a subset of ``RDF``) of ``x`` (N x 3 x S x S in [-1, 1]), and their scalars."""
+        need = networks_for(keep)
+        x_rec = self.generator(self.invgen(x)) if "generator" in need else None
+        f_real = self.discriminator.features(x) if "discriminator" in need else None
         w_img: Tensor = self.w_img  # type: ignore[assignment]
         w_feat: Tensor = self.w_feat  # type: ignore[assignment]
-        r_abs = (x - x_rec).abs().float()
-        d_abs = (f_real - f_rec).abs().float()
-        r = r_abs * w_img
-        d = d_abs * w_feat
-        r_s = r.flatten(1).sum(1) / (w_img.sum() * r.shape[1] * r.shape[3])
-        d_s = d.flatten(1).sum(1) / (w_feat.sum() * d.shape[1] * d.shape[3])
-        return FeatureBatch(R=r, D=d, F=f_real.float(), R_s=r_s, D_s=d_s, x_rec=x_rec.float())
+        r = r_s = d = d_s = None
+        if "R" in keep:
+            assert x_rec is not None
+            r = (x - x_rec).abs().float() * w_img
+            r_s = r.flatten(1).sum(1) / (w_img.sum() * r.shape[1] * r.shape[3])
+        if "D" in keep:
+            assert x_rec is not None and f_real is not None
+            f_rec = self.discriminator.features(x_rec.to(x.dtype) if x_rec.dtype != x.dtype else x_rec)
+            d = (f_real - f_rec).abs().float() * w_feat
+            d_s = d.flatten(1).sum(1) / (w_feat.sum() * d.shape[1] * d.shape[3])
+        f = f_real.float() if "F" in keep and f_real is not None else None
+        return FeatureBatch(R=r, D=d, F=f, R_s=r_s, D_s=d_s, x_rec=x_rec.float() if x_rec is not None else None)
 
 
 def anomaly_score(r_s: Tensor | npt.NDArray[np.float64], d_s: Tensor | npt.NDArray[np.float64], lam: float,
@@ -98,14 +125,19 @@ def anomaly_score(r_s: Tensor | npt.NDArray[np.float64], d_s: Tensor | npt.NDArr
 
 
 class GONetClassifier(nn.Module):
-    """The whole near-unsupervised pipeline: image in [-1, 1] -> logit of GO (Fig. 5)."""
+    """The near-unsupervised pipeline of one variant: image in [-1, 1] -> logit of GO (Fig. 5), computing only
+    the features its head uses."""
 
     def __init__(self, backbone: GONetBackbone, head: FCHead) -> None:
         super().__init__()
         self.backbone, self.head = backbone, head
 
+    def networks(self) -> list[nn.Module]:
+        """The networks ``forward`` runs: those of the head's features, and the head."""
+        return [*self.backbone.networks(self.head.subset), self.head]
+
     def forward(self, x: Tensor) -> Tensor:
-        out: Tensor = self.head(self.backbone(x).as_dict())
+        out: Tensor = self.head(self.backbone(x, self.head.subset).as_dict())
         return out
 
 
@@ -133,6 +165,7 @@ def extract_features(backbone: GONetBackbone, images_u8: Tensor, runtime: Runtim
         with runtime.autocast():
             fb = backbone(x)
         maps = fb.as_dict()
+        assert fb.R_s is not None and fb.D_s is not None
         for k in keep:
             out[k].append(maps[k].float().cpu().contiguous())
         rs.append(fb.R_s.float().cpu())

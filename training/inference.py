@@ -36,7 +36,8 @@ from training.runtime import Runtime, make_runtime
 
 
 def fc_classifier(variant: str, backbone: GONetBackbone, head: FCHead, runtime: Runtime) -> GoNoGoClassifier:
-    """The near-unsupervised pipeline (Gen^-1, Gen, Dis, FC layer) as a classifier."""
+    """The near-unsupervised pipeline as a classifier: the FC layer on the features it uses, computed by only the
+    networks those need (F alone: Dis once; R alone: Gen^-1 and Gen)."""
     model = GONetClassifier(backbone, head)
     runtime.prepare(model)
     model.eval()
@@ -44,27 +45,31 @@ def fc_classifier(variant: str, backbone: GONetBackbone, head: FCHead, runtime: 
     def forward(x: Tensor) -> Tensor:
         return torch.sigmoid(model(x).float())
 
-    return GoNoGoClassifier(variant, forward, [model], backbone.generator.cfg.image_size, runtime)
+    return GoNoGoClassifier(variant, forward, model.networks(), backbone.generator.cfg.image_size, runtime)
 
 
 def unsup_classifier(variant: str, backbone: GONetBackbone, subset: str, lam: float, threshold: float,
                      scale: float, runtime: Runtime) -> GoNoGoClassifier:
-    """The unsupervised pipeline: GO when A < a_th (eq. 6), as the score sigmoid((a_th - A) / scale)."""
+    """The unsupervised pipeline: GO when A < a_th (eq. 6), as the score sigmoid((a_th - A) / scale); R alone
+    runs Gen^-1 and Gen only."""
     runtime.prepare(backbone)
     backbone.eval()
     scale = max(float(scale), 1e-6)
 
     def forward(x: Tensor) -> Tensor:
-        fb = backbone(x)
+        fb = backbone(x, subset)
         if subset == "R":
+            assert fb.R_s is not None
             a = fb.R_s
         elif subset == "D":
+            assert fb.D_s is not None
             a = fb.D_s
         else:
+            assert fb.R_s is not None and fb.D_s is not None
             a = (1.0 - lam) * fb.R_s + lam * fb.D_s
         return torch.sigmoid((threshold - a.float()) / scale)
 
-    return GoNoGoClassifier(variant, forward, [backbone], backbone.generator.cfg.image_size, runtime)
+    return GoNoGoClassifier(variant, forward, backbone.networks(subset), backbone.generator.cfg.image_size, runtime)
 
 
 def classifier_from_checkpoint(variant: str, ckpt: Checkpoint, backbone: Backbone, runtime: Runtime,

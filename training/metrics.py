@@ -113,6 +113,8 @@ def metrics_row(variant: str, method: str, features: str, y_true_go: npt.ArrayLi
         "peak_mem_mb": speed.peak_mem_mb if speed else None, "n_test": m.n, "notes": notes or None,
     }
     row.update({"n_go": m.n_go, "n_no_go": m.n_no_go})
+    if speed is not None:
+        row.update({"peak_mem_mb_batched": speed.peak_mem_mb_batched, "param_mb": speed.param_mb})
     row.update(extra)
     return row
 

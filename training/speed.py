@@ -2,14 +2,18 @@
 
 Timing method: the callable under test gets uint8 RGB images exactly as a user would pass them (N x H x W x 3)
 and returns its GO probabilities, so decoding to the model's input, the device transfer and every network
-count. After a warm-up, it is called repeatedly for ``seconds`` at batch 1 and then at ``batch_size``; the
-rate is images / wall-clock seconds (``time.perf_counter``, CUDA synchronised). Peak memory is, on a GPU, the
-peak allocated by torch during the measurement; on the CPU, the parameters' size plus the peak rise of the
-process's resident set size (sampled every 2 ms) above its level before the measurement.
+count. Each variant is measured through its own pipeline, which runs only the networks its features need
+(:meth:`training.features.GONetBackbone.networks`): the paper's F alone runs at 329 Hz where R+D+F runs at 90.
+After a warm-up, it is called repeatedly for ``seconds`` at batch 1 on its own, then at ``batch_size``; the
+rate is images / wall-clock seconds (``time.perf_counter``, CUDA synchronised). Peak memory is measured for
+each of the two runs separately (the table's figure is batch 1's): on a GPU, the peak allocated by torch
+during that run; on the CPU, the parameters' size plus the peak rise of the process's resident set size
+(sampled every 2 ms) above its level before that run.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -24,17 +28,20 @@ if TYPE_CHECKING:
     from training.classifier import GoNoGoClassifier
 
 TIMING_METHOD = (
-    "uint8 RGB in, GO probability out, whole pipeline incl. preprocessing; warm-up then repeated calls for a "
-    "fixed time at batch 1 and batched; wall clock (perf_counter, CUDA synchronised)"
+    "uint8 RGB in, GO probability out, the variant's own pipeline incl. preprocessing (only the networks its "
+    "features need); warm-up then repeated calls for a fixed time at batch 1 on its own, then batched; wall clock "
+    "(perf_counter, CUDA synchronised); peak memory of the batch-1 run"
 )
 
 
 class Throughput(NamedTuple):
-    """Frames per second at batch 1 and batched, and peak memory in MB."""
+    """Frames per second at batch 1 and batched, peak memory in MB of each run, and the parameters' MB."""
 
     hz_batch1: float
     hz_batched: float
-    peak_mem_mb: float
+    peak_mem_mb: float  # of the batch-1 run
+    peak_mem_mb_batched: float = math.nan
+    param_mb: float = math.nan  # parameters and buffers of the networks the pipeline runs
 
 
 def _rss_bytes() -> int:
@@ -105,7 +112,7 @@ def measure_throughput(fn: Callable[[npt.NDArray[np.uint8]], Any], images: npt.N
         param_bytes: size of the pipeline's parameters (added to the CPU memory figure).
 
     Returns:
-        ``Throughput(hz_batch1, hz_batched, peak_mem_mb)`` (a NamedTuple, so it unpacks as a tuple).
+        ``Throughput(hz_batch1, hz_batched, peak_mem_mb, peak_mem_mb_batched, param_mb)`` (a NamedTuple).
     """
     dev = torch.device(device) if isinstance(device, str) else device
     imgs = np.asarray(images)
@@ -113,17 +120,22 @@ def measure_throughput(fn: Callable[[npt.NDArray[np.uint8]], Any], images: npt.N
         imgs = np.concatenate([imgs] * (batch_size // max(1, imgs.shape[0]) + 1))
     one, many = imgs[:1], imgs[:batch_size]
     with torch.inference_mode():
-        if dev is not None and dev.type == "cuda":
-            torch.cuda.reset_peak_memory_stats(dev)
-            hz1 = _rate(fn, one, seconds, dev)
-            hzb = _rate(fn, many, seconds, dev)
-            peak = torch.cuda.max_memory_allocated(dev) / 2**20
-        else:
-            with _RssSampler() as sampler:
-                hz1 = _rate(fn, one, seconds, dev)
-                hzb = _rate(fn, many, seconds, dev)
-            peak = (param_bytes + max(0, sampler.peak - sampler.base)) / 2**20
-    return Throughput(float(hz1), float(hzb), float(peak))
+        hz1, peak1 = _measure(fn, one, seconds, dev, param_bytes)
+        hzb, peakb = _measure(fn, many, seconds, dev, param_bytes)
+    return Throughput(hz1, hzb, peak1, peakb, param_bytes / 2**20)
+
+
+def _measure(fn: Callable[[npt.NDArray[np.uint8]], Any], batch: npt.NDArray[np.uint8], seconds: float,
+             dev: torch.device | None, param_bytes: int) -> tuple[float, float]:
+    """Rate and peak memory (MB) of one run of repeated calls on ``batch``."""
+    if dev is not None and dev.type == "cuda":
+        torch.cuda.synchronize(dev)
+        torch.cuda.reset_peak_memory_stats(dev)
+        hz = _rate(fn, batch, seconds, dev)
+        return hz, float(torch.cuda.max_memory_allocated(dev) / 2**20)
+    with _RssSampler() as sampler:
+        hz = _rate(fn, batch, seconds, dev)
+    return hz, float((param_bytes + max(0, sampler.peak - sampler.base)) / 2**20)
 
 
 def module_bytes(*modules: torch.nn.Module) -> int:
@@ -137,7 +149,8 @@ def module_bytes(*modules: torch.nn.Module) -> int:
 
 def measure_classifier(clf: GoNoGoClassifier, images_u8: torch.Tensor, batch_size: int,
                        seconds: float) -> Throughput:
-    """Hz at batch 1 / batched and peak memory of one classifier's own pipeline on sample images.
+    """Hz at batch 1 / batched and peak memory of one classifier's own pipeline on sample images (each variant
+    is measured on its own: its classifier runs only the networks its features need).
 
     Args:
         clf: the classifier (it runs only the networks its variant needs).

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -10,11 +11,12 @@ import pytest
 
 from schemas.layout import RunLayout
 from tests.factories import FactoryDataset
-from training.checkpoint import load_checkpoint, save_checkpoint
+from training.checkpoint import load_backbone, load_checkpoint, save_checkpoint
 from training.data import load_labeled
 from training.errors import CheckpointError
-from training.inference import load_classifier
+from training.inference import classifier_from_checkpoint, load_classifier
 from training.metrics import binary_metrics
+from training.runtime import make_runtime
 
 
 def test_predict_go_matches_the_evaluation(tiny_run: Path, gonet_dataset: FactoryDataset) -> None:
@@ -61,3 +63,31 @@ def test_load_classifier_errors(run_copy: Path) -> None:
     save_checkpoint(run.checkpoint("fc-RDF"), ckpt)
     with pytest.raises(CheckpointError, match="another GAN"):
         load_classifier(run_copy, "fc-RDF")
+
+
+@pytest.mark.parametrize("variant, gen_calls, dis_calls", [
+    ("fc-F", 0, 1), ("fc-R", 1, 0), ("fc-D", 1, 2), ("fc-RF", 1, 1), ("fc-RDF", 1, 2),
+    ("unsup-R", 1, 0), ("unsup-D", 1, 2), ("unsup-RD", 1, 2),
+])
+def test_each_variant_runs_only_the_networks_its_features_need(
+        tiny_run: Path, variant: str, gen_calls: int, dis_calls: int) -> None:
+    run = RunLayout(tiny_run)
+    backbone = load_backbone(run)
+    calls = {"invgen": 0, "generator": 0, "discriminator": 0}
+
+    def counter(name: str) -> Callable[..., None]:
+        def hook(*_: object) -> None:
+            calls[name] += 1
+        return hook
+
+    bb = backbone.module
+    bb.invgen.register_forward_hook(counter("invgen"))
+    bb.generator.register_forward_hook(counter("generator"))
+    bb.discriminator.conv.register_forward_hook(counter("discriminator"))  # f(.) of every Dis pass
+    path = run.checkpoint(variant)
+    clf = classifier_from_checkpoint(variant, load_checkpoint(path), backbone, make_runtime("cpu", "fp32"), path)
+    clf.predict_go(np.zeros((3, 32, 32, 3), np.uint8))  # one batch
+    assert calls == {"invgen": gen_calls, "generator": gen_calls, "discriminator": dis_calls}
+    # the networks it reports (for its memory figure) are the ones it ran
+    ran = {bb.invgen: calls["invgen"], bb.generator: calls["generator"], bb.discriminator: calls["discriminator"]}
+    assert {m for m, n in ran.items() if n} == {m for m in clf.modules if m in ran}
