@@ -33,20 +33,32 @@ def split_cmd(
     dataset: DatasetOpt,
     test_buildings: Annotated[list[str], typer.Option("--test-buildings", help="Buildings held out for test "
                                                       "(A,B or repeated).")],
-    seed: Annotated[int, typer.Option(help="Seed of the positive sample and the candidate queue.")] = 0,
+    val_buildings: Annotated[list[str] | None, typer.Option(
+        "--val-buildings", help="Buildings held out for validation (A,B or repeated): a `val` split with its own "
+        "queues and sets, for choosing settings without the test buildings.")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the positive sample, the candidate queue and the calibration "
+                                      "recordings.")] = 0,
     positives: Annotated[int, typer.Option(help="Target number of auto-positive frames per split.")] = 400,
     negatives: Annotated[int, typer.Option(help="Target number of hand NO GO frames per split.")] = 400,
+    calibration: Annotated[bool | None, typer.Option(
+        "--calibration/--no-calibration", help="Set aside a calibration part of every validation and test building "
+        "(whole recordings, one in four, where it has two or more; else the first 25% of each), which no queue or "
+        "set draws from. Default: on with --val-buildings, off without.", show_default=False)] = None,
+    calibration_guard_s: Annotated[float, typer.Option(
+        "--calibration-guard-s", help="Seconds of frames dropped either side of a calibration boundary inside a "
+        "recording (at least 30).")] = 30.0,
 ) -> None:
-    """Split frames into train/test by building and draw the positive sample and the NO GO candidate queue.
+    """Split frames into train/val/test by building and draw the positive sample and the NO GO candidate queue.
 
     \b
-    Example: gonogo-data split --dataset DIR --test-buildings hall,lab --seed 0
+    Example: gonogo-data split --dataset DIR --test-buildings hall --val-buildings lab --seed 0
     """
     from pipeline.dataset import open_dataset
     from pipeline.split import make_split
 
-    report = make_split(open_dataset(dataset, write=True), split_list(test_buildings), seed=seed, positives=positives,
-                        negatives=negatives)
+    report = make_split(open_dataset(dataset, write=True), split_list(test_buildings),
+                        val_buildings=split_list(val_buildings), seed=seed, positives=positives, negatives=negatives,
+                        calibration=calibration, guard_s=calibration_guard_s)
     _warn(list(report.warnings))
     _out().print(report.render())
 
@@ -57,7 +69,7 @@ def sets_cmd(
     annotator: Annotated[str | None, typer.Option(help="Use this annotator's labels (default: the first to "
                                                   "label each split).")] = None,
 ) -> None:
-    """Materialise sets/<split>/labeled.parquet and sets/train/gan_pool.parquet from the split and the labels.
+    """Materialise sets/<split>/labeled.parquet (train, val, test) and sets/train/gan_pool.parquet.
 
     \b
     Example: gonogo-data sets --dataset DIR
@@ -97,7 +109,7 @@ def import_cmd(
     annotator: Annotated[str | None, typer.Option(help="Who gave these labels (default: the file's "
                                                   "`annotator` column).")] = None,
     queue: Annotated[str | None, typer.Option(help="Label only this split's candidate queue, in order, until "
-                                              "the NO GO target is met (train or test).")] = None,
+                                              "the NO GO target is met (train, val or test).")] = None,
     strict: Annotated[bool, typer.Option(help="Refuse the whole file when any row is unknown or bad.")] = False,
 ) -> None:
     """Import labels keyed by `frame_id`, or by `recording` + `stamp_ns` (nearest sampled frame).

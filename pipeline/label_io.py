@@ -18,9 +18,11 @@ ambiguous recordings and bad labels are counted and reported with their first va
 whole file then. Rows repeating an annotator's current label are not written again (import is idempotent); where
 several rows give one frame a label, the row nearest in time wins (for ``frame_id`` rows, the last one).
 
-With ``queue`` (``train`` or ``test``) only that split's candidate queue is labelled, in order, from the rows of
-the file, until the split's NO GO target is met; the queue is extended as needed. This is how a file of true
-labels (the simulator's ``truth_labels.csv``) stands in for a person walking the queue in the labelling app.
+With ``queue`` (``train``, ``val`` or ``test``; ``val`` needs a split with validation buildings) only that split's
+candidate queue is labelled, in order, from the rows of the file, until the split's NO GO target is met; the queue
+is extended as needed (never into a calibration part: queues hold only a split's evaluation part). This is how a
+file of true labels (the simulator's ``truth_labels.csv``) stands in for a person walking the queue in the
+labelling app.
 """
 
 from __future__ import annotations
@@ -270,12 +272,13 @@ def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = 
         layout: the dataset.
         file: CSV or Parquet label file.
         annotator: who gave the labels (default: the file's ``annotator`` column).
-        queue: ``train`` or ``test``: label only that split's candidate queue, until the NO GO target is met.
+        queue: ``train``, ``val`` or ``test``: label only that split's candidate queue, until the NO GO target is
+            met.
         strict: refuse the whole file (write nothing) when any row is refused.
 
     Raises:
         LabelError: unreadable file, missing columns, no usable row, or (``strict``) any refused row.
-        SplitError: ``queue`` given but no split yet.
+        SplitError: ``queue`` given but no split yet, or not a split of it (``val`` without validation buildings).
     """
     rows = _read_rows(file)
     if annotator is not None and not annotator.strip():
@@ -315,10 +318,10 @@ def _write(store: LabelStore, todo: Mapping[tuple[str, str], str], source: str, 
 def _import_queue(layout: DatasetLayout, store: LabelStore, file: Path, res: _Resolved, who: str, split: str,
                   current: Mapping[tuple[str, str], str], warnings: list[str]) -> ImportReport:
     from pipeline.sets import extend_candidates, read_queue
-    from pipeline.split import CANDIDATE_FACTOR, check_split_name, load_split
+    from pipeline.split import CANDIDATE_FACTOR, check_split_present, load_split
 
-    check_split_name(split)
     info = load_split(layout)
+    check_split_present(info, split)
     target = info.target_negatives
     file_labels = {fid: lab for (_, fid), lab in res.labels.items()}
     todo: dict[tuple[str, str], str] = {}

@@ -1,6 +1,7 @@
-"""Queues and the materialised training / evaluation sets (`gonogo-data sets`).
+"""Queues, the materialised training / evaluation sets (`gonogo-data sets`) and the calibration frames.
 
-Per split, ``labeled.parquet`` holds
+Per split of the dataset's split (``train``, ``val`` with validation buildings, ``test``), ``labeled.parquet``
+holds
 
 - the first ``target_positives`` frames of the seeded positive order that the primary annotator did not reject
   (a ``no_go`` or ``unsure`` on an auto-positive rejects it; the next one in the order takes its place), with
@@ -13,6 +14,10 @@ Per split, ``labeled.parquet`` holds
 the split fingerprint; ``labeled`` also carries the fingerprint of the label snapshot used (sha256 of the
 canonical JSON of the primary annotator's current labels on the split's frames). ``sets/sets.json`` records
 the same per split. Trainers read only these files and record their fingerprints.
+
+Only a split's evaluation part feeds its queues and sets: the calibration part of a validation or test building
+(:mod:`pipeline.calibration`) is read by :func:`calibration_frames` alone, which returns its auto-positive frames
+from the split and the frame manifest and never opens ``labels.sqlite``.
 """
 
 from __future__ import annotations
@@ -32,11 +37,13 @@ from pipeline.split import (
     SplitInfo,
     canonical_sha256,
     check_split_current,
-    check_split_name,
+    check_split_present,
+    frame_roles,
     load_split,
     order_key,
     read_queue_ids,
     seeded_order,
+    split_part,
     unflipped_frames,
 )
 from schemas.io import atomic_write_json, write_parquet
@@ -105,18 +112,15 @@ class SetsReport:
         return "\n".join(lines)
 
 
-def _split_frames(frames: pa.Table, info: SplitInfo, split: str) -> pa.Table:
-    return frames.filter(pc.is_in(frames.column("building"), pa.array(info.buildings(split), pa.string())))
-
-
 def split_frame_ids(layout: DatasetLayout, split: str) -> set[str]:
-    """Unflipped frame ids of ``split``.
+    """Unflipped frame ids of ``split``'s evaluation part (every frame of ``train``; a validation or test
+    building's frames less its calibration part and guard).
 
     Raises:
-        SplitError: there is no split yet.
+        SplitError: there is no split yet, or it has no such split.
     """
     info = load_split(layout)
-    return {str(f) for f in _split_frames(unflipped_frames(layout), info, check_split_name(split))
+    return {str(f) for f in split_part(unflipped_frames(layout), info, check_split_present(info, split))
             .column("frame_id").to_pylist()}
 
 
@@ -126,8 +130,7 @@ def read_queue(layout: DatasetLayout, split: str, kind: str) -> list[str]:
     Raises:
         SplitError: no split yet, bad split or kind.
     """
-    load_split(layout)
-    check_split_name(split)
+    check_split_present(load_split(layout), split)
     path = layout.positives(split) if kind == "positives" else layout.candidates(split)
     ids = read_queue_ids(layout, split, kind)
     if not path.exists():
@@ -148,7 +151,7 @@ def extend_candidates(layout: DatasetLayout, split: str, n: int) -> int:
     info = load_split(layout)
     frames = unflipped_frames(layout)
     check_split_current(layout, info, frames)
-    part = _split_frames(frames, info, check_split_name(split))
+    part = split_part(frames, info, check_split_present(info, split))
     unl = part.filter(pc.equal(part.column("auto_label"), "unlabeled")).column("frame_id").to_pylist()
     order = seeded_order(unl, info.seed, "candidates")
     queue = read_queue(layout, split, "candidates")
@@ -258,8 +261,11 @@ def materialise_sets(layout: DatasetLayout, *, annotator: str | None = None) -> 
     warnings: list[str] = []
     summaries: list[SetSummary] = []
     parts: dict[str, SetsJsonPart] = {}
-    for split in SPLITS:
-        part = _split_frames(frames, info, split)
+    for split in SPLITS:  # the labeled set of a split this one does not have is an old split's
+        if split not in info.splits:
+            layout.labeled(split).unlink(missing_ok=True)
+    for split in info.splits:
+        part = split_part(frames, info, split)
         sel = select_set(info, part, read_queue(layout, split, "positives"), events, current, annotator)
         lab_fp = labels_fingerprint(sel.annotator, sel.labels)
         rows = part.select(["frame_id", "recording_id", "building", "stamp_ns", "image_path"])
@@ -303,3 +309,40 @@ def materialise_sets(layout: DatasetLayout, *, annotator: str | None = None) -> 
                                                  split_fingerprint=info.fingerprint, splits=parts,
                                                  gan_pool_frames=gan.num_rows))
     return SetsReport(info.fingerprint, tuple(summaries), gan.num_rows, tuple(warnings))
+
+
+def calibration_frames(layout: DatasetLayout, building: str, *, flipped_twins: bool = False) -> pa.Table:
+    """The auto-positive frames of ``building``'s calibration part, fixed by the split (``split.json``).
+
+    Reads the split and the frame manifest only, never ``labels.sqlite``: a hand label cannot change the result.
+    Columns ``frame_id``, ``recording_id``, ``building``, ``stamp_ns``, ``image_path``, ``flipped``, sorted by
+    recording, time and twin.
+
+    Args:
+        layout: the dataset.
+        building: a validation or test building of the split.
+        flipped_twins: also return each frame's flipped twin (same image, mirrored when loaded).
+
+    Raises:
+        SplitError: no split, a split without calibration parts, a building that is not a validation or test
+            building, or frames changed since the split.
+    """
+    info = load_split(layout)
+    if info.calibration is None:
+        raise SplitError(layout.split_json, "this split has no calibration parts",
+                         "re-run `gonogo-data split` with --val-buildings B (or --calibration)")
+    part = info.calibration.building(building)
+    if part is None:
+        held = ", ".join(b.building for b in info.calibration.buildings)
+        raise SplitError(building, f"not a validation or test building of the split (those are: {held})",
+                         "pass one of them")
+    check_split_current(layout, info)
+    frames = read_frames(layout, columns=["frame_id", "recording_id", "building", "stamp_ns", "image_path",
+                                          "flipped", "auto_label"])
+    frames = frames.filter(pc.and_(pc.equal(frames.column("building"), building),
+                                   pc.equal(frames.column("auto_label"), "positive")))
+    if not flipped_twins:
+        frames = frames.filter(pc.invert(frames.column("flipped")))
+    keep = [r == "calibration" for r in frame_roles(frames, info)]
+    frames = frames.filter(pa.array(keep, pa.bool_())).drop_columns(["auto_label"])
+    return frames.sort_by([("recording_id", "ascending"), ("stamp_ns", "ascending"), ("flipped", "ascending")])

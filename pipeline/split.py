@@ -1,6 +1,9 @@
-"""`gonogo-data split`: train/test by building, the seeded positive sample and the NO GO candidate queue.
+"""`gonogo-data split`: train/val/test by building, the seeded positive sample and the NO GO candidate queue.
 
-Every frame goes to ``train`` or ``test`` by its building. Per split, two ordered lists of unflipped frame ids
+Every frame goes to ``train``, ``val`` (only with validation buildings) or ``test`` by its building. With
+calibration parts (the default when there are validation buildings; see :mod:`pipeline.calibration`), each
+validation and test building also sets aside a calibration part that no queue draws from: the ``val`` and
+``test`` queues hold only the building's evaluation part. Per split, two ordered lists of unflipped frame ids
 are written (tables ``positives`` and ``candidates``):
 
 - ``sets/<split>/positives.parquet``: *every* auto-positive frame of the split in a seeded order; the set is the
@@ -12,9 +15,10 @@ are written (tables ``positives`` and ``candidates``):
 The seeded order is by ``sha256(seed, kind, frame_id)``: it depends only on the seed and the frame ids, so the
 order of a building's frames does not change when another building moves to the other split or a new recording
 is ingested (its frames slot in between). The split fingerprint is the sha256 of the canonical JSON of every
-input (the unflipped frames with building and auto label, the buildings, the seed and the targets): the same
-inputs give byte-identical files and the same fingerprint. Labels live in ``labels.sqlite`` and are never touched
-by a split, so re-splitting keeps every hand label.
+input (the unflipped frames with building and auto label, the buildings, the seed, the targets and, when there
+are any, the validation buildings and the calibration plan): the same inputs give byte-identical files and the
+same fingerprint. A split without validation buildings or calibration parts is written exactly as by format 1.
+Labels live in ``labels.sqlite`` and are never touched by a split, so re-splitting keeps every hand label.
 """
 
 from __future__ import annotations
@@ -23,12 +27,13 @@ import hashlib
 import json
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import TypedDict
+from typing import NotRequired, TypedDict
 
 import pyarrow as pa
 import pyarrow.compute as pc
 
 from pipeline import __version__
+from pipeline.calibration import MIN_GUARD_S, CalibrationJson, CalibrationPlan, plan_calibration
 from pipeline.errors import SplitError
 from pipeline.labels import LabelStore, unflipped_id
 from pipeline.manifest import read_frames
@@ -37,7 +42,7 @@ from schemas.io import atomic_write_json, read_parquet, write_parquet
 from schemas.layout import DatasetLayout
 from schemas.tables import CANDIDATES, POSITIVES, SPLITS
 
-SPLIT_FORMAT_VERSION = 1
+SPLIT_FORMAT_VERSION = 2  # 2: validation buildings and calibration parts (a split with neither is written as 1)
 CANDIDATE_FACTOR = 3  # initial candidate queue length, in multiples of the NO GO target
 _FRAME_COLUMNS = ["frame_id", "recording_id", "building", "flipped", "auto_label", "stamp_ns", "image_path"]
 
@@ -50,6 +55,16 @@ class SplitJsonPart(TypedDict):
     frames: int  # unflipped frames
     auto_positive: int  # unflipped auto-positive frames (length of positives.parquet)
     unlabeled: int  # unflipped unlabelled frames (the pool the candidate queue is drawn from)
+    calibration_frames: NotRequired[int]  # unflipped frames of the calibration parts (val/test, with calibration)
+    calibration_auto_positive: NotRequired[int]  # their auto-positives (what a calibration may read)
+    guard_frames: NotRequired[int]  # unflipped frames dropped around head boundaries
+
+
+class CalibrationDoc(CalibrationJson):
+    """``split.json``'s ``calibration``: the plan, its fingerprint and per-building counts (not fingerprinted)."""
+
+    fingerprint: str  # sha256 of the canonical JSON of the plan
+    counts: dict[str, dict[str, int]]  # building -> calibration_frames, calibration_auto_positive, guard_frames
 
 
 class SplitJson(TypedDict):
@@ -64,6 +79,8 @@ class SplitJson(TypedDict):
     target_negatives: int
     fingerprint: str  # sha256 of the canonical JSON of the inputs
     splits: dict[str, SplitJsonPart]
+    val_buildings: NotRequired[list[str]]  # format 2, only with validation buildings
+    calibration: NotRequired[CalibrationDoc]  # format 2, only with calibration parts
 
 
 @dataclass(frozen=True)
@@ -76,11 +93,26 @@ class SplitInfo:
     target_positives: int
     target_negatives: int
     fingerprint: str
+    val_buildings: tuple[str, ...] = ()
+    calibration: CalibrationPlan | None = None
+
+    @property
+    def splits(self) -> tuple[str, ...]:
+        """The splits this split has, in :data:`SPLITS` order (``val`` only with validation buildings)."""
+        return tuple(s for s in SPLITS if s != "val" or self.val_buildings)
 
     def buildings(self, split: str) -> tuple[str, ...]:
-        """The buildings of ``split`` (``train`` or ``test``)."""
+        """The buildings of ``split`` (``train``, ``val`` or ``test``; ``val`` is empty without validation
+        buildings)."""
         check_split_name(split)
-        return self.test_buildings if split == "test" else self.train_buildings
+        return {"test": self.test_buildings, "val": self.val_buildings}.get(split, self.train_buildings)
+
+    def split_of(self, building: str) -> str | None:
+        """The split of ``building`` (None for a building outside the split)."""
+        for split in self.splits:
+            if building in self.buildings(split):
+                return split
+        return None
 
 
 @dataclass(frozen=True)
@@ -94,6 +126,9 @@ class SplitCounts:
     auto_positive: int
     unlabeled: int
     candidates: int  # length of the candidate queue written
+    calibration_frames: int = 0  # unflipped frames of the calibration parts (val/test with calibration)
+    calibration_auto_positive: int = 0
+    guard_frames: int = 0
 
 
 @dataclass(frozen=True)
@@ -113,6 +148,9 @@ class SplitReport:
         for c in self.counts:
             lines.append(f"  {c.split:5s} {', '.join(c.buildings)}: {c.recordings} recordings, {c.frames} frames, "
                          f"{c.auto_positive} auto-positive, {c.unlabeled} unlabelled, queue of {c.candidates}")
+            if self.info.calibration is not None and c.split != "train":
+                lines.append(f"        calibration part {c.calibration_frames} frames ({c.calibration_auto_positive} "
+                             f"auto-positive), {c.guard_frames} guard frames dropped; queues from the rest")
         if self.previous_fingerprint is None:
             lines.append("  first split of this dataset")
         elif not self.changes:
@@ -124,9 +162,22 @@ class SplitReport:
 
 
 def check_split_name(split: str) -> str:
-    """Refuse anything but ``train`` and ``test``."""
+    """Refuse anything but ``train``, ``val`` and ``test``."""
     if split not in SPLITS:
-        raise SplitError(repr(split), f"not a split (one of {', '.join(SPLITS)})", "use train or test")
+        raise SplitError(repr(split), f"not a split (one of {', '.join(SPLITS)})", "use train, val or test")
+    return split
+
+
+def check_split_present(info: SplitInfo, split: str) -> str:
+    """Refuse a split name this split does not have (``val`` without validation buildings).
+
+    Raises:
+        SplitError: not a split name, or ``val`` of a split without validation buildings.
+    """
+    check_split_name(split)
+    if split not in info.splits:
+        raise SplitError(split, "this dataset's split has no validation buildings",
+                         "re-run `gonogo-data split` with --val-buildings B (labels are kept)")
     return split
 
 
@@ -154,37 +205,65 @@ def unflipped_frames(layout: DatasetLayout) -> pa.Table:
     return frames.sort_by("frame_id")
 
 
+def format_version(val: Sequence[str], calibration: CalibrationPlan | None) -> int:
+    """The ``split.json`` format a split is written in: 1 without validation buildings and calibration parts."""
+    return 1 if not val and calibration is None else SPLIT_FORMAT_VERSION
+
+
 def split_fingerprint(frames: pa.Table, test: Sequence[str], train: Sequence[str], seed: int, positives: int,
-                      negatives: int) -> str:
-    """Fingerprint of the split inputs (see the module docstring)."""
+                      negatives: int, val: Sequence[str] = (), calibration: CalibrationPlan | None = None) -> str:
+    """Fingerprint of the split inputs (see the module docstring; a format-1 split keeps its format-1 value)."""
     rows = list(zip(frames.column("frame_id").to_pylist(), frames.column("building").to_pylist(),
                     frames.column("auto_label").to_pylist(), strict=True))
-    return canonical_sha256({
-        "format_version": SPLIT_FORMAT_VERSION, "test_buildings": sorted(test), "train_buildings": sorted(train),
-        "seed": seed, "target_positives": positives, "target_negatives": negatives, "frames": sorted(rows),
-    })
+    doc: dict[str, object] = {
+        "format_version": format_version(val, calibration), "test_buildings": sorted(test),
+        "train_buildings": sorted(train), "seed": seed, "target_positives": positives,
+        "target_negatives": negatives, "frames": sorted(rows),
+    }
+    if val:
+        doc["val_buildings"] = sorted(val)
+    if calibration is not None:
+        doc["calibration"] = calibration.to_json()
+    return canonical_sha256(doc)
 
 
-def check_no_overlap(frames: pa.Table, test_buildings: Sequence[str]) -> None:
-    """Refuse a split where a building, recording, frame or flipped twin would be in both train and test.
+def frame_roles(frames: pa.Table, info: SplitInfo) -> list[str]:
+    """Each frame's part: ``calibration``, ``guard`` or ``evaluation`` (every frame without calibration parts)."""
+    if info.calibration is None:
+        return ["evaluation"] * frames.num_rows
+    return info.calibration.table_roles(frames)
+
+
+def split_part(frames: pa.Table, info: SplitInfo, split: str, *, evaluation_only: bool = True) -> pa.Table:
+    """The frames of ``split`` (needs ``building``; with ``evaluation_only``, also ``recording_id`` and
+    ``stamp_ns``): by default only its evaluation part, the frames its queues and sets may hold."""
+    part = frames.filter(pc.is_in(frames.column("building"), pa.array(info.buildings(split), pa.string())))
+    if not evaluation_only or info.calibration is None or split == "train":
+        return part
+    return part.filter(pa.array([r == "evaluation" for r in frame_roles(part, info)], pa.bool_()))
+
+
+def check_no_overlap(frames: pa.Table, test_buildings: Sequence[str], val_buildings: Sequence[str] = ()) -> None:
+    """Refuse a split where a building, recording, frame or flipped twin would be in two of train, val and test.
 
     ``frames`` may hold flipped rows too (a ``:flip`` id is checked through its unflipped twin).
 
     Raises:
-        SplitError: naming the first few items found on both sides.
+        SplitError: naming the first few items found on two sides.
     """
-    test_set = set(test_buildings)
+    test_set, val_set = set(test_buildings), set(val_buildings)
     sides: dict[str, dict[str, set[str]]] = {"building": {}, "recording": {}, "frame": {}}
     for fid, rec, building in zip(frames.column("frame_id").to_pylist(), frames.column("recording_id").to_pylist(),
                                   frames.column("building").to_pylist(), strict=True):
-        side = "test" if building in test_set else "train"
+        side = "test" if building in test_set else "val" if building in val_set else "train"
         sides["building"].setdefault(building, set()).add(side)
         sides["recording"].setdefault(rec, set()).add(side)
         sides["frame"].setdefault(unflipped_id(fid), set()).add(side)
     for what, seen in sides.items():
         both = sorted(k for k, v in seen.items() if len(v) > 1)
         if both:
-            raise SplitError(f"{what}s {both[:5]}", f"{len(both)} {what}(s) would be in both train and test",
+            where = "both train and test" if not val_set else "two of train, val and test"
+            raise SplitError(f"{what}s {both[:5]}", f"{len(both)} {what}(s) would be in {where}",
                              "a recording ingested under two buildings must be re-ingested under one")
 
 
@@ -212,43 +291,67 @@ def initial_queue_length(order: Sequence[str], target_negatives: int, labelled: 
     return min(n, len(order))
 
 
-def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, seed: int = 0, positives: int = 400,
-               negatives: int = 400) -> SplitReport:
+def _check_buildings(names: Sequence[str], known: Sequence[str]) -> list[str]:
+    names = sorted({b.strip() for b in names if b.strip()})
+    unknown = [b for b in names if b not in known]
+    if unknown:
+        raise SplitError(", ".join(unknown), f"unknown building(s) (known: {', '.join(known)})",
+                         "pass names from the known buildings")
+    return names
+
+
+def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buildings: Sequence[str] = (),
+               seed: int = 0, positives: int = 400, negatives: int = 400, calibration: bool | None = None,
+               guard_s: float = MIN_GUARD_S) -> SplitReport:
     """Split the dataset by building and write ``split.json`` and the per-split queues.
 
     Args:
         layout: the dataset.
-        test_buildings: buildings held out for test; every other building is train.
-        seed: seed of the positive order and the candidate queue.
+        test_buildings: buildings held out for test.
+        val_buildings: buildings held out for validation (none: no ``val`` split); every other building is train.
+        seed: seed of the positive order, the candidate queue and the calibration recordings.
         positives: target number of auto-positive frames per split.
         negatives: target number of hand NO GO frames per split.
+        calibration: set aside a calibration part of every validation and test building (default: only when
+            there are validation buildings).
+        guard_s: seconds of frames dropped either side of a calibration boundary inside a recording (at least
+            30).
 
     Raises:
-        SplitError: no frames, unknown or no test buildings, no train building left, bad targets, or overlap.
+        SplitError: no frames, unknown or no test buildings, a building in both test and val, no train building
+            left, bad targets or guard, or overlap.
     """
     if positives < 0 or negatives < 0:
         raise SplitError("targets", f"negative target ({positives} positives, {negatives} NO GO)",
                          "pass --positives and --negatives >= 0")
+    if not guard_s >= MIN_GUARD_S:
+        raise SplitError("--calibration-guard-s", f"a guard of {guard_s:g} s is below the protocol's "
+                         f"{MIN_GUARD_S:g} s", f"pass {MIN_GUARD_S:g} or more")
     frames = unflipped_frames(layout)
     if frames.num_rows == 0:
         raise SplitError(layout.root, "no frames in the dataset", "run `gonogo-data ingest` first")
     known = sorted(set(frames.column("building").to_pylist()))
-    test = sorted({b.strip() for b in test_buildings if b.strip()})
+    test = _check_buildings(test_buildings, known)
     if not test:
         raise SplitError("--test-buildings", "no test building given", f"pick from the known buildings: "
                          f"{', '.join(known)}")
-    unknown = [b for b in test if b not in known]
-    if unknown:
-        raise SplitError(", ".join(unknown), f"unknown building(s) (known: {', '.join(known)})",
-                         "pass names from the known buildings")
-    train = [b for b in known if b not in test]
+    val = _check_buildings(val_buildings, known)
+    both = [b for b in val if b in test]
+    if both:
+        raise SplitError(", ".join(both), "building(s) given as both test and validation buildings",
+                         "put each building in only one of --test-buildings and --val-buildings")
+    train = [b for b in known if b not in test and b not in val]
     if not train:
-        raise SplitError("--test-buildings", f"every building ({', '.join(known)}) is a test building",
+        held = "test and validation" if val else "test"
+        raise SplitError("--test-buildings", f"every building ({', '.join(known)}) is a {held} building",
                          "leave at least one building for train")
-    check_no_overlap(read_frames(layout, columns=["frame_id", "recording_id", "building"]), test)
+    check_no_overlap(read_frames(layout, columns=["frame_id", "recording_id", "building"]), test, val)
 
+    use_calibration = bool(val) if calibration is None else calibration
+    plan = plan_calibration(frames, dict.fromkeys(test, "test") | dict.fromkeys(val, "val"), seed=seed,
+                            guard_s=guard_s) if use_calibration else None
     info = SplitInfo(tuple(test), tuple(train), seed, positives, negatives,
-                     split_fingerprint(frames, test, train, seed, positives, negatives))
+                     split_fingerprint(frames, test, train, seed, positives, negatives, val, plan), tuple(val), plan)
     warnings: list[str] = []
     previous: SplitInfo | None = None
     old_queues: dict[str, tuple[list[str], list[str]]] = {}
@@ -256,7 +359,7 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, seed: in
         try:
             previous = load_split(layout)
             old_queues = {s: (read_queue_ids(layout, s, "positives"), read_queue_ids(layout, s, "candidates"))
-                          for s in SPLITS}
+                          for s in previous.splits}
         except GoNoGoError as err:  # an unreadable old split is replaced, not a dead end
             previous = None
             warnings.append(f"previous split unreadable and replaced ({err})")
@@ -264,11 +367,14 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, seed: in
 
     building_of = dict(zip(frames.column("frame_id").to_pylist(), frames.column("building").to_pylist(),
                            strict=True))
+    roles = frame_roles(frames, info)
+    cal_counts = _calibration_counts(frames, roles, plan) if plan is not None else {}
     counts: list[SplitCounts] = []
     parts: dict[str, SplitJsonPart] = {}
-    for split in SPLITS:
+    for split in info.splits:
         buildings = info.buildings(split)
-        part = frames.filter(pc.is_in(frames.column("building"), pa.array(buildings, pa.string())))
+        whole = split_part(frames, info, split, evaluation_only=False)
+        part = split_part(frames, info, split)
         auto = part.column("auto_label")
         pos_ids = part.filter(pc.equal(auto, "positive")).column("frame_id").to_pylist()
         unl_ids = part.filter(pc.equal(auto, "unlabeled")).column("frame_id").to_pylist()
@@ -283,15 +389,38 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, seed: in
         if len(cand_order) < negatives:
             warnings.append(f"{split}: only {len(cand_order)} unlabelled frames to find {negatives} NO GO in "
                             f"(buildings {', '.join(buildings)})")
-        n_rec = len(set(part.column("recording_id").to_pylist()))
-        counts.append(SplitCounts(split, buildings, n_rec, part.num_rows, len(pos_order), len(cand_order),
-                                  len(queue)))
-        parts[split] = SplitJsonPart(buildings=list(buildings), recordings=n_rec, frames=part.num_rows,
+        n_rec = len(set(whole.column("recording_id").to_pylist()))
+        cal = [sum(cal_counts[b][k] for b in buildings if b in cal_counts)
+               for k in ("calibration_frames", "calibration_auto_positive", "guard_frames")]
+        counts.append(SplitCounts(split, buildings, n_rec, whole.num_rows, len(pos_order), len(cand_order),
+                                  len(queue), *cal))
+        parts[split] = SplitJsonPart(buildings=list(buildings), recordings=n_rec, frames=whole.num_rows,
                                      auto_positive=len(pos_order), unlabeled=len(cand_order))
+        if plan is not None and split != "train":
+            parts[split]["calibration_frames"], parts[split]["calibration_auto_positive"], \
+                parts[split]["guard_frames"] = cal
+    cal_doc: CalibrationDoc | None = None
+    if plan is not None:
+        for b in plan.buildings:
+            c = cal_counts[b.building]
+            if c["calibration_auto_positive"] == 0:
+                why = (f"a lone recording needs well over 4 x {plan.guard_s:g} s to give one" if b.mode == "head"
+                       else "its calibration recording(s) have none")
+                warnings.append(f"{b.building}: its calibration part has no auto-positive frame "
+                                f"({c['calibration_frames']} frames; {why})")
+        cal_doc = CalibrationDoc(**plan.to_json(), fingerprint=canonical_sha256(plan.to_json()), counts=cal_counts)
 
-    doc = SplitJson(format_version=SPLIT_FORMAT_VERSION, tool_version=__version__, test_buildings=list(test),
+    doc = SplitJson(format_version=format_version(val, plan), tool_version=__version__, test_buildings=list(test),
                     train_buildings=list(train), seed=seed, target_positives=positives,
                     target_negatives=negatives, fingerprint=info.fingerprint, splits=parts)
+    if val:
+        doc["val_buildings"] = list(val)
+    if cal_doc is not None:
+        doc["calibration"] = cal_doc
+    for split in SPLITS:  # the queues of a split this one no longer has
+        if split not in info.splits:
+            for path in (layout.positives(split), layout.candidates(split)):
+                path.unlink(missing_ok=True)
     atomic_write_json(layout.split_json, doc)
 
     changes: list[str] = []
@@ -299,8 +428,27 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, seed: in
         changes = _describe_changes(layout, previous, info, old_queues, building_of, labelled)
         if changes and (removed := _remove_stale_sets(layout)):
             changes.append(f"removed {removed} materialised set file(s) of the old split; run `gonogo-data sets`")
+    if plan is not None:
+        in_cal = sorted(f for f, r in zip(frames.column("frame_id").to_pylist(), roles, strict=True)
+                        if r != "evaluation" and f in labelled)
+        if in_cal:
+            warnings.append(f"{len(in_cal)} hand-labelled frame(s) lie in a calibration part or its guard and are "
+                            f"in no queue or set (first: {', '.join(in_cal[:3])})")
     return SplitReport(info, tuple(counts), tuple(warnings), tuple(changes),
                        previous.fingerprint if previous else None)
+
+
+def _calibration_counts(frames: pa.Table, roles: Sequence[str], plan: CalibrationPlan) -> dict[str, dict[str, int]]:
+    counts = {b.building: {"calibration_frames": 0, "calibration_auto_positive": 0, "guard_frames": 0}
+              for b in plan.buildings}
+    for building, auto, role in zip(frames.column("building").to_pylist(), frames.column("auto_label").to_pylist(),
+                                    roles, strict=True):
+        if building in counts and role == "calibration":
+            counts[building]["calibration_frames"] += 1
+            counts[building]["calibration_auto_positive"] += auto == "positive"
+        elif building in counts and role == "guard":
+            counts[building]["guard_frames"] += 1
+    return counts
 
 
 def _describe_changes(layout: DatasetLayout, old: SplitInfo, new: SplitInfo,
@@ -311,12 +459,20 @@ def _describe_changes(layout: DatasetLayout, old: SplitInfo, new: SplitInfo,
     out: list[str] = []
     if old.test_buildings != new.test_buildings:
         out.append(f"test buildings {', '.join(old.test_buildings)} -> {', '.join(new.test_buildings)}")
+    if old.val_buildings != new.val_buildings:
+        out.append(f"validation buildings {', '.join(old.val_buildings) or '(none)'} -> "
+                   f"{', '.join(new.val_buildings) or '(none)'}")
+    old_cal = None if old.calibration is None else canonical_sha256(old.calibration.to_json())
+    new_cal = None if new.calibration is None else canonical_sha256(new.calibration.to_json())
+    if old_cal != new_cal:
+        out.append(f"calibration parts {old_cal[:12] if old_cal else '(none)'} -> "
+                   f"{new_cal[:12] if new_cal else '(none)'}")
     if old.seed != new.seed:
         out.append(f"seed {old.seed} -> {new.seed}")
     if (old.target_positives, old.target_negatives) != (new.target_positives, new.target_negatives):
         out.append(f"targets {old.target_positives}/{old.target_negatives} -> "
                    f"{new.target_positives}/{new.target_negatives}")
-    for split in SPLITS:
+    for split in new.splits:
         old_pos, old_cand = old_queues.get(split, ([], []))
         new_pos = read_queue_ids(layout, split, "positives")
         new_cand = read_queue_ids(layout, split, "candidates")
@@ -325,7 +481,7 @@ def _describe_changes(layout: DatasetLayout, old: SplitInfo, new: SplitInfo,
                    f"queue {len(old_cand)} -> {len(new_cand)} candidates "
                    f"({len(set(old_cand) & set(new_cand))} in both)")
     moved = sorted(f for f in labelled if f in building_of
-                   and (building_of[f] in old.test_buildings) != (building_of[f] in new.test_buildings))
+                   and old.split_of(building_of[f]) != new.split_of(building_of[f]))
     gone = sorted(f for f in labelled if f not in building_of)
     out.append(f"hand labels: all kept (labels.sqlite untouched); {len(moved)} labelled frame(s) changed split")
     if gone:
@@ -355,10 +511,16 @@ def load_split(layout: DatasetLayout) -> SplitInfo:
         if version > SPLIT_FORMAT_VERSION:
             raise SplitError(path, f"split format {version} is newer than this tool's {SPLIT_FORMAT_VERSION}",
                              "upgrade gonogo-data")
+        cal = doc.get("calibration")
+        plan = None if cal is None else CalibrationPlan.from_json(cal)
+        if plan is not None and canonical_sha256(plan.to_json()) != cal["fingerprint"]:
+            raise SplitError(path, "the calibration plan does not match its fingerprint (edited by hand?)",
+                             "re-run `gonogo-data split` with the same options")
         return SplitInfo(tuple(str(b) for b in doc["test_buildings"]), tuple(str(b) for b in doc["train_buildings"]),
                          int(doc["seed"]), int(doc["target_positives"]), int(doc["target_negatives"]),
-                         str(doc["fingerprint"]))
-    except (KeyError, TypeError, ValueError) as err:
+                         str(doc["fingerprint"]), tuple(str(b) for b in doc.get("val_buildings", [])),
+                         plan)
+    except (KeyError, TypeError, ValueError, AttributeError) as err:
         raise SplitError(path, f"unreadable split.json ({err})", "re-run `gonogo-data split`") from err
 
 
@@ -370,29 +532,34 @@ def check_split_current(layout: DatasetLayout, info: SplitInfo, frames: pa.Table
     """
     frames = unflipped_frames(layout) if frames is None else frames
     known = set(frames.column("building").to_pylist())
-    new_buildings = sorted(known - set(info.test_buildings) - set(info.train_buildings))
+    new_buildings = sorted(known - set(info.test_buildings) - set(info.train_buildings) - set(info.val_buildings))
     if new_buildings:
         raise SplitError(layout.split_json, f"building(s) {', '.join(new_buildings)} were ingested after the split",
                          "re-run `gonogo-data split` (labels are kept)")
+    plan = info.calibration
+    if plan is not None:  # redrawn from today's frames: a new or changed recording of a held-out building shows
+        plan = plan_calibration(frames, {b.building: b.split for b in plan.buildings}, seed=info.seed,
+                                guard_s=plan.guard_s, head_fraction=plan.head_fraction,
+                                recording_share=plan.recording_share)
     fp = split_fingerprint(frames, info.test_buildings, info.train_buildings, info.seed, info.target_positives,
-                           info.target_negatives)
+                           info.target_negatives, info.val_buildings, plan)
     if fp != info.fingerprint:
         raise SplitError(layout.split_json, "the dataset's frames changed since the split",
                          "re-run `gonogo-data split` with the same options (labels are kept)")
 
 
 def split_of_building(info: SplitInfo, building: str) -> str:
-    """``train`` or ``test`` for a building of the split.
+    """``train``, ``val`` or ``test`` for a building of the split.
 
     Raises:
-        SplitError: the building is in neither (ingested after the split).
+        SplitError: the building is in no split (ingested after the split).
     """
-    if building in info.test_buildings:
-        return "test"
-    if building in info.train_buildings:
-        return "train"
-    raise SplitError(building, "building is in neither split (ingested after the split?)",
-                     "re-run `gonogo-data split`")
+    split = info.split_of(building)
+    if split is None:
+        where = "in no split" if info.val_buildings else "in neither split"
+        raise SplitError(building, f"building is {where} (ingested after the split?)",
+                         "re-run `gonogo-data split`")
+    return split
 
 
 def read_queue_ids(layout: DatasetLayout, split: str, kind: str) -> list[str]:

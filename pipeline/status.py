@@ -4,7 +4,9 @@ The JSON shape is contracts.md's ``status --json``::
 
     {"dataset": DIR, "buildings": {NAME: {"frames": n, "auto_positive": n, "recordings": n, "hand_labelled": n,
                                           "cmd_vel_recordings": n, "cmd_vel_frames": n}},
-     "splits": {"train": {...}, "test": {...}}, "split": {...} | null}
+     "splits": {"train": {...}, "val": {...}, "test": {...}}, "split": {...} | null}
+
+(``val`` only when the split has validation buildings.)
 
 ``cmd_vel_recordings``/``cmd_vel_frames`` count the recordings (and their unflipped frames) whose speed, and so
 whose auto-labels, come from commanded speed (``frames.speed_source`` ``cmd_vel``: ``--speed-source cmd_vel`` or
@@ -17,7 +19,12 @@ labels on the split's frames), ``candidates_remaining`` (queue frames the primar
 ``target_positives``, ``target_negatives``, ``annotators`` (everyone with a current label in the split),
 ``kappa`` (Cohen's kappa of the primary annotator against the annotator overlapping them most; null when fewer
 than two annotators overlap), plus ``primary_annotator``, ``kappa_with``, ``overlap`` (frames both labelled),
-``negatives_selected``, ``rejected_positives``, ``candidates`` (queue length) and ``unlabeled``.
+``negatives_selected``, ``rejected_positives``, ``candidates`` (queue length) and ``unlabeled``. With calibration
+parts, every split also has ``calibration_frames``, ``calibration_auto_positive`` and ``guard_frames`` (0 for
+train); a validation or test split's labels and queues count only its evaluation part (``frames`` is every frame
+of the split). The top-level ``split`` lists the validation buildings (``val_buildings``) and ``calibration``: null,
+or per held-out building its calibration part (``mode``, the ``recordings`` holding calibration frames, counts)
+with the plan's fingerprint.
 """
 
 from __future__ import annotations
@@ -34,9 +41,17 @@ from pipeline.errors import SplitError
 from pipeline.labels import LabelStore
 from pipeline.manifest import read_frames
 from pipeline.sets import select_set
-from pipeline.split import check_split_current, load_split, read_queue_ids, unflipped_frames
+from pipeline.split import (
+    SplitInfo,
+    canonical_sha256,
+    check_split_current,
+    frame_roles,
+    load_split,
+    read_queue_ids,
+    split_part,
+    unflipped_frames,
+)
 from schemas.layout import DatasetLayout
-from schemas.tables import SPLITS
 
 
 def _building_stats(frames: pa.Table, labelled: set[str]) -> dict[str, dict[str, int]]:
@@ -87,11 +102,15 @@ def dataset_status(layout: DatasetLayout) -> dict[str, object]:
         stale: str | None = None
     except SplitError as err:
         stale = err.problem
+    roles = frame_roles(frames, info)
     status["split"] = {"test_buildings": list(info.test_buildings), "train_buildings": list(info.train_buildings),
-                       "seed": info.seed, "fingerprint": info.fingerprint, "stale": stale}
+                       "val_buildings": list(info.val_buildings), "seed": info.seed, "fingerprint": info.fingerprint,
+                       "stale": stale, "calibration": _calibration_status(frames, roles, info)}
+    frames = frames.append_column("_role", pa.array(roles, pa.string()))
     splits: dict[str, object] = {}
-    for split in SPLITS:
-        part = frames.filter(pc.is_in(frames.column("building"), pa.array(info.buildings(split), pa.string())))
+    for split in info.splits:
+        whole = split_part(frames, info, split, evaluation_only=False)
+        part = whole.filter(pc.equal(whole.column("_role"), "evaluation"))
         ids = set(part.column("frame_id").to_pylist())
         positives = [f for f in read_queue_ids(layout, split, "positives") if f in ids]
         queue = read_queue_ids(layout, split, "candidates")
@@ -111,8 +130,8 @@ def dataset_status(layout: DatasetLayout) -> dict[str, object]:
                 if agr.overlap > overlap:
                     overlap, kappa, kappa_with = agr.overlap, agr.kappa, other
         tally = Counter(sel.labels.values())
-        splits[split] = {
-            "frames": part.num_rows,
+        entry: dict[str, object] = {
+            "frames": whole.num_rows,
             "auto_positive": len(positives),
             "positives_selected": len(sel.positives),
             "hand_go": tally["go"],
@@ -132,8 +151,37 @@ def dataset_status(layout: DatasetLayout) -> dict[str, object]:
             "unlabeled": int(pc.sum(pc.equal(part.column("auto_label"), "unlabeled")).as_py() or 0),
             "buildings": list(info.buildings(split)),
         }
+        if info.calibration is not None:  # every split gets the keys (train's are 0)
+            role = Counter(whole.column("_role").to_pylist())
+            entry |= {
+                "calibration_frames": role["calibration"], "guard_frames": role["guard"],
+                "calibration_auto_positive": int(pc.sum(pc.and_(pc.equal(whole.column("_role"), "calibration"),
+                                                                pc.equal(whole.column("auto_label"), "positive")))
+                                                 .as_py() or 0)}
+        splits[split] = entry
     status["splits"] = splits
     return status
+
+
+def _calibration_status(frames: pa.Table, roles: list[str], info: SplitInfo) -> dict[str, object] | None:
+    """The split's calibration parts for ``status``: per held-out building its mode, recordings and counts."""
+    plan = info.calibration
+    if plan is None:
+        return None
+    counts: dict[str, Counter[str]] = {b.building: Counter() for b in plan.buildings}
+    for building, auto, role in zip(frames.column("building").to_pylist(), frames.column("auto_label").to_pylist(),
+                                    roles, strict=True):
+        if building in counts:
+            counts[building][role] += 1
+            counts[building]["calibration_auto_positive"] += role == "calibration" and auto == "positive"
+    return {"fingerprint": canonical_sha256(plan.to_json()), "guard_s": plan.guard_s,
+            "buildings": {b.building: {"split": b.split, "mode": b.mode,
+                                       "recordings": list(b.calibration_recordings),
+                                       "calibration_frames": counts[b.building]["calibration"],
+                                       "calibration_auto_positive": counts[b.building]["calibration_auto_positive"],
+                                       "guard_frames": counts[b.building]["guard"],
+                                       "evaluation_frames": counts[b.building]["evaluation"]}
+                          for b in plan.buildings}}
 
 
 def cmd_vel_line(buildings: dict[str, dict[str, int]]) -> str:
@@ -153,8 +201,9 @@ def render_status(status: dict[str, object]) -> Group:
     split_doc = status.get("split")
     split_of: dict[str, str] = {}
     if isinstance(split_doc, dict):
-        split_of = dict.fromkeys(split_doc["test_buildings"], "test") | dict.fromkeys(split_doc["train_buildings"],
-                                                                                      "train")
+        split_of = (dict.fromkeys(split_doc["test_buildings"], "test")
+                    | dict.fromkeys(split_doc.get("val_buildings", []), "val")
+                    | dict.fromkeys(split_doc["train_buildings"], "train"))
     bt = Table(title=f"dataset {status['dataset']}", title_justify="left")
     for col in ("building", "split", "recordings", "frames", "auto-positive", "hand-labelled"):
         bt.add_column(col, justify="left" if col in ("building", "split") else "right")
@@ -183,6 +232,17 @@ def render_status(status: dict[str, object]) -> Group:
                    str(s["candidates_remaining"]), s["primary_annotator"] or "-", ", ".join(s["annotators"]) or "-",
                    kappa)
     parts.append(st)
+    cal = split_doc.get("calibration")
+    if isinstance(cal, dict):
+        ct = Table(title=f"calibration parts {cal['fingerprint'][:12]} (guard {cal['guard_s']:g} s; in no queue or "
+                   "set)", title_justify="left")
+        for col in ("building", "split", "mode", "calibration recordings", "frames", "auto-pos", "guard",
+                    "evaluation"):
+            ct.add_column(col, justify="right" if col in ("frames", "auto-pos", "guard", "evaluation") else "left")
+        for name, b in cal["buildings"].items():
+            ct.add_row(name, b["split"], b["mode"], ", ".join(b["recordings"]) or "-", str(b["calibration_frames"]),
+                       str(b["calibration_auto_positive"]), str(b["guard_frames"]), str(b["evaluation_frames"]))
+        parts.append(ct)
     if split_doc.get("stale"):
         parts.append(f"[bold red]split is stale:[/] {split_doc['stale']}; re-run `gonogo-data split`")
     return Group(*parts)  # type: ignore[arg-type]

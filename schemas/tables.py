@@ -16,7 +16,7 @@ SPEED_SOURCES = ("odometry_twist", "odometry_pose", "cmd_vel", "csv")
 HAND_LABELS = ("go", "no_go", "unsure", "retract")
 SET_LABELS = ("go", "no_go")
 ROLES = ("positive", "negative")
-SPLITS = ("train", "test")
+SPLITS = ("train", "val", "test")  # val only in a split with validation buildings
 LABEL_SOURCES = ("app", "import", "reattach")
 TIME_BASES = ("header", "log", "video")
 

@@ -51,3 +51,34 @@ def write_truth_csv(ds: FactoryDataset, path: Path, *, camera_rate: int = 5, jit
                 off = k * period // camera_rate
                 w.writerow([name, int(stamp) + off, truth_label(not trav)])
     return path
+
+
+HELD_BUILDINGS = ("alpha", "beta", "gamma", "delta")
+
+
+@pytest.fixture(scope="session")
+def held_template(tmp_path_factory: pytest.TempPathFactory) -> FactoryDataset:
+    """4 buildings x 2 recordings x 60 frames (12 auto-positives each): whole-recording calibration parts."""
+    return make_dataset(tmp_path_factory.mktemp("held") / "ds", buildings=HELD_BUILDINGS, recordings_per_building=2)
+
+
+@pytest.fixture
+def held(held_template: FactoryDataset, tmp_path: Path) -> FactoryDataset:
+    """A private copy of ``held_template``."""
+    root = tmp_path / "held"
+    shutil.copytree(held_template.layout.root, root)
+    return FactoryDataset(DatasetLayout(root), held_template.truth, held_template.buildings)
+
+
+@pytest.fixture(scope="session")
+def long_template(tmp_path_factory: pytest.TempPathFactory) -> FactoryDataset:
+    """3 buildings x 1 recording x 600 frames (200 s at 3 fps, 100 auto-positives each): head calibration parts."""
+    return make_dataset(tmp_path_factory.mktemp("long") / "ds", buildings=BUILDINGS, frames_per_recording=600)
+
+
+@pytest.fixture
+def long(long_template: FactoryDataset, tmp_path: Path) -> FactoryDataset:
+    """A private copy of ``long_template``."""
+    root = tmp_path / "long"
+    shutil.copytree(long_template.layout.root, root)
+    return FactoryDataset(DatasetLayout(root), long_template.truth, long_template.buildings)

@@ -14,7 +14,14 @@ from pipeline.labels import LabelStore
 from schemas.io import read_parquet
 from schemas.tables import LABELED
 from tests.factories import FactoryDataset
-from tests.pipeline.sets_fixtures import ds, template, truth_label, write_truth_csv  # noqa: F401
+from tests.pipeline.sets_fixtures import (  # noqa: F401
+    ds,
+    held,
+    held_template,
+    template,
+    truth_label,
+    write_truth_csv,
+)
 
 
 def _run(*args: object) -> Result:
@@ -56,6 +63,36 @@ def test_cli_demo_flow_split_import_queue_sets_status(ds: FactoryDataset, tmp_pa
     assert status["splits"]["train"]["kappa"] is None
     table = _run("status", "--dataset", d)
     assert table.exit_code == 0 and "sim-truth" in table.stdout and "train" in table.stdout
+
+
+def test_cli_split_with_val_buildings_import_val_queue_sets_status(held: FactoryDataset, tmp_path: Path) -> None:
+    d = held.layout.root
+    res = _run("split", "--dataset", d, "--test-buildings", "delta", "--val-buildings", "gamma", "--val-buildings",
+               "beta", "--positives", "5", "--negatives", "3")
+    assert res.exit_code == 0, res.output
+    assert "val   beta, gamma: 4 recordings, 240 frames, 24 auto-positive" in res.stdout
+    assert "calibration part 120 frames (24 auto-positive), 0 guard frames dropped" in res.stdout
+    truth = write_truth_csv(held, tmp_path / "truth_labels.csv")
+    for split in ("train", "val", "test"):
+        res = _run("labels", "import", truth, "--dataset", d, "--annotator", "sim", "--queue", split)
+        assert res.exit_code == 0 and f"queue {split}/candidates" in res.stdout and "3/3 NO GO" in res.stdout
+    res = _run("sets", "--dataset", d)
+    assert res.exit_code == 0 and "val   5/5 positives" in res.stdout
+    status = json.loads(_run("status", "--dataset", d, "--json").stdout)
+    assert set(status["splits"]) == {"train", "val", "test"} and status["splits"]["val"]["hand_no_go"] == 3
+    assert set(status["splits"]["val"]) == set(status["splits"]["test"])
+    same = _run("split", "--dataset", d, "--test-buildings", "delta", "--val-buildings", "beta,gamma", "--positives",
+                "5", "--negatives", "3")
+    assert "unchanged: same inputs and seed" in same.stdout
+
+
+def test_cli_split_refuses_a_building_in_test_and_val(held: FactoryDataset) -> None:
+    res = _run("split", "--dataset", held.layout.root, "--test-buildings", "delta", "--val-buildings", "gamma,delta")
+    assert res.exit_code == 1
+    assert res.stderr == ("error: delta: building(s) given as both test and validation buildings; put each building "
+                          "in only one of --test-buildings and --val-buildings\n")
+    res = _run("split", "--dataset", held.layout.root, "--test-buildings", "delta", "--calibration-guard-s", "5")
+    assert res.exit_code == 1 and "below the protocol's 30 s; pass 30 or more" in res.stderr
 
 
 def test_cli_labels_export_import_round_trip(ds: FactoryDataset, tmp_path: Path) -> None:
@@ -109,7 +146,12 @@ def test_cli_labels_import_errors(ds: FactoryDataset, tmp_path: Path) -> None:
     truth = write_truth_csv(ds, tmp_path / "truth_labels.csv")
     _run("split", "--dataset", d, "--test-buildings", "beta", "--positives", "5", "--negatives", "2")
     res = _run("labels", "import", truth, "--dataset", d, "--annotator", "a", "--queue", "val")
-    assert res.exit_code == 1 and res.stderr == "error: 'val': not a split (one of train, test); use train or test\n"
+    assert res.exit_code == 1
+    assert res.stderr == ("error: val: this dataset's split has no validation buildings; re-run `gonogo-data split` "
+                          "with --val-buildings B (labels are kept)\n")
+    res = _run("labels", "import", truth, "--dataset", d, "--annotator", "a", "--queue", "dev")
+    assert res.exit_code == 1 and res.stderr == ("error: 'dev': not a split (one of train, val, test); "
+                                                 "use train, val or test\n")
     res = _run("labels", "import", truth, "--dataset", d, "--annotator", "a", "--strict")
     assert res.exit_code == 1 and "nothing was imported" in res.stderr
     assert not ds.layout.labels_db.exists() or LabelStore(ds.layout.labels_db).count() == 0

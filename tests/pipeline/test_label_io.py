@@ -20,7 +20,14 @@ from pipeline.split import CANDIDATE_FACTOR, make_split, seeded_order
 from schemas.io import read_parquet
 from schemas.tables import LABEL_EXPORT, LABELED
 from tests.factories import FactoryDataset
-from tests.pipeline.sets_fixtures import ds, template, truth_label, write_truth_csv  # noqa: F401
+from tests.pipeline.sets_fixtures import (  # noqa: F401
+    ds,
+    held,
+    held_template,
+    template,
+    truth_label,
+    write_truth_csv,
+)
 
 
 def _write_csv(path: Path, header: list[str], rows: Sequence[Sequence[object]]) -> Path:
@@ -202,6 +209,21 @@ def test_import_queue_warns_when_the_pool_is_exhausted(ds: FactoryDataset, tmp_p
     assert report.queue_walked == 48 == len(read_queue(ds.layout, "test", "candidates"))
     assert report.negatives == nogo_in_pool < 40
     assert any(f"{nogo_in_pool} NO GO found for a target of 40" in w for w in report.warnings)
+
+
+def test_import_queue_val_labels_only_the_val_queue(held: FactoryDataset, tmp_path: Path) -> None:
+    make_split(held.layout, ["delta"], val_buildings=["gamma"], positives=5, negatives=3)
+    src = write_truth_csv(held, tmp_path / "truth_labels.csv")
+    report = import_labels(held.layout, src, annotator="sim", queue="val")
+    assert report.queue == "val" and report.negatives == 3 and "queue val/candidates" in report.render()
+    current = LabelStore(held.layout.labels_db).current_for("sim")
+    queue = read_queue(held.layout, "val", "candidates")
+    assert set(current) == set(queue[: report.queue_walked])
+    assert all(e.queue == "val/candidates" for e in current.values())
+    assert {f.split(":")[0][:5] for f in current} == {"rec02"}  # gamma's recordings only
+    materialise_sets(held.layout)
+    rows = read_parquet(LABELED, held.layout.labeled("val")).to_pylist()
+    assert sum(r["role"] == "negative" for r in rows) == 3 and {r["building"] for r in rows} == {"gamma"}
 
 
 def test_import_queue_needs_split_and_annotator(ds: FactoryDataset, tmp_path: Path) -> None:

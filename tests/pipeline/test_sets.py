@@ -23,7 +23,7 @@ from pipeline.split import make_split, seeded_order
 from schemas.io import read_parquet
 from schemas.tables import GAN_POOL, LABELED
 from tests.factories import FactoryDataset
-from tests.pipeline.sets_fixtures import ds, template  # noqa: F401
+from tests.pipeline.sets_fixtures import ds, held, held_template, template  # noqa: F401
 
 
 def _label_queue(ds: FactoryDataset, split: str, annotator: str, n: int) -> list[str]:
@@ -180,3 +180,22 @@ def test_overlap_queue_draws_others_frames_not_yet_labelled(ds: FactoryDataset) 
     store.add(q[1], "no_go", "bob")
     assert overlap_queue(ds.layout, "train", "bob", size=8, seed=1) == q[2:]  # shrinks as bob works
     assert overlap_queue(ds.layout, "test", "bob") == []
+
+
+def test_materialise_sets_writes_the_val_set(held: FactoryDataset) -> None:
+    make_split(held.layout, ["delta"], val_buildings=["gamma"], positives=5, negatives=3)
+    store = LabelStore(held.layout.labels_db)
+    assert extend_candidates(held.layout, "val", 100) > 0
+    for f in read_queue(held.layout, "val", "candidates"):
+        store.add(f, "go" if held.truth[f] else "no_go", "ann")
+    report = materialise_sets(held.layout)
+    assert [s.split for s in report.splits] == ["train", "val", "test"]
+    rows = read_parquet(LABELED, held.layout.labeled("val")).to_pylist()
+    assert [r["role"] for r in rows] == ["positive"] * 5 + ["negative"] * 3
+    assert {r["building"] for r in rows} == {"gamma"}
+    doc = json.loads(held.layout.sets_json.read_text())
+    assert set(doc["splits"]) == {"train", "val", "test"} and doc["splits"]["val"]["annotator"] == "ann"
+    # the val set leaves with the validation buildings
+    make_split(held.layout, ["delta"], positives=5, negatives=3)
+    materialise_sets(held.layout)
+    assert not held.layout.labeled("val").exists()

@@ -213,3 +213,65 @@ def test_make_split_replaces_an_unreadable_previous_split(ds: FactoryDataset) ->
     report = make_split(ds.layout, ["beta"], positives=5, negatives=5)
     assert any("previous split unreadable and replaced" in w for w in report.warnings)
     assert load_split(ds.layout) == report.info
+
+
+def test_make_split_without_val_is_written_as_before(ds: FactoryDataset) -> None:
+    """No --val-buildings: format 1, the same keys and the same fingerprint recipe as before validation splits."""
+    import hashlib
+
+    from pipeline.split import unflipped_frames
+
+    info = make_split(ds.layout, ["beta"], seed=3, positives=8, negatives=5).info
+    doc = json.loads(ds.layout.split_json.read_text())
+    assert doc["format_version"] == 1 and set(doc) == {"format_version", "tool_version", "test_buildings",
+                                                       "train_buildings", "seed", "target_positives",
+                                                       "target_negatives", "fingerprint", "splits"}
+    assert set(doc["splits"]) == {"train", "test"} and info.splits == ("train", "test")
+    assert info.val_buildings == () and info.calibration is None
+    frames = unflipped_frames(ds.layout)
+    rows = sorted(zip(*(frames.column(c).to_pylist() for c in ("frame_id", "building", "auto_label")), strict=True))
+    old = {"format_version": 1, "test_buildings": ["beta"], "train_buildings": ["alpha", "gamma"], "seed": 3,
+           "target_positives": 8, "target_negatives": 5, "frames": [list(r) for r in rows]}
+    data = json.dumps(old, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode()
+    assert info.fingerprint == hashlib.sha256(data).hexdigest()
+    assert not ds.layout.sets_dir("val").exists()
+
+
+def test_make_split_with_val_buildings_holds_them_out(ds: FactoryDataset) -> None:
+    report = make_split(ds.layout, ["gamma"], val_buildings=["beta"], positives=5, negatives=3, calibration=False)
+    info = report.info
+    assert (info.train_buildings, info.val_buildings, info.test_buildings) == (("alpha",), ("beta",), ("gamma",))
+    assert [c.split for c in report.counts] == ["train", "val", "test"]
+    assert "val   beta: 1 recordings, 60 frames, 12 auto-positive" in report.render()
+    queues = {s: set(read_queue(ds.layout, s, "positives")) | set(read_queue(ds.layout, s, "candidates"))
+              for s in ("train", "val", "test")}
+    building = {f["frame_id"]: f["building"] for f in read_frames(ds.layout).to_pylist()}
+    assert {building[f] for f in queues["val"]} == {"beta"} and {building[f] for f in queues["train"]} == {"alpha"}
+    assert split_of_building(info, "beta") == "val"
+    with pytest.raises(SplitError, match="in no split"):
+        split_of_building(info, "delta")
+    # a re-split without validation buildings drops the val queues and says so
+    again = make_split(ds.layout, ["gamma"], positives=5, negatives=3)
+    assert any("validation buildings beta -> (none)" in c for c in again.changes)
+    assert not ds.layout.positives("val").exists() and not ds.layout.candidates("val").exists()
+    with pytest.raises(SplitError, match="has no validation buildings"):
+        read_queue(ds.layout, "val", "positives")
+
+
+def test_make_split_refuses_a_building_in_test_and_val(ds: FactoryDataset) -> None:
+    with pytest.raises(SplitError) as err:
+        make_split(ds.layout, ["beta", "gamma"], val_buildings=["gamma"])
+    assert str(err.value) == ("gamma: building(s) given as both test and validation buildings; put each building in "
+                              "only one of --test-buildings and --val-buildings")
+    with pytest.raises(SplitError, match=r"delta: unknown building\(s\) \(known: alpha, beta, gamma\)"):
+        make_split(ds.layout, ["beta"], val_buildings=["delta"])
+    with pytest.raises(SplitError, match=r"every building \(alpha, beta, gamma\) is a test and validation building"):
+        make_split(ds.layout, ["beta"], val_buildings=["alpha", "gamma"])
+    assert not ds.layout.split_json.exists()
+
+
+def test_check_no_overlap_names_three_splits_with_val() -> None:
+    frames = pa.table({"frame_id": ["r1:1:front", "r1:2:front"], "recording_id": ["r1", "r1"],
+                       "building": ["beta", "gamma"]})
+    with pytest.raises(SplitError, match=r"1 recording\(s\) would be in two of train, val and test"):
+        check_no_overlap(frames, ["beta"], ["gamma"])

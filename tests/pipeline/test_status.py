@@ -14,7 +14,7 @@ from pipeline.sets import read_queue
 from pipeline.split import make_split
 from pipeline.status import dataset_status, render_status
 from tests.factories import FactoryDataset, make_dataset
-from tests.pipeline.sets_fixtures import ds, template  # noqa: F401
+from tests.pipeline.sets_fixtures import ds, held, held_template, template  # noqa: F401
 
 SPLIT_KEYS = {"frames", "auto_positive", "positives_selected", "hand_go", "hand_no_go", "unsure",
               "candidates_remaining", "target_positives", "target_negatives", "annotators", "kappa"}
@@ -105,3 +105,33 @@ def test_status_says_which_recordings_label_from_commanded_speed(tmp_path: Path)
     frames = buildings["alpha"]["cmd_vel_frames"] + buildings["beta"]["cmd_vel_frames"]
     assert (f"2 recordings label from commanded speed (cmd_vel), not odometry: {frames:,} frames in alpha (1), "
             "beta (1); a robot pushing against a wall gets GO labels from its commands") in text
+
+
+def test_dataset_status_has_a_val_split_with_the_keys_of_train_and_test(held: FactoryDataset) -> None:
+    make_split(held.layout, ["delta"], val_buildings=["gamma"], positives=5, negatives=3)
+    store = LabelStore(held.layout.labels_db)
+    for f in read_queue(held.layout, "val", "candidates")[:4]:
+        store.add(f, "no_go", "ann")
+    status = dataset_status(held.layout)
+    splits = status["splits"]
+    assert isinstance(splits, dict) and list(splits) == ["train", "val", "test"]
+    assert set(splits["val"]) == set(splits["train"]) == set(splits["test"]) >= SPLIT_KEYS
+    val = splits["val"]
+    assert val["frames"] == 120 and val["calibration_frames"] == 60 and val["calibration_auto_positive"] == 12
+    assert val["auto_positive"] == 12 and val["hand_no_go"] == 4 and val["buildings"] == ["gamma"]
+    assert splits["train"]["calibration_frames"] == 0
+    split = status["split"]
+    assert isinstance(split, dict) and split["val_buildings"] == ["gamma"]
+    cal = split["calibration"]["buildings"]
+    assert set(cal) == {"gamma", "delta"} and cal["gamma"]["mode"] == "recordings"
+    assert len(cal["gamma"]["recordings"]) == 1 and cal["gamma"]["evaluation_frames"] == 60
+    json.dumps(status)
+    text = _text(status)
+    assert "│ gamma    │ val   │" in text and "calibration parts" in text
+
+
+def test_dataset_status_without_val_has_no_val_entry(ds: FactoryDataset) -> None:
+    make_split(ds.layout, ["beta"], positives=5, negatives=3)
+    status = dataset_status(ds.layout)
+    assert list(status["splits"]) == ["train", "test"]  # type: ignore[call-overload]
+    assert status["split"]["calibration"] is None and status["split"]["val_buildings"] == []  # type: ignore[index]
