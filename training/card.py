@@ -30,15 +30,51 @@ if TYPE_CHECKING:
 # namespace package when imported from outside the source tree
 TEMPLATE = Path(__file__).with_name("model_card_template.md")
 LICENSE = "apache-2.0"
-# metrics.json key -> (model-index type, display name)
+# metrics.json key -> (model-index type, display name); every type and every name distinct
 CARD_METRICS: dict[str, tuple[str, str]] = {
     "accuracy": ("accuracy", "Test accuracy"),
-    "precision": ("precision", "Precision (GO)"),
-    "recall": ("recall", "Recall (GO)"),
-    "f1": ("f1", "F1 (GO)"),
-    "recall_no_go": ("recall", "Recall (NO GO)"),
+    "precision": ("precision", "Precision of GO"),
+    "recall": ("recall", "Recall of GO"),
+    "f1": ("f1", "F1 of GO"),
+    "recall_no_go": ("recall_no_go", "Recall of NO GO"),
     "auroc": ("roc_auc", "AUROC"),
 }
+GONET_METHODS = ("near-unsupervised", "unsupervised")
+GONET_INTRO = ("A GO / NO GO traversability classifier for a robot's front camera view, reproducing *GONet: A "
+               "Semi-Supervised Deep Learning Approach For Traversability Estimation* (Hirose et al., IROS 2018) "
+               "with `gonogo-data`.")
+BASELINE_INTRO = ("A baseline of the paper's Table IV (*GONet*, Hirose et al., IROS 2018), trained and scored with "
+                  "`gonogo-data` on the same sets as the GONet variants of its run, as a reference point for them.")
+
+
+def architecture_notes(model: Mapping[str, Any]) -> list[str]:
+    """Where the networks follow the authors' code (``NHirose/GONET``, ``GONet.py``) rather than Tables I-III,
+    and where the config departs from both: one markdown bullet each.
+
+    Args:
+        model: the ``model`` section of the resolved config.
+    """
+    notes = []
+    if model.get("gen_output", "linear") == "linear":
+        notes.append("Generator output: linear, as in the authors' code (its last deconvolution has no "
+                     "activation); Table I gives the output layer a ReLU, which could not reach the negative half "
+                     "of the [-1, 1] input range.")
+    else:
+        notes.append(f"Generator output: {model.get('gen_output')}, neither Table I's ReLU nor the authors' "
+                     "linear output (`model.gen_output`).")
+    if model.get("invgen_activation", "relu") == "relu":
+        notes.append("Gen^-1 activations: ReLU, as in the authors' code (`invG`); Table III gives Gen^-1 the "
+                     "discriminator's ELU.")
+    else:
+        notes.append(f"Gen^-1 activations: {str(model.get('invgen_activation')).upper()}, as Table III; the "
+                     "authors' code uses ReLU (`model.invgen_activation`).")
+    notes.append("Batch norm after the generator's first FC layer (z to the 8 x 8 map), as in the authors' code; "
+                 "Table I lists none there.")
+    notes.append("No batch norm on the first convolution of Dis and Gen^-1 (the authors' code defines `bn0` and "
+                 "never applies it) and none on the generator's last deconvolution, as in the code; Tables I-III "
+                 "list batch norm on those layers.")
+    return [f"- {n}" for n in notes]
+
 ALGORITHM_PARAMS = ("fps", "v_th", "past", "future", "camera_profile", "lens", "image_size", "time_base")
 
 
@@ -72,12 +108,14 @@ def front_matter(variant: str, metrics: Mapping[str, Any], dataset_name: str, te
         value = metrics.get(key)
         if value is not None:
             results.append({"type": mtype, "value": float(value), "name": name})
+    family = "gonet" if str(metrics.get("method", "")) in GONET_METHODS else "baseline"
+    tags = ["robotics", "traversability", "go-no-go", family, str(metrics.get("method", "")), variant,
+            *(extra_tags or [])]
     return {
         "license": LICENSE,
         "library_name": "pytorch",
         "pipeline_tag": "image-classification",
-        "tags": ["robotics", "traversability", "go-no-go", "gonet", str(metrics.get("method", "")), variant,
-                 *(extra_tags or [])],
+        "tags": list(dict.fromkeys(t for t in tags if t)),
         "datasets": [dataset_name],
         "metrics": sorted({m[0] for k, m in CARD_METRICS.items() if metrics.get(k) is not None}),
         "model-index": [{
@@ -166,28 +204,49 @@ def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *
                                                                                  "unavailable) | |"]
     model = config.get("model", {})
     profile = str(config.get("profile", "?"))
-    profile_limitation = (
-        "The cpu profile trains the paper's layer structure at 64x64 with halved widths under wall-clock "
-        "budgets of minutes, a tanh generator output and one-sided label smoothing: a far shorter schedule "
-        "than the paper's, so the GAN is weaker than the paper's (compare the test residuals of GO and NO GO)."
-        if profile == "cpu" else "The paper profile follows Tables I-III; the number of steps is this run's "
-        "choice (the paper does not state it).")
+    gonet = str(metrics.get("method", "")) in GONET_METHODS
     pool = data.get("gan_pool", {})
     train = splits.get("train", {})
+    if gonet:
+        title = f"GONet variant `{variant}` (gonogo-data)"
+        training_sets = ("`sets/train/labeled.parquet` (FC layer, a_th), `sets/train/gan_pool.parquet` (GAN and "
+                         "Gen^-1)")
+        pool_line = (f"GAN pool: {pool.get('n', 'n/a')} images (train-split auto-positives with their mirrored "
+                     f"twins), buildings {', '.join(pool.get('buildings', [])) or 'n/a'}.")
+        size = model.get("image_size", "?")
+        configuration = (f"Profile `{profile}`; model input {size}x{size}, base width {model.get('width', '?')} "
+                         "(the paper: 128x128, 64).\n\nArchitecture: the layers of Tables I-III, except where the "
+                         "authors' code differs from them; each such place, and which one this model follows:\n\n"
+                         + "\n".join(architecture_notes(model)) + f"\n\nStages:\n\n{stages}")
+        profile_limitation = (
+            "The cpu profile trains the paper's layer structure at 64x64 with halved widths under a fixed, short "
+            "schedule, a tanh generator output and one-sided label smoothing: a far shorter schedule than the "
+            "paper's, so the GAN is weaker than the paper's (compare the test residuals of GO and NO GO)."
+            if profile == "cpu" else
+            "The architecture is that of Tables I-III except where the authors' code differs, listed under "
+            "Training configuration; the number of steps is this run's choice (the paper does not state it).")
+    else:
+        title = f"Baseline `{variant}` of Table IV (gonogo-data)"
+        training_sets = "`sets/train/labeled.parquet`"
+        pool_line = ""
+        configuration = f"The run's profile `{profile}` (seed, precision, hold-out); this baseline's own stages:\n\n" \
+            f"{stages}"
+        profile_limitation = ("A baseline: its settings are the ones listed under Training configuration, not "
+                              "tuned for this data.")
     body = Template(TEMPLATE.read_text()).substitute(
-        title=f"GONet variant `{variant}` (gonogo-data)",
+        title=title, intro=GONET_INTRO if gonet else BASELINE_INTRO,
         summary=summary or str(metrics.get("notes") or ""),
         method=metrics.get("method", ""), features=metrics.get("features", ""), variant=variant,
         test_buildings=", ".join(test_buildings) or "n/a",
         metrics_rows="\n".join(rows), extra_metrics=extra_metrics,
         hz_batch1=_fmt(metrics.get("hz_batch1"), 1), hz_batched=_fmt(metrics.get("hz_batched"), 1),
-        peak_mem=f"{_fmt(metrics.get('peak_mem_mb'), 1)} MB", hardware=metrics.get("hardware", "n/a"),
+        peak_mem=f"{_fmt(metrics.get('peak_mem_mb'), 1)} MB",
+        peak_mem_batched=f"{_fmt(metrics.get('peak_mem_mb_batched'), 1)} MB",
+        param_mem=f"{_fmt(metrics.get('param_mb'), 2)} MB", hardware=metrics.get("hardware", "n/a"),
         timing_method=metrics.get("timing_method", "n/a"),
-        dataset_name=dataset_name, dataset_path=dataset_path,
-        split_rows="\n".join(split_rows), gan_pool_n=pool.get("n", "n/a"),
-        gan_pool_buildings=", ".join(pool.get("buildings", [])) or "n/a",
-        algorithm_rows="\n".join(algorithm_rows), profile=profile,
-        image_size=model.get("image_size", "?"), width=model.get("width", "?"), stages=stages,
+        dataset_name=dataset_name, dataset_path=dataset_path, training_sets=training_sets,
+        split_rows="\n".join(split_rows), pool_line=pool_line,
+        algorithm_rows="\n".join(algorithm_rows), configuration=configuration,
         config_json=json.dumps(config, indent=2, sort_keys=True),
         code_version=info.get("code_version", "unknown"), torch_version=torch.__version__,
         written_at=datetime.now(UTC).isoformat(timespec="seconds"),

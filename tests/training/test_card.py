@@ -8,7 +8,8 @@ from pathlib import Path
 import yaml
 
 from schemas.layout import RunLayout
-from training.card import CARD_METRICS, read_front_matter, write_model_card
+from training.card import CARD_METRICS, architecture_notes, read_front_matter, write_model_card
+from training.config import ModelConfig, resolve_config
 
 
 def _check(card: Path, metrics: dict[str, object]) -> dict[str, object]:
@@ -20,6 +21,8 @@ def _check(card: Path, metrics: dict[str, object]) -> dict[str, object]:
     results = header["model-index"][0]["results"][0]
     assert results["task"]["type"] == "image-classification" and results["dataset"]["split"] == "test"
     by_name = {m["name"]: m for m in results["metrics"]}
+    # every metric is told apart by its type as well as its name (recall of GO, recall of NO GO)
+    assert len(by_name) == len({m["type"] for m in results["metrics"]}) == len(results["metrics"])
     for key, (mtype, name) in CARD_METRICS.items():
         if metrics.get(key) is not None:
             assert by_name[name]["type"] == mtype and by_name[name]["value"] == metrics[key]
@@ -52,4 +55,28 @@ def test_write_model_card_for_a_baseline(run_copy: Path) -> None:
     header = _check(card, metrics)
     names = [m["name"] for m in header["model-index"][0]["results"][0]["metrics"]]
     assert "AUROC" not in names and "Test accuracy" in names
-    assert "Thumbnail pixels" in card.read_text()
+    assert {"Recall of GO", "Recall of NO GO"} <= set(names)
+    body = card.read_text().split("\n---\n", 1)[1]
+    assert body.startswith("\n# Baseline `trivial` of Table IV")
+    assert "Thumbnail pixels" in body and "baseline" in header["tags"] and "gonet" not in header["tags"]
+    assert "GAN" not in body.split("<details>")[0] and "Gen^-1" not in body  # no GONet text on a baseline
+
+
+def test_gonet_cards_list_where_they_follow_the_authors_code(tiny_run: Path) -> None:
+    body = RunLayout(tiny_run).model_card("fc-RDF").read_text()
+    assert "# GONet variant `fc-RDF`" in body and "GAN pool:" in body
+    for note in architecture_notes(resolve_config("cpu").to_dict()["model"]):
+        assert note in body
+    assert "Generator output: tanh" in body  # the cpu profile's, stated as neither the table's nor the code's
+
+
+def test_architecture_notes_name_every_difference_from_tables_1_to_3() -> None:
+    paper = architecture_notes(resolve_config("paper").to_dict()["model"])
+    text = "\n".join(paper)
+    assert len(paper) == 4 and all(n.startswith("- ") for n in paper)
+    assert "Generator output: linear, as in the authors' code" in text
+    assert "Gen^-1 activations: ReLU, as in the authors' code" in text
+    assert "Batch norm after the generator's first FC layer" in text
+    assert "No batch norm on the first convolution of Dis and Gen^-1" in text and "last deconvolution" in text
+    other = "\n".join(architecture_notes({**ModelConfig(gen_output="tanh", invgen_activation="elu").__dict__}))
+    assert "Generator output: tanh" in other and "Gen^-1 activations: ELU, as Table III" in other

@@ -35,3 +35,9 @@ def test_paper_profile_smoke(gonet_dataset: FactoryDataset, tmp_path: Path) -> N
     # trained and evaluated in float32 (bf16 is an override away), whatever the CPU offers
     assert "float32" in gan.extra["runtime"] and "bf16" not in gan.extra["runtime"]
     assert "float32" in metrics["hardware"] and "bf16" not in metrics["hardware"]
+    # its card lists each place it follows the authors' code rather than Tables I-III
+    card = run.model_card("fc-RDF").read_text()
+    assert "follows Tables I-III" not in card
+    for note in ("Generator output: linear, as in the authors' code", "Gen^-1 activations: ReLU, as in the authors'",
+                 "Batch norm after the generator's first FC layer", "No batch norm on the first convolution"):
+        assert note in card
