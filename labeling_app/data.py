@@ -25,6 +25,7 @@ import numpy.typing as npt
 import pyarrow.compute as pc
 import streamlit as st
 
+from pipeline.calibration import CalibrationPlan
 from pipeline.dataset import open_dataset
 from pipeline.errors import DatasetError, SplitError
 from pipeline.images import load_frame_image
@@ -32,6 +33,7 @@ from pipeline.labels import LabelEvent, LabelStore
 from pipeline.manifest import read_frames, read_recordings
 from schemas.errors import GoNoGoError
 from schemas.layout import DatasetLayout
+from schemas.tables import SPLITS
 
 SCALE = 4  # 128 px -> 512 px, nearest neighbour
 NEIGHBOUR_SCALE = 2
@@ -179,9 +181,18 @@ class SplitView:
     target_positives: int
     target_negatives: int
     seed: int
+    val_buildings: frozenset[str] = frozenset()
+    calibration: CalibrationPlan | None = None  # the held-out buildings' calibration parts (in no queue)
+
+    @property
+    def splits(self) -> tuple[str, ...]:
+        """The dataset's splits in order: train, val (with validation buildings), test."""
+        return tuple(s for s in SPLITS if s != "val" or self.val_buildings)
 
     def of_building(self, building: str) -> str:
-        return "test" if building in self.test_buildings else "train"
+        if building in self.test_buildings:
+            return "test"
+        return "val" if building in self.val_buildings else "train"
 
 
 @st.cache_resource(show_spinner=False, max_entries=8)
@@ -200,7 +211,7 @@ def load_split_view(root: str, signature: tuple[str, int, int]) -> SplitView:
                          "run `gonogo-data split --dataset DIR --test-buildings A,B` first")
     info = load_split(layout)
     return SplitView(frozenset(info.test_buildings), frozenset(info.train_buildings), int(info.target_positives),
-                     int(info.target_negatives), int(info.seed))
+                     int(info.target_negatives), int(info.seed), frozenset(info.val_buildings), info.calibration)
 
 
 @st.cache_resource(show_spinner=False, max_entries=32)
@@ -278,13 +289,17 @@ def dataset_status_cached(root: str, labels_sig: tuple[tuple[str, int, int], ...
 
 
 def sets_signature(layout: DatasetLayout) -> tuple[tuple[str, int, int], ...]:
-    return (_stat_key(layout.split_json), *(_stat_key(queue_file(layout, s, k)) for s in ("train", "test")
+    return (_stat_key(layout.split_json), *(_stat_key(queue_file(layout, s, k)) for s in SPLITS
                                             for k in ("positives", "candidates")))
 
 
 @dataclass(frozen=True)
 class SplitIndex:
-    """Which frames belong to each split, and which of them Algorithm 1 left unlabelled (NO GO candidates)."""
+    """Which frames belong to each split, and which of them Algorithm 1 left unlabelled (NO GO candidates).
+
+    A validation or test split holds only its evaluation part: its buildings' calibration parts and guards are in
+    no split here, as in ``gonogo-data status``.
+    """
 
     frames: Mapping[str, frozenset[str]]
     unlabeled: Mapping[str, frozenset[str]]
@@ -295,9 +310,15 @@ def split_index(root: str, manifest_sig: tuple[tuple[str, int, int], ...], split
                 _m: Manifest, _split: SplitView) -> SplitIndex:
     """Per split frame sets of one manifest and split version (the underscored arguments are not hashed)."""
     del root, manifest_sig, split_sig
-    frames: dict[str, set[str]] = {"train": set(), "test": set()}
-    unl: dict[str, set[str]] = {"train": set(), "test": set()}
-    for fid, building, auto in zip(_m.frame_ids, _m.columns["building"], _m.columns["auto_label"], strict=True):
+    frames: dict[str, set[str]] = {s: set() for s in _split.splits}
+    unl: dict[str, set[str]] = {s: set() for s in _split.splits}
+    roles = _split.calibration.roles([str(r) for r in _m.columns["recording_id"]],
+                                     [int(t) for t in _m.columns["stamp_ns"]]) \
+        if _split.calibration is not None else ["evaluation"] * len(_m)
+    for fid, building, auto, role in zip(_m.frame_ids, _m.columns["building"], _m.columns["auto_label"], roles,
+                                         strict=True):
+        if role != "evaluation":
+            continue
         split = _split.of_building(str(building))
         frames[split].add(str(fid))
         if auto == "unlabeled":

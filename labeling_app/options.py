@@ -15,7 +15,8 @@ import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
-SPLITS = ("train", "test")
+from schemas.tables import SPLITS  # train, val, test (val only where the split has validation buildings)
+
 QUEUE_KINDS = ("candidates", "positives", "overlap")
 LOOPBACK_NAMES = ("localhost", "localhost.localdomain", "ip6-localhost", "ip6-loopback")
 
@@ -48,7 +49,8 @@ def _parser() -> _Parser:
     p.add_argument("--dataset", type=Path, help="dataset directory (written by `gonogo-data ingest`)")
     p.add_argument("--annotator", help="who labels: stored with every label")
     p.add_argument("--allow-remote", action="store_true", help="allow a non-loopback --server.address")
-    p.add_argument("--split", choices=SPLITS, default="train", help="split to start in")
+    p.add_argument("--split", choices=SPLITS, default="train",
+                   help="split to start in (val: where the split has validation buildings)")
     p.add_argument("--queue", choices=QUEUE_KINDS, default="candidates", help="queue to start in")
     p.add_argument("--overlap-size", type=int, default=100, help="frames in the double-annotation subset")
     p.add_argument("--overlap-seed", type=int, default=0, help="seed of the double-annotation subset")

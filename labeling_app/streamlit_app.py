@@ -12,8 +12,8 @@ variable points the server at another interface, the page refuses to work and sh
         --annotator NAME
 
 Serving other machines on purpose takes ``--allow-remote`` after the ``--``. Other app options: ``--split
-train|test`` and ``--queue candidates|positives|overlap`` (where to start), ``--overlap-size N`` and
-``--overlap-seed S`` (the double-annotation subset).
+train|val|test`` (``val`` where the split has validation buildings) and ``--queue candidates|positives|overlap``
+(where to start), ``--overlap-size N`` and ``--overlap-seed S`` (the double-annotation subset).
 
 Keys (shown on the buttons): ``g`` GO, ``n`` NO GO, ``u`` unsure, ``z`` undo the last label (the frame shows
 again), ``Left``/``Right`` previous/next without labelling. Every label is one committed event in the dataset's
@@ -38,7 +38,7 @@ except ImportError:  # started from a checkout that is not installed: the packag
 import pandas as pd
 import streamlit as st
 
-from labeling_app.options import QUEUE_KINDS, SPLITS, AppOptions, OptionsError, address_refusal, parse_options
+from labeling_app.options import QUEUE_KINDS, AppOptions, OptionsError, address_refusal, parse_options
 from pipeline.labels import LabelStore
 from schemas.errors import GoNoGoError
 from schemas.layout import DatasetLayout
@@ -415,7 +415,7 @@ def review_ui(ctx: Ctx) -> None:
     c1, c2, c3, c4 = st.columns([3, 3, 2, 2], vertical_alignment="bottom")
     labels = c1.multiselect("label", ["go", "no_go", "unsure"], default=["go", "no_go", "unsure"], key="f_label")
     who = c2.multiselect("annotator", annotators, default=annotators, key="f_annotator")
-    splits = c3.multiselect("split", list(SPLITS), default=list(SPLITS), key="f_split")
+    splits = c3.multiselect("split", list(ctx.split.splits), default=list(ctx.split.splits), key="f_split")
     differ = c4.checkbox("disagreements only", key="f_disagree", help="frames whose annotators gave different labels")
     filters = (tuple(labels), tuple(who), tuple(splits), differ)
     if st.session_state.get("review_filters") != filters:  # new filters: start at the top of the list
@@ -482,7 +482,7 @@ def review_pass_ui(ctx: Ctx, labels: list[str], who: list[str], splits: list[str
 
 def status_ui(ctx: Ctx) -> None:
     """Progress per split and building, annotators, Cohen's kappa and the frames annotators disagree on."""
-    for split in SPLITS:
+    for split in ctx.split.splits:
         progress_ui(ctx, split)
     status = split_status(ctx)
     stale = (status.get("split") or {}).get("stale")
@@ -514,7 +514,7 @@ def agreement_ui(ctx: Ctx) -> None:
     for ev in ctx.store.current():
         by.setdefault(_split_of(ctx, ev.frame_id), {}).setdefault(ev.annotator, {})[ev.frame_id] = ev.label
     rows, disagreements = [], []
-    for split in SPLITS:
+    for split in ctx.split.splits:
         names = list(by.get(split, {}))
         for i, a in enumerate(names):
             for b in names[i + 1:]:
@@ -544,11 +544,20 @@ def sidebar_ui(ctx: Ctx) -> str:
     with st.sidebar:
         st.markdown(f"**{ctx.annotator}** on `{ctx.opts.dataset}`")
         view = st.radio("View", VIEWS, key="view", horizontal=True)
-        st.radio("Split", SPLITS, key="split", horizontal=True)
+        if st.session_state.split not in ctx.split.splits:  # e.g. --split val on a split without val buildings
+            st.warning(f"This dataset's split has no `{st.session_state.split}` split: showing train. Run "
+                       "`gonogo-data split --val-buildings B` for a validation split.")
+            st.session_state.split = "train"
+        st.radio("Split", ctx.split.splits, key="split", horizontal=True)
         st.radio("Queue", QUEUE_KINDS, key="queue_kind", format_func=lambda k: QUEUE_TITLES[k])
         st.caption("Keys: g GO · n NO GO · u unsure · z undo · ← previous · → next. Every label is saved the "
                    "moment you press the key.")
-        st.caption(f"{len(ctx.manifest):,} frames · test buildings: {', '.join(sorted(ctx.split.test_buildings))}")
+        held = f"test buildings: {', '.join(sorted(ctx.split.test_buildings))}"
+        if ctx.split.val_buildings:
+            held += f" · validation buildings: {', '.join(sorted(ctx.split.val_buildings))}"
+        if ctx.split.calibration is not None:
+            held += " · their calibration parts are in no queue"
+        st.caption(f"{len(ctx.manifest):,} frames · {held}")
     return str(view)
 
 

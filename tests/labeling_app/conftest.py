@@ -39,6 +39,23 @@ def dataset(tmp_path: Path, _dataset_template: FactoryDataset) -> FactoryDataset
     return replace(_dataset_template, layout=DatasetLayout(root))
 
 
+@pytest.fixture(scope="session")
+def _val_template(tmp_path_factory: pytest.TempPathFactory) -> FactoryDataset:
+    ds = make_dataset(tmp_path_factory.mktemp("val") / "ds", buildings=("alpha", "beta", "gamma", "delta"),
+                      recordings_per_building=2)
+    make_split(ds.layout, ["delta"], val_buildings=["gamma"], seed=0, positives=5, negatives=3)
+    return ds
+
+
+@pytest.fixture
+def val_dataset(tmp_path: Path, _val_template: FactoryDataset) -> FactoryDataset:
+    """Four buildings x 2 recordings x 60 frames; validation building gamma, test building delta, each with one
+    whole recording as its calibration part; 5 positives and 3 NO GO per split. A fresh copy per test."""
+    root = tmp_path / "val"
+    shutil.copytree(_val_template.layout.root, root)
+    return replace(_val_template, layout=DatasetLayout(root))
+
+
 @pytest.fixture
 def loopback() -> Iterator[None]:
     """What ``labeling_app/.streamlit/config.toml`` does for a real server (AppTest does not read that file)."""

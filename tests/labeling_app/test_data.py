@@ -157,6 +157,30 @@ def test_split_progress_matches_dataset_status(dataset: FactoryDataset) -> None:
     assert train.primary == "ann" and train.negatives == 2 and train.rejected_positives == 1
 
 
+def test_split_index_keeps_calibration_parts_out_and_matches_status(val_dataset: FactoryDataset) -> None:
+    from pipeline.sets import read_queue, split_frame_ids
+    from pipeline.status import dataset_status
+    from tests.labeling_app.conftest import store_of
+
+    layout = val_dataset.layout
+    view = data.load_split_view.__wrapped__(str(layout.root), ("", 0, 0))  # type: ignore[attr-defined]
+    assert view.splits == ("train", "val", "test") and view.of_building("gamma") == "val"
+    m = data.build_manifest(layout)
+    index = data.split_index.__wrapped__("r", (), ("", 0, 0), m, view)  # type: ignore[attr-defined]
+    for name in view.splits:
+        assert index.frames[name] == split_frame_ids(layout, name)  # the evaluation part only
+    assert len(index.frames["val"]) == 60 and len(index.frames["train"]) == 240
+    store = store_of(val_dataset)
+    cand, pos = read_queue(layout, "val", "candidates"), read_queue(layout, "val", "positives")
+    store.add_many([(cand[0], "no_go"), (cand[1], "go"), (pos[0], "unsure")], "ann", source="app")
+    got = data.split_progress(index, view, "val", store.events(), store.current(), pos, cand)
+    want = dataset_status(layout)["splits"]["val"]  # type: ignore[index]
+    assert (got.primary, got.hand_go, got.hand_no_go, got.unsure, got.positives_selected, got.rejected_positives,
+            got.candidates_remaining) == (want["primary_annotator"], want["hand_go"], want["hand_no_go"],
+                                          want["unsure"], want["positives_selected"], want["rejected_positives"],
+                                          want["candidates_remaining"])
+
+
 def test_render_trace_marks_window_threshold_and_frame(dataset: FactoryDataset) -> None:
     m = data.build_manifest(dataset.layout)
     info = data.frame_info(m, str(m.frame_ids[30]))

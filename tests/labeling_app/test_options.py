@@ -18,12 +18,13 @@ def test_parse_options_full_and_defaults() -> None:
     assert o == AppOptions(Path("d"), "ann", True, "test", "overlap", 50, 3)
     d = parse_options(["--dataset", "d"])
     assert d.annotator is None and d.split == "train" and d.queue == "candidates" and not d.allow_remote
+    assert parse_options(["--dataset", "d", "--split", "val"]).split == "val"
 
 
 @pytest.mark.parametrize(("argv", "message"), [
     ([], "--dataset DIR is required"),
     (["--dataset", "d", "--nope"], "unknown argument(s) --nope"),
-    (["--dataset", "d", "--split", "val"], "invalid choice: 'val'"),
+    (["--dataset", "d", "--split", "dev"], "invalid choice: 'dev'"),
     (["--dataset", "d", "--overlap-size", "0"], "--overlap-size must be at least 1"),
 ])
 def test_parse_options_errors(argv: list[str], message: str) -> None:

@@ -157,6 +157,37 @@ def test_page_test_split_queue(dataset: FactoryDataset, app: AppFactory) -> None
     assert "gamma" in page_text(at)
 
 
+def test_page_val_split_queue(val_dataset: FactoryDataset, app: AppFactory) -> None:
+    at = app(*args(val_dataset))
+    radio = at.sidebar.radio(key="split")
+    assert list(radio.options) == ["train", "val", "test"]
+    assert "validation buildings: gamma" in page_text(at) and "calibration parts are in no queue" in page_text(at)
+    radio.set_value("val").run()
+    press(at, "lbl_no_go")
+    ev = store_of(val_dataset).events()[-1]
+    assert ev.queue == "val/candidates" and ev.frame_id == candidates(val_dataset, "val")[0]
+    assert "**building** `gamma`" in page_text(at)
+    assert [p.proto.text for p in at.get("progress")] == ["val: NO GO found 1 / 3", "val: positives 5 / 5"]
+    at.sidebar.radio(key="view").set_value("Status").run()
+    assert not at.exception
+    assert "**val**: Cohen's κ" in page_text(at)
+
+
+def test_page_starts_in_val_with_the_option(val_dataset: FactoryDataset, app: AppFactory) -> None:
+    at = app(*args(val_dataset, "ann", "--split", "val", "--queue", "positives"))
+    assert "Review auto-positives · val" in page_text(at)
+    press(at, "lbl_go")
+    assert store_of(val_dataset).events()[-1].queue == "val/positives"
+
+
+def test_page_val_option_without_val_buildings_shows_train(dataset: FactoryDataset, app: AppFactory) -> None:
+    at = app(*args(dataset, "ann", "--split", "val"))
+    assert not at.exception
+    assert "has no `val` split: showing train" in page_text(at)
+    assert list(at.sidebar.radio(key="split").options) == ["train", "test"]
+    assert "Negative candidates · train" in page_text(at)
+
+
 def test_page_review_filters_and_changes_a_label(dataset: FactoryDataset, app: AppFactory) -> None:
     at = app(*args(dataset))
     for key in ("lbl_go", "lbl_no_go", "lbl_go"):
