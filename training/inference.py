@@ -91,16 +91,19 @@ def classifier_from_checkpoint(variant: str, ckpt: Checkpoint, backbone: Backbon
     raise CheckpointError(path, f"kind {ckpt.kind!r} is not a GONet variant", "use an fc-* or unsup-* variant")
 
 
-def load_classifier(run_dir: Path, variant: str = "fc-RDF", device: str | None = None) -> GoNoGoClassifier:
+def load_classifier(run_dir: Path, variant: str = "fc-RDF", device: str | None = None,
+                    precision: str | None = None) -> GoNoGoClassifier:
     """Load a trained variant of a run, rebuilt from its checkpoints alone.
 
     Args:
         run_dir: the run directory (``RUN_DIR``).
         variant: ``fc-RDF`` (default), ``fc-R``, ..., ``unsup-RD``, or a baseline's folder name.
         device: ``cpu``, ``cuda`` or None (cuda when present).
+        precision: ``fp32``, ``bf16``, ``auto`` or None (the run's own precision).
 
     Raises:
         CheckpointError: the variant was not trained in this run, or its checkpoints do not match.
+        ConfigError: the device or precision asked for is not available here.
     """
     run = RunLayout(Path(run_dir))
     path = run.checkpoint(variant)
@@ -111,7 +114,7 @@ def load_classifier(run_dir: Path, variant: str = "fc-RDF", device: str | None =
                               "run `gonogo-train fc` / `all`, or pick a trained variant")
     ckpt = load_checkpoint(path)
     cfg = ckpt.train_config
-    runtime = make_runtime(device or "auto", cfg.precision)
+    runtime = make_runtime(device or "auto", precision or cfg.precision)
     if ckpt.kind in ("fc", "unsup"):
         return classifier_from_checkpoint(variant, ckpt, load_backbone(run, cfg.features), runtime, path)
     return load_baseline_classifier(run, variant, ckpt, runtime)

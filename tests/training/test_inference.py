@@ -8,14 +8,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from schemas.layout import RunLayout
 from tests.factories import FactoryDataset
-from training.checkpoint import load_backbone, load_checkpoint, save_checkpoint
+from training.checkpoint import build_module, load_backbone, load_checkpoint, save_checkpoint
 from training.data import load_labeled
 from training.errors import CheckpointError
 from training.inference import classifier_from_checkpoint, load_classifier
 from training.metrics import binary_metrics
+from training.model import Discriminator
 from training.runtime import make_runtime
 
 
@@ -30,6 +32,47 @@ def test_predict_go_matches_the_evaluation(tiny_run: Path, gonet_dataset: Factor
     m = binary_metrics(test.go.numpy(), p >= 0.5)
     # the pipeline (bf16 where supported) and the feature path of the evaluation agree
     assert abs(m.accuracy - metrics["accuracy"]) <= 2 / len(test)
+
+
+def _bottom_weights(rows: int, fraction: float, weight: float) -> torch.Tensor:
+    """Eq. 7-8 written out: ``weight`` on the bottom ``fraction`` of the rows (at least one), 1 elsewhere."""
+    w = torch.ones(rows)
+    w[rows - max(1, round(fraction * rows)):] = weight
+    return w.view(1, 1, rows, 1)
+
+
+def test_pipeline_matches_an_independent_computation_from_the_model_parts(
+        tiny_run: Path, gonet_dataset: FactoryDataset) -> None:
+    run = RunLayout(tiny_run)
+    gan, inv = load_checkpoint(run.gan_checkpoint, "gan"), load_checkpoint(run.invgen_checkpoint, "invgen")
+    gen, dis, invgen = (build_module(gan, "generator"), build_module(gan, "discriminator"),
+                        build_module(inv, "invgen"))
+    assert isinstance(dis, Discriminator)
+    feat = gan.train_config.features
+    test = load_labeled(gonet_dataset.layout, "test", 32)
+    x = (test.images.float() - 128.0) / 128.0  # the reference code's input scaling
+    with torch.no_grad():
+        x_rec = gen(invgen(x))
+        f_x, f_rec = dis.features(x), dis.features(x_rec)
+    w_img = _bottom_weights(32, feat.saliency_fraction, feat.saliency_weight)
+    w_feat = _bottom_weights(f_x.shape[2], feat.saliency_fraction, feat.saliency_weight)
+    maps = {"R": (x - x_rec).abs() * w_img, "D": (f_x - f_rec).abs() * w_feat, "F": f_x}
+    # fc-RDF: one linear map per feature to a scalar, a linear map of the three to the logit (Fig. 5)
+    state = load_checkpoint(run.checkpoint("fc-RDF"), "fc").modules["head"]
+    scalars = torch.cat([maps[k].flatten(1) @ state[f"maps.{k}.weight"].T + state[f"maps.{k}.bias"] for k in "RDF"],
+                        dim=1)
+    expected = torch.sigmoid(scalars @ state["combine.weight"].T + state["combine.bias"]).squeeze(1)
+    images = test.images.permute(0, 2, 3, 1).numpy()
+    got = load_classifier(tiny_run, "fc-RDF", device="cpu", precision="fp32").predict_go(images, batch_size=7)
+    np.testing.assert_allclose(got, expected.double().numpy(), atol=1e-5)
+    # unsup-RD: A = (1 - lambda) R_s + lambda D_s with R_s, D_s the weighted means (eq. 5, 7-8)
+    r_s = maps["R"].flatten(1).sum(1) / (w_img.sum() * 3 * 32)
+    d_s = maps["D"].flatten(1).sum(1) / (w_feat.sum() * f_x.shape[1] * f_x.shape[3])
+    e = load_checkpoint(run.checkpoint("unsup-RD"), "unsup").extra
+    a = (1 - e["lam"]) * r_s + e["lam"] * d_s
+    expected_unsup = torch.sigmoid((e["threshold"] - a) / e["scale"])
+    got_unsup = load_classifier(tiny_run, "unsup-RD", device="cpu", precision="fp32").predict_go(images)
+    np.testing.assert_allclose(got_unsup, expected_unsup.double().numpy(), atol=1e-5)
 
 
 def test_predict_go_resizes_any_input_size(tiny_run: Path) -> None:

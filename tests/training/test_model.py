@@ -1,6 +1,9 @@
-"""Shapes of the GONet networks against the paper's Tables I-III and the reference code."""
+"""Shapes of the GONet networks against the paper's Tables I-III and the reference code, traced through each
+network's own ``forward`` with forward hooks."""
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import pytest
 import torch
@@ -20,13 +23,20 @@ from training.model import (
 PAPER = ModelConfig()
 
 
-def _outputs(seq: nn.Sequential, x: torch.Tensor, kind: type[nn.Module]) -> list[tuple[int, ...]]:
-    shapes = []
-    for layer in seq:
-        x = layer(x)
-        if isinstance(layer, kind):
-            shapes.append(tuple(x.shape[1:]))
-    return shapes
+def _traced(model: nn.Module, run: Callable[[], torch.Tensor], kinds: tuple[type[nn.Module], ...],
+            ) -> list[tuple[str, tuple[int, ...]]]:
+    """(layer type, output shape) of every layer of ``kinds`` that ``run()`` calls, in call order, through real
+    forward hooks on the model's own ``forward``."""
+    calls: list[tuple[str, tuple[int, ...]]] = []
+    handles = [m.register_forward_hook(lambda mod, _i, out: calls.append((type(mod).__name__, tuple(out.shape[1:]))))
+               for m in model.modules() if isinstance(m, kinds)]
+    try:
+        with torch.no_grad():
+            run()
+    finally:
+        for h in handles:
+            h.remove()
+    return calls
 
 
 def test_generator_matches_table1() -> None:
@@ -34,15 +44,26 @@ def test_generator_matches_table1() -> None:
     gen = Generator(PAPER).eval()
     z = torch.randn(2, 100)
     assert gen.fc.in_features == 100 and gen.fc.out_features == 8 * 8 * 512
-    h = torch.relu(gen.bn0(gen.fc(z))).view(2, 512, 8, 8)
-    shapes = _outputs(gen.deconv, h, nn.ConvTranspose2d)
-    assert shapes == [(256, 16, 16), (128, 32, 32), (64, 64, 64), (3, 128, 128)]
+    relu_in: list[float] = []
+    first = next(m for m in gen.deconv if isinstance(m, nn.ConvTranspose2d))
+    first.register_forward_pre_hook(lambda _m, args: relu_in.append(float(args[0].detach().min())))
+    calls = _traced(gen, lambda: gen(z), (nn.Linear, nn.BatchNorm1d, nn.ConvTranspose2d, nn.BatchNorm2d))
+    # FC to 8x8x512, then BN (the reference code's, after FC1), then four 4x4 stride-2 deconvolutions with BN on
+    # all but the last
+    assert calls == [("Linear", (8 * 8 * 512,)), ("BatchNorm1d", (8 * 8 * 512,)),
+                     ("ConvTranspose2d", (256, 16, 16)), ("BatchNorm2d", (256, 16, 16)),
+                     ("ConvTranspose2d", (128, 32, 32)), ("BatchNorm2d", (128, 32, 32)),
+                     ("ConvTranspose2d", (64, 64, 64)), ("BatchNorm2d", (64, 64, 64)),
+                     ("ConvTranspose2d", (3, 128, 128))]
+    assert relu_in and relu_in[0] >= 0.0  # the 8x8 map goes through a ReLU before the first deconvolution
     for layer in gen.deconv:
         if isinstance(layer, nn.ConvTranspose2d):
             assert layer.kernel_size == (4, 4) and layer.stride == (2, 2)
-    # linear output (reference code): the image can reach the negative half of [-1, 1]
-    assert not isinstance(list(gen.deconv)[-1], nn.ReLU | nn.Tanh)
-    assert gen(z).shape == (2, 3, 128, 128)
+    # linear output (reference code): the image reaches the negative half of [-1, 1], unbounded by tanh
+    with torch.no_grad():
+        out = gen(z * 50)
+    assert out.shape == (2, 3, 128, 128) and not isinstance(list(gen.deconv)[-1], nn.ReLU | nn.Tanh)
+    assert float(out.min()) < 0.0
 
 
 def test_generator_tanh_output_is_bounded() -> None:
@@ -56,25 +77,28 @@ def test_discriminator_matches_table2() -> None:
     torch.manual_seed(0)
     dis = Discriminator(PAPER).eval()
     x = torch.randn(2, 3, 128, 128)
-    assert _outputs(dis.conv, x, nn.Conv2d) == [(64, 64, 64), (128, 32, 32), (256, 16, 16), (512, 8, 8)]
-    kinds = [type(m) for m in dis.conv]
-    # conv, ELU (no BN on the first), then conv, BN, ELU three times
-    assert kinds[:2] == [nn.Conv2d, nn.ELU]
-    assert kinds[2:] == [nn.Conv2d, nn.BatchNorm2d, nn.ELU] * 3
+    calls = _traced(dis, lambda: dis(x), (nn.Conv2d, nn.BatchNorm2d, nn.ELU, nn.Linear))
+    # conv, ELU (no BN on the first), then conv, BN, ELU three times, then FC to 2
+    assert [c[0] for c in calls] == ["Conv2d", "ELU"] + ["Conv2d", "BatchNorm2d", "ELU"] * 3 + ["Linear"]
+    assert [shape for kind, shape in calls if kind == "Conv2d"] == [(64, 64, 64), (128, 32, 32), (256, 16, 16),
+                                                                   (512, 8, 8)]
+    assert calls[-1] == ("Linear", (2,))
     assert dis.features(x).shape == (2, 512, 8, 8)
-    assert dis(x).shape == (2, 2)
 
 
 def test_invgen_matches_table3() -> None:
     torch.manual_seed(0)
     inv = InverseGenerator(PAPER).eval()
     x = torch.randn(2, 3, 128, 128)
-    assert _outputs(inv.conv, x, nn.Conv2d) == [(64, 64, 64), (128, 32, 32), (256, 16, 16), (512, 8, 8)]
-    assert inv.fc.in_features == 512 * 8 * 8 and inv.fc.out_features == 100
-    assert inv(x).shape == (2, 100)
-    assert any(isinstance(m, nn.ReLU) for m in inv.conv)  # the reference code's activation
-    elu = InverseGenerator(ModelConfig(invgen_activation="elu"))
-    assert any(isinstance(m, nn.ELU) for m in elu.conv)
+    calls = _traced(inv, lambda: inv(x), (nn.Conv2d, nn.BatchNorm2d, nn.ReLU, nn.ELU, nn.Linear))
+    # the discriminator's convolutions with the reference code's ReLU, then a linear FC to z
+    assert [c[0] for c in calls] == ["Conv2d", "ReLU"] + ["Conv2d", "BatchNorm2d", "ReLU"] * 3 + ["Linear"]
+    assert [shape for kind, shape in calls if kind == "Conv2d"] == [(64, 64, 64), (128, 32, 32), (256, 16, 16),
+                                                                   (512, 8, 8)]
+    assert calls[-1] == ("Linear", (100,))
+    elu = InverseGenerator(ModelConfig(image_size=32, width=8, invgen_activation="elu")).eval()
+    kinds = [c[0] for c in _traced(elu, lambda: elu(torch.randn(1, 3, 32, 32)), (nn.ReLU, nn.ELU))]
+    assert kinds == ["ELU"] * 4
 
 
 def test_fchead_matches_fig5_and_reference_sizes() -> None:
