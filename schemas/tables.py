@@ -96,7 +96,8 @@ POSITIVES = TableSchema(
     name="positives",
     version=1,
     path="sets/<split>/positives.parquet",
-    description="The seeded order of auto-positive frames of a split (unflipped ids); the first N are the set.",
+    description="The seeded order of auto-positive frames of a split (`train`, `val` or `test`; unflipped ids; "
+    "never a frame of a calibration part); the first N not rejected are the set.",
     columns=(
         Column("rank", pa.int32(), "position in the seeded order"),
         Column("frame_id", pa.string(), "unflipped frame id"),
@@ -108,7 +109,8 @@ CANDIDATES = TableSchema(
     name="candidates",
     version=1,
     path="sets/<split>/candidates.parquet",
-    description="The seeded queue of negative candidates (unlabelled frames, unflipped ids), in labelling order.",
+    description="The seeded queue of negative candidates (unlabelled frames, unflipped ids; never a frame of a "
+    "calibration part), in labelling order.",
     columns=POSITIVES.columns,
 )
 
@@ -116,7 +118,7 @@ LABELED = TableSchema(
     name="labeled",
     version=1,
     path="sets/<split>/labeled.parquet",
-    description="The materialised training/evaluation set of a split: positives and hand NO GO frames.",
+    description="The materialised training/validation/evaluation set of a split: positives and hand NO GO frames.",
     columns=(
         Column("frame_id", pa.string(), "unflipped frame id"),
         Column("recording_id", pa.string(), "recording of the frame"),
