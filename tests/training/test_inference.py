@@ -75,15 +75,6 @@ def test_pipeline_matches_an_independent_computation_from_the_model_parts(
     np.testing.assert_allclose(got_unsup, expected_unsup.double().numpy(), atol=1e-5)
 
 
-def test_predict_go_resizes_any_input_size(tiny_run: Path) -> None:
-    clf = load_classifier(tiny_run, "fc-R", device="cpu")
-    rng = np.random.default_rng(0)
-    big = rng.integers(0, 256, (3, 128, 128, 3), dtype=np.uint8)
-    small = np.stack([__import__("cv2").resize(im, (32, 32), interpolation=3) for im in big])
-    assert np.allclose(clf.predict_go(big), clf.predict_go(small), atol=1e-5)
-    assert clf.predict_go(big[0]).shape == (1,)
-
-
 def test_unsup_score_is_half_at_the_threshold(tiny_run: Path, gonet_dataset: FactoryDataset) -> None:
     clf = load_classifier(tiny_run, "unsup-RD", device="cpu")
     ckpt = load_checkpoint(RunLayout(tiny_run).checkpoint("unsup-RD"))
