@@ -203,22 +203,36 @@ def write_parquet(schema: TableSchema, table: pa.Table, path: Path) -> None:
 
 
 def read_parquet(schema: TableSchema, path: Path, columns: list[str] | None = None) -> pa.Table:
-    """Read a table written by :func:`write_parquet`, checking its name and version."""
+    """Read a table written by :func:`write_parquet`, checking its name and version.
+
+    The file is opened once and read through that one handle: a writer may rename a new version over the path at
+    any moment (atomically), and a reader that opened the path twice (once for the footer, once for the pages)
+    could mix the old file's footer with the new file's pages.
+    """
     try:
-        file_schema = pq.read_schema(path)
+        fh = open(path, "rb")  # noqa: SIM115  (closed below; the one handle every read goes through)
     except FileNotFoundError as err:
         raise SchemaError(path, f"{schema.name} table not found", "run the step that writes it first") from err
-    except (OSError, pa.ArrowInvalid) as err:
-        raise SchemaError(path, f"unreadable Parquet file ({err})", "delete it and re-run the step") from err
-    meta = file_schema.metadata or {}
-    version = int(meta.get(b"schema_version", b"0"))
-    if version > schema.version:
-        raise SchemaError(
-            path,
-            f"{schema.name} schema version {version} is newer than this tool's {schema.version}",
-            "upgrade gonogo-data",
-        )
-    table = pq.read_table(path, columns=columns)
+    except OSError as err:
+        raise SchemaError(path, f"unreadable Parquet file ({err})", "check the file's permissions") from err
+    with fh:
+        try:
+            pf = pq.ParquetFile(fh)
+            file_schema = pf.schema_arrow
+        except (OSError, pa.ArrowInvalid) as err:
+            raise SchemaError(path, f"unreadable Parquet file ({err})", "delete it and re-run the step") from err
+        meta = file_schema.metadata or {}
+        version = int(meta.get(b"schema_version", b"0"))
+        if version > schema.version:
+            raise SchemaError(
+                path,
+                f"{schema.name} schema version {version} is newer than this tool's {schema.version}",
+                "upgrade gonogo-data",
+            )
+        try:
+            table = pf.read(columns=columns)
+        except (OSError, pa.ArrowInvalid) as err:
+            raise SchemaError(path, f"unreadable Parquet file ({err})", "delete it and re-run the step") from err
     if columns is None:
         return schema.conform(table, path)
     return table

@@ -101,3 +101,44 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+_REWRITER = """
+import sys, time
+from pathlib import Path
+import pyarrow as pa
+from schemas.io import write_parquet
+from schemas.tables import LABEL_EXPORT
+path, stop = Path(sys.argv[1]), time.monotonic() + float(sys.argv[2])
+k = 0
+while time.monotonic() < stop:
+    n = 1 + (k * 37) % 400
+    rows = [{"event_id": i, "frame_id": f"r:{i}:front", "label": "go", "annotator": "ann",
+             "labeled_at": "2026-01-01T00:00:00+00:00", "source": "app", "queue": None} for i in range(n)]
+    write_parquet(LABEL_EXPORT, LABEL_EXPORT.from_rows(rows, path), path)
+    k += 1
+"""
+
+
+def test_a_reader_never_mixes_two_versions_of_a_file_being_replaced(tmp_path: Path) -> None:
+    """Readers run unlocked beside writers that rename new versions over the file (recordings.parquet): each read
+    goes through one handle, so it sees one whole version (two opens could pair one footer with other pages)."""
+    from schemas.io import read_parquet
+    from schemas.tables import LABEL_EXPORT
+
+    path = tmp_path / "t.parquet"
+    writer = subprocess.Popen([sys.executable, "-c", _REWRITER, str(path), "4"], cwd=REPO,
+                              env={**os.environ, "PYTHONPATH": str(REPO)})
+    try:
+        deadline = time.monotonic() + 10
+        while not path.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        reads = 0
+        while writer.poll() is None:
+            table = read_parquet(LABEL_EXPORT, path)
+            assert table.column("frame_id").to_pylist()[-1] == f"r:{table.num_rows - 1}:front"
+            reads += 1
+    finally:
+        writer.kill()
+        writer.wait()
+    assert reads > 50
