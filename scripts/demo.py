@@ -2,6 +2,11 @@
 
 Each step is the real command a user would type; it is printed before it runs. Re-running resumes: steps whose
 outputs exist are skipped by the tools themselves (ingest is idempotent, training resumes from checkpoints).
+
+The world: 5 buildings x 2 recordings x 2 minutes (the last building is the test building, the one before it the
+validation building, the other 3 train); the validation and test buildings each keep one whole recording as their
+calibration part, so their sets come from the other recording (with seed 0: 147 and 162 auto-positives, about
+135 and 115 true NO GO among the unlabelled frames), hence targets of 100 + 100 per split.
 """
 
 from __future__ import annotations
@@ -14,10 +19,12 @@ import sys
 import time
 from pathlib import Path
 
-BUILDINGS = int(os.environ.get("DEMO_BUILDINGS", "4"))
-MINUTES = float(os.environ.get("DEMO_MINUTES", "4"))
-TARGET = int(os.environ.get("DEMO_TARGET", "200"))
+BUILDINGS = int(os.environ.get("DEMO_BUILDINGS", "5"))  # at least 3: test, validation and train buildings
+RECORDINGS = int(os.environ.get("DEMO_RECORDINGS", "2"))  # per building
+MINUTES = float(os.environ.get("DEMO_MINUTES", "2"))  # per recording
+TARGET = int(os.environ.get("DEMO_TARGET", "100"))
 FORMAT = os.environ.get("DEMO_FORMAT", "rosbag1")
+TRAIN = os.environ.get("DEMO_TRAIN", "1") != "0"  # 0: stop after the sets (a quick check of the data steps)
 
 
 def run(*args: str, capture: bool = False) -> str:
@@ -35,25 +42,33 @@ def main(out: Path) -> None:
     t0 = time.monotonic()
     if not (sim / "world.json").exists():
         run("gonogo-data", "simulate", str(sim), "--format", FORMAT, "--buildings", str(BUILDINGS),
-            "--minutes", str(MINUTES), "--seed", "0")
+            "--recordings-per-building", str(RECORDINGS), "--minutes", str(MINUTES), "--seed", "0")
     run("gonogo-data", "ingest", str(sim), "--dataset", str(dataset))
     status = json.loads(run("gonogo-data", "status", "--dataset", str(dataset), "--json", capture=True))
     buildings = sorted(status["buildings"])
-    test_building = buildings[-1]
+    if len(buildings) < 3:
+        sys.exit(f"demo: {len(buildings)} building(s); the demo needs at least 3 (train, validation, test)")
+    val_building, test_building = buildings[-2], buildings[-1]
     run("gonogo-data", "split", "--dataset", str(dataset), "--test-buildings", test_building,
-        "--positives", str(TARGET), "--negatives", str(TARGET), "--seed", "0")
-    for split in ("train", "test"):
+        "--val-buildings", val_building, "--positives", str(TARGET), "--negatives", str(TARGET), "--seed", "0")
+    for split in ("train", "val", "test"):
         # stands in for a person: walk the candidate queue, labelling with the simulator's truth
         run("gonogo-data", "labels", "import", str(sim / "truth_labels.csv"), "--dataset", str(dataset),
             "--annotator", "sim-truth", "--queue", split)
     run("gonogo-data", "sets", "--dataset", str(dataset))
+    status = json.loads(run("gonogo-data", "status", "--dataset", str(dataset), "--json", capture=True))
     run("gonogo-data", "status", "--dataset", str(dataset))
+    if not TRAIN:
+        print(f"\nDemo data steps finished in {(time.monotonic() - t0) / 60:.1f} min (DEMO_TRAIN=0: no training).")
+        return
     run("gonogo-train", "all", "--dataset", str(dataset), "--out", str(run_dir), "--profile", "cpu")
     recordings = json.loads(run(sys.executable, "-c", (
         "import json,sys; from pipeline.manifest import read_recordings; from schemas.layout import DatasetLayout;"
         "t=read_recordings(DatasetLayout(__import__('pathlib').Path(sys.argv[1]))).to_pylist();"
         "print(json.dumps([(r['recording_id'], r['name'], r['building']) for r in t]))"), str(dataset), capture=True))
-    rec_id, _name, building = next(r for r in recordings if r[2] == test_building)
+    # the costmap replays a recording of the test building's evaluation part (not its calibration recording)
+    calibration = set(status["split"]["calibration"]["buildings"][test_building]["recordings"])
+    rec_id, _name, building = next(r for r in recordings if r[2] == test_building and r[0] not in calibration)
     run("gonogo-map", "costmap", "--model", str(run_dir), "--variant", "fc-RDF", "--dataset", str(dataset),
         "--recording", rec_id, "--out", str(map_dir), "--replay")
     run("gonogo-map", "evaluate", "--map", str(map_dir), "--truth", str(sim / building))
