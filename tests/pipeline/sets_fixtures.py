@@ -15,6 +15,12 @@ from tests.factories import FactoryDataset, make_dataset
 BUILDINGS = ("alpha", "beta", "gamma")
 
 
+def private_copy(template: FactoryDataset, root: Path) -> FactoryDataset:
+    """A copy of a session-wide factory dataset at ``root``, for one test to change."""
+    shutil.copytree(template.layout.root, root)
+    return FactoryDataset(DatasetLayout(root), template.truth, template.buildings)
+
+
 @pytest.fixture(scope="session")
 def template(tmp_path_factory: pytest.TempPathFactory) -> FactoryDataset:
     """One factory dataset (3 buildings x 1 recording x 60 frames, 12 auto-positives each), made once."""
@@ -24,9 +30,7 @@ def template(tmp_path_factory: pytest.TempPathFactory) -> FactoryDataset:
 @pytest.fixture
 def ds(template: FactoryDataset, tmp_path: Path) -> FactoryDataset:
     """A private copy of the template dataset."""
-    root = tmp_path / "ds"
-    shutil.copytree(template.layout.root, root)
-    return FactoryDataset(DatasetLayout(root), template.truth, template.buildings)
+    return private_copy(template, tmp_path / "ds")
 
 
 def truth_label(traversable: bool) -> str:
@@ -65,9 +69,7 @@ def held_template(tmp_path_factory: pytest.TempPathFactory) -> FactoryDataset:
 @pytest.fixture
 def held(held_template: FactoryDataset, tmp_path: Path) -> FactoryDataset:
     """A private copy of ``held_template``."""
-    root = tmp_path / "held"
-    shutil.copytree(held_template.layout.root, root)
-    return FactoryDataset(DatasetLayout(root), held_template.truth, held_template.buildings)
+    return private_copy(held_template, tmp_path / "held")
 
 
 @pytest.fixture(scope="session")
@@ -79,6 +81,4 @@ def long_template(tmp_path_factory: pytest.TempPathFactory) -> FactoryDataset:
 @pytest.fixture
 def long(long_template: FactoryDataset, tmp_path: Path) -> FactoryDataset:
     """A private copy of ``long_template``."""
-    root = tmp_path / "long"
-    shutil.copytree(long_template.layout.root, root)
-    return FactoryDataset(DatasetLayout(root), long_template.truth, long_template.buildings)
+    return private_copy(long_template, tmp_path / "long")
