@@ -25,6 +25,7 @@ MINUTES = float(os.environ.get("DEMO_MINUTES", "2"))  # per recording
 TARGET = int(os.environ.get("DEMO_TARGET", "100"))
 FORMAT = os.environ.get("DEMO_FORMAT", "rosbag1")
 TRAIN = os.environ.get("DEMO_TRAIN", "1") != "0"  # 0: stop after the sets (a quick check of the data steps)
+SEED = os.environ.get("DEMO_SEED", "0")  # the simulated world; another seed is a world nothing was tuned on
 
 
 def run(*args: str, capture: bool = False) -> str:
@@ -42,7 +43,7 @@ def main(out: Path) -> None:
     t0 = time.monotonic()
     if not (sim / "world.json").exists():
         run("gonogo-data", "simulate", str(sim), "--format", FORMAT, "--buildings", str(BUILDINGS),
-            "--recordings-per-building", str(RECORDINGS), "--minutes", str(MINUTES), "--seed", "0")
+            "--recordings-per-building", str(RECORDINGS), "--minutes", str(MINUTES), "--seed", SEED)
     run("gonogo-data", "ingest", str(sim), "--dataset", str(dataset))
     status = json.loads(run("gonogo-data", "status", "--dataset", str(dataset), "--json", capture=True))
     buildings = sorted(status["buildings"])
