@@ -17,6 +17,10 @@ from typing import Any, TypeVar
 from training.errors import ConfigError
 
 PROFILES = ("cpu", "paper")
+# per-building calibration of the features (training.calibration): "none" (the paper's pipeline); "shift" (each
+# unit less its median on the building's auto-positives), "map" (and divided by one spread per map), "features"
+# (and divided by its own spread)
+CALIBRATIONS = ("none", "shift", "map", "features")
 FEATURES = ("R", "D", "F")
 # every non-empty subset of {R, D, F}, in the paper's order
 FEATURE_SUBSETS = ("R", "D", "F", "RD", "RF", "DF", "RDF")
@@ -203,6 +207,7 @@ class TrainConfig:
     precision: str = "fp32"  # "fp32" (the paper profile's), "bf16", or "auto" (bf16 where supported: the cpu profile's)
     device: str = "auto"  # "auto" (cuda if present), "cpu" or "cuda"
     threads: int = 0  # CPU threads for torch; 0 = every core, or 1 while the machine is busy with other work
+    calibration: str = "none"  # R, D, F calibrated per building on its auto-positives (CALIBRATIONS); "none" (paper)
     model: ModelConfig = field(default_factory=ModelConfig)
     gan: GanConfig = field(default_factory=GanConfig)
     invgen: InvGenConfig = field(default_factory=InvGenConfig)
@@ -216,6 +221,8 @@ class TrainConfig:
             raise ConfigError("precision", f"{self.precision!r} unknown", "use auto, bf16 or fp32")
         if self.device not in ("auto", "cpu", "cuda"):
             raise ConfigError("device", f"{self.device!r} unknown", "use auto, cpu or cuda")
+        if self.calibration not in CALIBRATIONS:
+            raise ConfigError("calibration", f"{self.calibration!r} unknown", f"use one of {', '.join(CALIBRATIONS)}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict (tuples become lists)."""
@@ -283,6 +290,56 @@ def _coerce(key: str, current: Any, value: Any) -> Any:
     raise ConfigError(key, f"{value!r} is not a valid {type(current).__name__}", "fix the value")
 
 
+@dataclass(frozen=True)
+class SettingChoice:
+    """How a profile's default for one setting was chosen; every model card states it."""
+
+    profile: str
+    key: str  # a dotted config key
+    value: str  # the profile's default
+    how: str  # how it was chosen: on a validation building with the figures, or why it was not
+
+
+#: Each profile default chosen on a validation building, or said not to be (never on a test score).
+SETTING_CHOICES: tuple[SettingChoice, ...] = (
+    SettingChoice("cpu", "calibration", "none",
+                  "chosen on validation building building_d of the demo world (simulate seed 0, split seed 0; one run, "
+                  "GAN 471 steps): fc-RDF validation accuracy 0.670 without calibration against 0.560 (shift), 0.500 "
+                  "(map) and 0.600 (features), AUROC 0.990 against 0.984, 0.967 and 0.932 (docs/calibration.md); "
+                  "the test building was not looked at for it"),
+    SettingChoice("paper", "calibration", "none", "the paper's pipeline, which calibrates nothing per building; not "
+                  "measured on a validation building in this profile"),
+)
+#: How the settings of a profile without a SettingChoice entry came about.
+PROFILE_PROVENANCE: dict[str, str] = {
+    "cpu": ("the profile's other settings were set on the demo world's test building before validation buildings "
+            "existed (docs/cpu_profile.md), so they are not validation results"),
+    "paper": "the paper's Tables I-III and its schedule, with the authors' code where they differ",
+}
+
+
+def setting_choices(config: dict[str, Any]) -> list[str]:
+    """One markdown bullet per chosen setting of the config's profile: its value in this run, whether that is the
+    profile's default, and how the default was chosen; then how the profile's other settings came about."""
+    profile = str(config.get("profile", ""))
+    lines = []
+    for c in SETTING_CHOICES:
+        if c.profile != profile:
+            continue
+        node: Any = config
+        for part in c.key.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        used = "n/a" if node is None else str(node)
+        if used == c.value:
+            lines.append(f"- `{c.key} = {used}`: the {profile} profile's default, {c.how}.")
+        else:
+            lines.append(f"- `{c.key} = {used}`: set for this run (the {profile} profile's default is `{c.value}`, "
+                         f"{c.how}).")
+    if profile in PROFILE_PROVENANCE:
+        lines.append(f"- Otherwise {PROFILE_PROVENANCE[profile]}.")
+    return lines or [f"- Profile `{profile}`: no record of how its settings were chosen."]
+
+
 def cpu_profile() -> TrainConfig:
     """A whole run on two CPU cores in about ten minutes: the GONet pipeline at reduced size and schedule.
 
@@ -297,7 +354,9 @@ def cpu_profile() -> TrainConfig:
     * photometric augmentation (:class:`AugmentConfig`: gains, contrast, brightness, a random channel order
       for half of the images, 10 % grey) for the GAN, Gen^-1 and the FC layer, whose copies are also blurred
       and noisy; the train labeled set's frames are left out of the GAN's pool (``gan.exclude_labeled``);
-    * bf16 autocast + channels_last where the CPU has native bf16 (``precision="auto"``), float32 elsewhere.
+    * bf16 autocast + channels_last where the CPU has native bf16 (``precision="auto"``), float32 elsewhere;
+    * no per-building calibration (``calibration="none"``), chosen on the validation building
+      (:data:`SETTING_CHOICES`, ``docs/calibration.md``).
 
     The paper's sizes stay one override away (``--set model.image_size=128 --set model.width=64``) or
     ``--profile paper``. How these settings were arrived at is in ``docs/cpu_profile.md``.
@@ -305,6 +364,7 @@ def cpu_profile() -> TrainConfig:
     return TrainConfig(
         profile="cpu",
         precision="auto",
+        calibration="none",
         model=ModelConfig(image_size=64, width=32, gen_output="tanh"),
         gan=GanConfig(steps=1200, budget_s=480.0, pool_limit=0, real_label=0.9, exclude_labeled=True),
         invgen=InvGenConfig(steps=1100, budget_s=240.0),
