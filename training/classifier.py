@@ -40,6 +40,7 @@ class GoNoGoClassifier:
         self.image_size = image_size
         self.runtime = runtime
         self.threshold = threshold
+        self.calibration = "none"  # a calibrated variant: the building statistics it standardises with
 
     @property
     def param_bytes(self) -> int:

@@ -106,8 +106,13 @@ def images_to_tensor(images: npt.NDArray[np.uint8] | Sequence[npt.NDArray[np.uin
     return torch.from_numpy(out)
 
 
-def _load_images(layout: DatasetLayout, paths: Sequence[str], flipped: Sequence[bool], size: int,
-                 what: str) -> torch.Tensor:
+def load_images(layout: DatasetLayout, paths: Sequence[str], flipped: Sequence[bool], size: int,
+                what: str) -> torch.Tensor:
+    """Dataset images (relative ``paths``, mirrored where ``flipped``) as one uint8 tensor N x 3 x size x size.
+
+    Raises:
+        GoNoGoError: an image is missing or unreadable (the pipeline's own error).
+    """
     out = torch.empty((len(paths), 3, size, size), dtype=torch.uint8)
     with make_progress(transient=True) as progress:
         task = progress.add_task(f"loading {what}", total=len(paths), info="")
@@ -146,7 +151,7 @@ def load_labeled(dataset: Path | DatasetLayout, split: str, image_size: int = 12
         raise TrainingDataError(path, "labeled set is empty", "label frames, then re-run `gonogo-data sets`")
     d = table.to_pydict()
     try:
-        images = _load_images(layout, d["image_path"], [False] * table.num_rows, image_size, f"{split} set")
+        images = load_images(layout, d["image_path"], [False] * table.num_rows, image_size, f"{split} set")
     except GoNoGoError as err:
         raise TrainingDataError(path, f"an image of the set is unreadable ({err})",
                                 "re-ingest the recording or re-run `gonogo-data sets`") from err
@@ -192,7 +197,7 @@ def load_gan_pool(dataset: Path | DatasetLayout, image_size: int = 128, limit: i
         pick = np.random.default_rng(seed).choice(len(index), size=limit, replace=False)
         index = [index[i] for i in sorted(pick.tolist())]
     try:
-        images = _load_images(layout, [d["image_path"][i] for i in index], [d["flipped"][i] for i in index],
+        images = load_images(layout, [d["image_path"][i] for i in index], [d["flipped"][i] for i in index],
                               image_size, "GAN pool")
     except GoNoGoError as err:
         raise TrainingDataError(path, f"an image of the pool is unreadable ({err})",

@@ -19,3 +19,7 @@ class CheckpointError(GoNoGoError):
 
 class RunError(GoNoGoError):
     """The run directory holds another run or lacks a stage this command needs."""
+
+
+class CalibrationError(GoNoGoError):
+    """A building cannot be calibrated (no calibration part, too few auto-positives) or has no calibration."""

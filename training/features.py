@@ -124,20 +124,53 @@ def anomaly_score(r_s: Tensor | npt.NDArray[np.float64], d_s: Tensor | npt.NDArr
     raise ValueError(f"unknown anomaly subset {subset!r}")
 
 
+class FeatureStandardiser(nn.Module):
+    """One building's calibration of the feature maps: (x - center) / scale, per unit of each map
+    (:mod:`training.calibration` computes ``center`` and ``scale`` on the building's auto-positives)."""
+
+    def __init__(self, center: dict[str, Tensor], scale: dict[str, Tensor]) -> None:
+        super().__init__()
+        if set(center) != set(scale) or not center or any(k not in "RDF" for k in center):
+            raise ValueError(f"center and scale must name the same maps among R, D, F: {sorted(center)}, "
+                             f"{sorted(scale)}")
+        self.maps = "".join(k for k in "RDF" if k in center)
+        for k in self.maps:
+            if center[k].shape != scale[k].shape:
+                raise ValueError(f"{k}: center {tuple(center[k].shape)} vs scale {tuple(scale[k].shape)}")
+            self.register_buffer(f"center_{k}", center[k].float().clone())
+            self.register_buffer(f"scale_{k}", scale[k].float().clone())
+
+    def forward(self, feats: dict[str, Tensor]) -> dict[str, Tensor]:
+        """The maps of ``feats`` (each N x C x H x W), standardised; maps this standardiser lacks are refused."""
+        out = {}
+        for k, v in feats.items():
+            if k not in self.maps:
+                raise ValueError(f"no calibration of feature {k!r} (calibrated: {self.maps})")
+            center: Tensor = getattr(self, f"center_{k}")
+            scale: Tensor = getattr(self, f"scale_{k}")
+            out[k] = (v.float() - center) / scale
+        return out
+
+
 class GONetClassifier(nn.Module):
     """The near-unsupervised pipeline of one variant: image in [-1, 1] -> logit of GO (Fig. 5), computing only
-    the features its head uses."""
+    the features its head uses; with a ``standardiser`` (a calibrated variant) the head sees the building's
+    standardised features."""
 
-    def __init__(self, backbone: GONetBackbone, head: FCHead) -> None:
+    def __init__(self, backbone: GONetBackbone, head: FCHead, standardiser: FeatureStandardiser | None = None) -> None:
         super().__init__()
-        self.backbone, self.head = backbone, head
+        self.backbone, self.head, self.standardiser = backbone, head, standardiser
 
     def networks(self) -> list[nn.Module]:
-        """The networks ``forward`` runs: those of the head's features, and the head."""
-        return [*self.backbone.networks(self.head.subset), self.head]
+        """The networks ``forward`` runs: those of the head's features, the standardiser if any, and the head."""
+        extra = [self.standardiser] if self.standardiser is not None else []
+        return [*self.backbone.networks(self.head.subset), *extra, self.head]
 
     def forward(self, x: Tensor) -> Tensor:
-        out: Tensor = self.head(self.backbone(x, self.head.subset).as_dict())
+        feats = self.backbone(x, self.head.subset).as_dict()
+        if self.standardiser is not None:
+            feats = self.standardiser(feats)
+        out: Tensor = self.head(feats)
         return out
 
 
