@@ -6,6 +6,10 @@ stopping on a hold-out of whole recordings (a guarded time block where there is 
 :func:`training.holdout.holdout_split`); with ``fc.flips`` each training frame's mirrored twin joins it with the
 same label (twins stay on the same side of the hold-out). Features come from the fixed
 backbone once, so every subset of {R, D, F} trains in seconds. Binary cross-entropy on the logit, Adam.
+With a ``calibration`` (``shift``, ``map`` or ``features``: :mod:`training.calibration`) every train building's
+statistics are taken from its GAN pool frames outside the labeled set, written to
+``RUN_DIR/calibration/checkpoint.pt``, and the FC layer is fitted on each frame's maps standardised with its own
+building's statistics (flipped twins and photometric copies too).
 
 The unsupervised variants use no negatives: a_th is the ``eval.unsup_percentile`` percentile of A (eq. 5) on
 the train labeled set's positives that the GAN and Gen^-1 never trained on (recorded in their checkpoints by
@@ -16,6 +20,8 @@ the train labeled set's positives that the GAN and Gen^-1 never trained on (reco
 from __future__ import annotations
 
 import time
+import uuid
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +31,14 @@ import torch.nn.functional as F
 
 from clikit import make_progress
 from schemas.layout import RunLayout
+from training.calibration import (
+    STATISTICS,
+    RunCalibration,
+    save_calibration,
+    split_has_calibration,
+    standardise,
+    train_building_stats,
+)
 from training.checkpoint import Backbone, load_backbone, new_checkpoint, save_checkpoint
 from training.config import TrainConfig
 from training.data import LabeledSet, augment, degrade, flip, load_labeled, random_flip
@@ -140,10 +154,17 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
         f"{' (blurred)' if cfg.augment.on('fc') and cfg.augment.fc_blur else ''}"
         f"{f' (noise {cfg.augment.fc_noise:g})' if cfg.augment.on('fc') and cfg.augment.fc_noise > 0 else ''}")
     feats = _features(backbone, train.images, rt)
-    fit = _take(feats, fit_idx)
+    cal, cal_extra = calibrate_train(ctx, backbone, rt, train, feats, log)
+    fit_buildings = [train.buildings[i] for i in fit_idx]
+
+    def calibrated(x: ExtractedFeatures, buildings: Sequence[str]) -> ExtractedFeatures:
+        return standardise(x, buildings, cal) if cal is not None else x
+
+    fit = calibrated(_take(feats, fit_idx), fit_buildings)
     y_fit = train.go[torch.as_tensor(fit_idx)]
     if cfg.fc.flips:
-        fit = _cat(fit, _features(backbone, flip(train.images[torch.as_tensor(fit_idx)]), rt))
+        fit = _cat(fit, calibrated(_features(backbone, flip(train.images[torch.as_tensor(fit_idx)]), rt),
+                                   fit_buildings))
         y_fit = torch.cat([y_fit, y_fit])
     if cfg.augment.on("fc") and cfg.augment.fc_copies > 0:
         aug_gen = torch.Generator().manual_seed(cfg.seed + 11)
@@ -154,13 +175,13 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
             if cfg.fc.flips:
                 images = random_flip(images, aug_gen)
             images = degrade(images, cfg.augment.fc_blur, cfg.augment.fc_noise, aug_gen)
-            fit = _cat(fit, _features(backbone, images, rt))
+            fit = _cat(fit, calibrated(_features(backbone, images, rt), fit_buildings))
             y_fit = torch.cat([y_fit, y_orig])
-    val = _take(feats, val_idx)
+    val = calibrated(_take(feats, val_idx), [train.buildings[i] for i in val_idx])
     y_val = train.go[torch.as_tensor(val_idx)]
     base_extra: dict[str, object] = {"gan_token": backbone.gan.token, "invgen_token": backbone.invgen.token,
                   "train_split_fingerprint": train.split_fingerprint,
-                  "train_labels_fingerprint": train.labels_fingerprint}
+                  "train_labels_fingerprint": train.labels_fingerprint, **cal_extra}
     results: list[FCResult] = []
     t0 = time.perf_counter()
     subsets = list(cfg.fc.subsets)
@@ -185,6 +206,40 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
                 f"accuracy {res.val_accuracy:.3f}")
     unsup = fit_unsupervised(ctx.run, cfg, feats, train, unseen_positives(ctx.run, backbone, train), base_extra, log)
     return results, unsup
+
+
+def calibrate_train(ctx: RunContext, backbone: Backbone, rt: Runtime, train: LabeledSet, feats: ExtractedFeatures,
+                    log: Log = default_log) -> tuple[RunCalibration | None, dict[str, object]]:
+    """With a ``calibration`` (``shift``, ``map``, ``features``): every train building's statistics
+    (:mod:`training.calibration`), written to ``RUN_DIR/calibration/checkpoint.pt``; returns them and the checkpoint
+    extras every variant records.
+
+    A split without calibration parts (made without validation buildings) cannot calibrate its test buildings: the
+    run then trains uncalibrated and says so.
+
+    Raises:
+        CalibrationError: a train building has too few auto-positives outside the labeled set.
+    """
+    cfg = ctx.config
+    if cfg.calibration == "none":
+        return None, {"calibration": "none"}
+    if not split_has_calibration(ctx.dataset):
+        note = (f"calibration={cfg.calibration} asked for, but the split has no calibration parts (made without "
+                "--val-buildings or --calibration): trained uncalibrated")
+        log(f"fc: warning: {note}; re-run `gonogo-data split` with --val-buildings B to calibrate")
+        return None, {"calibration": "none", "calibration_note": note}
+    stats = train_building_stats(ctx.dataset, backbone, rt, train, cfg.model.image_size, cfg.calibration)
+    cal = RunCalibration(mode=cfg.calibration, token=uuid.uuid4().hex[:16], gan_token=backbone.gan.token,
+                         invgen_token=backbone.invgen.token, buildings={s.building: s for s in stats})
+    save_calibration(ctx.run, cal, cfg)
+    names = np.asarray(train.buildings, dtype=object)
+    go = train.go.numpy()
+    for s in stats:
+        own = go & (names == s.building)
+        log(f"fc: calibration of {s.describe()} from {s.source}; median R_s {np.median(s.r_s):.4f} "
+            f"(its labeled GO frames: {np.median(feats.r_s[own]) if own.any() else float('nan'):.4f})")
+    return cal, {"calibration": cfg.calibration, "calibration_token": cal.token,
+                 "calibration_statistic": STATISTICS[cfg.calibration]}
 
 
 def unseen_positives(run: RunLayout, backbone: Backbone, train: LabeledSet) -> npt.NDArray[np.bool_]:
