@@ -6,6 +6,9 @@
 ``fc-*`` variants return the FC layer's sigmoid. ``unsup-*`` variants return a calibrated score
 sigmoid((a_th - A) / scale), which is 0.5 exactly at the threshold a_th of eq. 6 (``scale`` is the standard
 deviation of A on the training positives). Images of any size are resized to the model's input side.
+A variant trained with a ``calibration`` (``shift``, ``map``, ``features``) standardises the features with the
+statistics of the frames' building (``load_classifier(..., building=B)``; :mod:`training.calibration`), and a
+calibrated ``unsup-*`` variant uses that building's own a_th and scale.
 Baselines (``trivial``, ``resnet50`` / ``resnet152``, ``anogan-*``) are rebuilt by
 :func:`training.baselines.load_baseline_classifier`. Every variant is a
 :class:`~training.classifier.GoNoGoClassifier`.
@@ -20,6 +23,7 @@ from torch import Tensor
 
 from schemas.layout import RunLayout
 from training.baselines import load_baseline_classifier
+from training.calibration import STAGE, BuildingStats, load_calibration, stats_for
 from training.checkpoint import (
     Backbone,
     Checkpoint,
@@ -29,16 +33,18 @@ from training.checkpoint import (
     load_checkpoint,
 )
 from training.classifier import GoNoGoClassifier
-from training.errors import CheckpointError
-from training.features import GONetBackbone, GONetClassifier
+from training.errors import CalibrationError, CheckpointError
+from training.features import FeatureStandardiser, GONetBackbone, GONetClassifier
 from training.model import FCHead
 from training.runtime import Runtime, make_runtime
 
 
-def fc_classifier(variant: str, backbone: GONetBackbone, head: FCHead, runtime: Runtime) -> GoNoGoClassifier:
+def fc_classifier(variant: str, backbone: GONetBackbone, head: FCHead, runtime: Runtime,
+                  standardiser: FeatureStandardiser | None = None) -> GoNoGoClassifier:
     """The near-unsupervised pipeline as a classifier: the FC layer on the features it uses, computed by only the
-    networks those need (F alone: Dis once; R alone: Gen^-1 and Gen)."""
-    model = GONetClassifier(backbone, head)
+    networks those need (F alone: Dis once; R alone: Gen^-1 and Gen), standardised first by a calibrated
+    variant's ``standardiser``."""
+    model = GONetClassifier(backbone, head, standardiser)
     runtime.prepare(model)
     model.eval()
 
@@ -72,27 +78,80 @@ def unsup_classifier(variant: str, backbone: GONetBackbone, subset: str, lam: fl
     return GoNoGoClassifier(variant, forward, backbone.networks(subset), backbone.generator.cfg.image_size, runtime)
 
 
+def variant_calibration(ckpt: Checkpoint) -> str:
+    """The per-building calibration a variant was trained with (``shift``, ``map``, ``features``), else ``none``
+    (older checkpoints too)."""
+    return str(ckpt.extra.get("calibration", "none"))
+
+
+def is_calibrated(ckpt: Checkpoint) -> bool:
+    """Whether a variant was trained with a per-building calibration."""
+    return variant_calibration(ckpt) != "none"
+
+
+def unsup_threshold(ckpt: Checkpoint, stats: BuildingStats | None) -> tuple[float, float]:
+    """(a_th, scale) of an unsupervised variant on a building: the checkpoint's (from train positives) unless the
+    variant is calibrated and ``stats`` is a validation or test building's, whose own auto-positives then give
+    them (:meth:`BuildingStats.threshold`)."""
+    e = ckpt.extra
+    if stats is None or stats.split == "train" or not is_calibrated(ckpt):
+        return float(e["threshold"]), float(e["scale"])
+    return stats.threshold(str(e["subset"]), float(e["lam"]), float(e["percentile"]))
+
+
 def classifier_from_checkpoint(variant: str, ckpt: Checkpoint, backbone: Backbone, runtime: Runtime,
-                               path: Path) -> GoNoGoClassifier:
+                               path: Path, stats: BuildingStats | None = None) -> GoNoGoClassifier:
     """Build the classifier of an ``fc`` or ``unsup`` checkpoint on a loaded backbone.
+
+    Args:
+        stats: the statistics of the building it will score (:mod:`training.calibration`); needed by a calibrated
+            ``fc`` variant, used by a calibrated ``unsup`` one for its a_th, ignored by uncalibrated ones.
 
     Raises:
         CheckpointError: another kind, or trained on another backbone.
+        CalibrationError: a calibrated ``fc`` variant without ``stats``.
     """
     check_backbone_tokens(ckpt, backbone, path)
     if ckpt.kind == "fc":
         head = build_module(ckpt, "head")
         assert isinstance(head, FCHead)
-        return fc_classifier(variant, backbone.module, head, runtime)
-    if ckpt.kind == "unsup":
+        standardiser = None
+        if is_calibrated(ckpt):
+            if stats is None:
+                raise CalibrationError(path, "a calibrated variant needs the statistics of the building it scores",
+                                       "pass a building's statistics (training.calibration)")
+            standardiser = stats.standardiser()
+        clf = fc_classifier(variant, backbone.module, head, runtime, standardiser)
+    elif ckpt.kind == "unsup":
         e = ckpt.extra
-        return unsup_classifier(variant, backbone.module, str(e["subset"]), float(e["lam"]), float(e["threshold"]),
-                                float(e["scale"]), runtime)
-    raise CheckpointError(path, f"kind {ckpt.kind!r} is not a GONet variant", "use an fc-* or unsup-* variant")
+        threshold, scale = unsup_threshold(ckpt, stats)
+        clf = unsup_classifier(variant, backbone.module, str(e["subset"]), float(e["lam"]), threshold, scale, runtime)
+    else:
+        raise CheckpointError(path, f"kind {ckpt.kind!r} is not a GONet variant", "use an fc-* or unsup-* variant")
+    if is_calibrated(ckpt) and stats is not None:
+        clf.calibration = stats.describe()
+    return clf
+
+
+def calibrated_stats(run: RunLayout, ckpt: Checkpoint, backbone: Backbone, path: Path,
+                     building: str | None) -> BuildingStats | None:
+    """The statistics a variant uses on ``building`` (None for an uncalibrated variant).
+
+    Raises:
+        CheckpointError: the run's calibration is missing, or is not the one the FC layer was fitted with.
+        CalibrationError: ``building`` has no calibration in the run.
+    """
+    if not is_calibrated(ckpt):
+        return None
+    cal = load_calibration(run, backbone)
+    if ckpt.kind == "fc" and ckpt.extra.get("calibration_token") != cal.token:
+        raise CheckpointError(path, "fitted on other calibration statistics than the run's current ones",
+                              "re-run `gonogo-train fc` (then `evaluate`) on this run")
+    return stats_for(cal, building)
 
 
 def load_classifier(run_dir: Path, variant: str = "fc-RDF", device: str | None = None,
-                    precision: str | None = None) -> GoNoGoClassifier:
+                    precision: str | None = None, building: str | None = None) -> GoNoGoClassifier:
     """Load a trained variant of a run, rebuilt from its checkpoints alone.
 
     Args:
@@ -100,21 +159,28 @@ def load_classifier(run_dir: Path, variant: str = "fc-RDF", device: str | None =
         variant: ``fc-RDF`` (default), ``fc-R``, ..., ``unsup-RD``, or a baseline's folder name.
         device: ``cpu``, ``cuda`` or None (cuda when present).
         precision: ``fp32``, ``bf16``, ``auto`` or None (the run's own precision).
+        building: the building the frames come from, for a calibrated variant (``calibration=features``): a train,
+            validation or test building of the run (`evaluate` calibrates the latter two). Without it a calibrated
+            variant uses the train buildings' pooled statistics, with a
+            :class:`~training.calibration.CalibrationWarning`.
 
     Raises:
         CheckpointError: the variant was not trained in this run, or its checkpoints do not match.
+        CalibrationError: ``building`` has no calibration in this run.
         ConfigError: the device or precision asked for is not available here.
     """
     run = RunLayout(Path(run_dir))
     path = run.checkpoint(variant)
     if not path.exists():
         trained = sorted(p.parent.name for p in run.root.glob("*/checkpoint.pt")
-                         if p.parent.name not in ("gan", "invgen"))
+                         if p.parent.name not in ("gan", "invgen", STAGE))
         raise CheckpointError(path, f"variant {variant!r} not trained in this run (trained: {trained})",
                               "run `gonogo-train fc` / `all`, or pick a trained variant")
     ckpt = load_checkpoint(path)
     cfg = ckpt.train_config
     runtime = make_runtime(device or "auto", precision or cfg.precision)
     if ckpt.kind in ("fc", "unsup"):
-        return classifier_from_checkpoint(variant, ckpt, load_backbone(run, cfg.features), runtime, path)
+        backbone = load_backbone(run, cfg.features)
+        stats = calibrated_stats(run, ckpt, backbone, path, building)
+        return classifier_from_checkpoint(variant, ckpt, backbone, runtime, path, stats)
     return load_baseline_classifier(run, variant, ckpt, runtime)
