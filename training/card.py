@@ -21,6 +21,7 @@ import yaml
 
 from schemas.io import atomic_write_text
 from schemas.layout import DatasetLayout, RunLayout
+from training.config import PROFILE_PROVENANCE, setting_choices
 from training.run import read_run_info
 
 if TYPE_CHECKING:
@@ -100,17 +101,38 @@ def algorithm_parameters(dataset: DatasetLayout) -> dict[str, list[str]]:
     return {c: sorted({_fmt(v, 3) for v in d[c]}) for c in cols}
 
 
-def front_matter(variant: str, metrics: Mapping[str, Any], dataset_name: str, test_buildings: list[str],
-                 extra_tags: list[str] | None = None) -> dict[str, Any]:
-    """The card's YAML header as a dict (Hugging Face model card metadata)."""
-    results = []
+def _card_metrics(metrics: Mapping[str, Any], prefix: str = "") -> list[dict[str, Any]]:
+    out = []
     for key, (mtype, name) in CARD_METRICS.items():
         value = metrics.get(key)
         if value is not None:
-            results.append({"type": mtype, "value": float(value), "name": name})
+            shown = name.replace("Test ", "") if prefix else name
+            out.append({"type": mtype, "value": float(value), "name": f"{prefix}{shown}"})
+    return out
+
+
+def front_matter(variant: str, metrics: Mapping[str, Any], dataset_name: str, test_buildings: list[str],
+                 extra_tags: list[str] | None = None) -> dict[str, Any]:
+    """The card's YAML header as a dict (Hugging Face model card metadata): the test results, then the validation
+    results when the variant was evaluated on a val split."""
+    results = _card_metrics(metrics)
     family = "gonet" if str(metrics.get("method", "")) in GONET_METHODS else "baseline"
     tags = ["robotics", "traversability", "go-no-go", family, str(metrics.get("method", "")), variant,
             *(extra_tags or [])]
+    entries: list[dict[str, Any]] = [{
+        "task": {"type": "image-classification", "name": "GO / NO GO traversability"},
+        "dataset": {"type": dataset_name, "name": f"{dataset_name} held-out buildings "
+                    f"({', '.join(test_buildings) or 'test split'})", "split": "test"},
+        "metrics": results,
+    }]
+    val = metrics.get("val")
+    if isinstance(val, Mapping):
+        entries.append({
+            "task": {"type": "image-classification", "name": "GO / NO GO traversability"},
+            "dataset": {"type": dataset_name, "name": f"{dataset_name} validation buildings "
+                        f"({', '.join(val.get('buildings', [])) or 'val split'})", "split": "validation"},
+            "metrics": _card_metrics(val, "Validation "),
+        })
     return {
         "license": LICENSE,
         "library_name": "pytorch",
@@ -118,15 +140,7 @@ def front_matter(variant: str, metrics: Mapping[str, Any], dataset_name: str, te
         "tags": list(dict.fromkeys(t for t in tags if t)),
         "datasets": [dataset_name],
         "metrics": sorted({m[0] for k, m in CARD_METRICS.items() if metrics.get(k) is not None}),
-        "model-index": [{
-            "name": f"gonogo-{variant}",
-            "results": [{
-                "task": {"type": "image-classification", "name": "GO / NO GO traversability"},
-                "dataset": {"type": dataset_name, "name": f"{dataset_name} held-out buildings "
-                            f"({', '.join(test_buildings) or 'test split'})", "split": "test"},
-                "metrics": results,
-            }],
-        }],
+        "model-index": [{"name": f"gonogo-{variant}", "results": entries}],
     }
 
 
@@ -145,7 +159,9 @@ def gonet_summary(ckpt: Checkpoint) -> str:
     if ckpt.kind == "fc":
         return (f"Near-unsupervised GONet (Fig. 5): linear maps of {', '.join(subset)} to scalars, a linear map of "
                 "those to a logit, sigmoid. The GAN and Gen^-1 saw positives only; the FC layer was trained on the "
-                "train split's labeled set (positives and hand NO GO frames).")
+                "train split's labeled set (positives and hand NO GO frames)"
+                + (", each building's features standardised on its own auto-positives (see Calibration per "
+                   "building)." if ckpt.extra.get("calibration", "none") != "none" else "."))
     return (f"Unsupervised GONet: anomaly score A from {'+'.join(subset)} (eq. 5), GO when A < a_th (eq. 6); "
             f"a_th chosen without negatives as the {float(ckpt.extra.get('percentile', 0)):g}th percentile of A on "
             "training positives that the GAN and Gen^-1 never trained on. `predict_go` returns "
@@ -163,6 +179,59 @@ def gonet_variant_stage(ckpt: Checkpoint) -> str:
     source = e.get("threshold_positives", f"{e.get('n_positives')} training positives")
     return (f"\n- a_th = {float(e['threshold']):.4f}, the {float(e.get('percentile', 0)):g}th percentile of A on "
             f"{source}; lambda {e.get('lam')}")
+
+
+CALIBRATION_KINDS = {  # metrics.json calibration kind -> what it does (the card's words)
+    "features": ("a feature calibration: the FC layer was trained on, and is applied to, each building's R, D and F "
+                 "standardised per unit, so the ranking of a building's frames (the AUROC) changes, not only the "
+                 "cut"),
+    "map scale": ("a feature calibration across maps: each unit less its median on the building, each map divided "
+                  "by one spread; for a given FC layer the shift moves only the cut and the scale only re-weights "
+                  "the maps against each other, so the AUROC can change where the variant uses two or more maps; "
+                  "the FC layer was fitted on calibrated train features"),
+    "shift": ("a shift: each unit less its median on the building; for a given FC layer that moves only the cut (the "
+              "AUROC on one building stays), but the FC layer was fitted on shifted train features, so it is "
+              "another layer than the uncalibrated one"),
+    "cut": ("a cut calibration: A is compared with each building's own a_th (the same percentile of A on its "
+            "auto-positives), which cannot change the AUROC on one building"),
+}
+METRIC_KEYS = ("accuracy", "precision", "recall", "f1", "recall_go", "recall_no_go", "auroc")
+
+
+def val_section(metrics: Mapping[str, Any]) -> str:
+    """The card's validation results (the ``val`` block of metrics.json), beside the test figures; empty without."""
+    val = metrics.get("val")
+    if not isinstance(val, Mapping):
+        return ""
+    rows = [f"| {k} | {_fmt(val.get(k))} | {_fmt(metrics.get(k))} |" for k in METRIC_KEYS]
+    rows.append(f"| n | {val.get('n')} ({val.get('n_go')} GO, {val.get('n_no_go')} NO GO) | {metrics.get('n_test')} |")
+    return (f"\n## Validation results (validation buildings: {', '.join(val.get('buildings', []))})\n\n"
+            "Settings are chosen on these figures, never on the test ones (beside them for reference).\n\n"
+            "| metric | validation | test |\n|---|---|---|\n" + "\n".join(rows) + "\n")
+
+
+def calibration_section(metrics: Mapping[str, Any]) -> str:
+    """The card's account of a calibrated variant (the ``calibration`` block of metrics.json); a line when
+    uncalibrated."""
+    cal = metrics.get("calibration")
+    if not isinstance(cal, Mapping):
+        return ""
+    mode = cal.get("mode", "none")
+    if mode == "none":
+        note = f" ({cal['note']})" if cal.get("note") else ""
+        return f"\nCalibration: none{note}: the features are used as the backbone gives them.\n"
+    kind = CALIBRATION_KINDS.get(str(cal.get("kind")), str(cal.get("kind")))
+    rows = [f"| {b} | {s.get('split')} | {s.get('n_frames')} | {s.get('n_images')} | {_fmt(s.get('median_R_s'))} | "
+            f"{s.get('source')} | `{str(s.get('fingerprint', ''))[:12]}` |"
+            for b, s in cal.get("buildings", {}).items()]
+    what = (f"Each unit x of R, D and F becomes {cal.get('statistic')}" if cal.get("kind") != "cut" else
+            "Thresholds: the unsupervised percentile of A")
+    return (f"\n## Calibration per building (`calibration = {mode}`)\n\n"
+            f"This is {kind}. {what}, on each building's auto-positives only (Algorithm 1's GO examples, which "
+            "need no person); a validation or test building's come from its calibration part, fixed at split "
+            "time, in no queue or set, and read without any label.\n\n"
+            "| building | split | frames | images (with twins) | median R_s | source | frames fingerprint |\n"
+            "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
 
 
 def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *, summary: str = "",
@@ -233,6 +302,15 @@ def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *
             f"{stages}"
         profile_limitation = ("A baseline: its settings are the ones listed under Training configuration, not "
                               "tuned for this data.")
+    evaluation_sets = "`sets/test/labeled.parquet`"
+    if isinstance(metrics.get("val"), Mapping):
+        evaluation_sets += " and `sets/val/labeled.parquet`"
+    if isinstance(metrics.get("calibration"), Mapping) and metrics["calibration"].get("mode", "none") != "none":
+        evaluation_sets += ("; calibration frames: the auto-positives of each validation and test building's "
+                            "calibration part, and the train buildings' GAN pool frames outside the labeled set")
+    choices = setting_choices(config) if gonet else [
+        "- A baseline: its own settings are listed above, not tuned on this data; the run's profile: "
+        f"{PROFILE_PROVENANCE.get(profile, 'no record of how its settings were chosen')}."]
     body = Template(TEMPLATE.read_text()).substitute(
         title=title, intro=GONET_INTRO if gonet else BASELINE_INTRO,
         summary=summary or str(metrics.get("notes") or ""),
@@ -251,7 +329,9 @@ def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *
         code_version=info.get("code_version", "unknown"), torch_version=torch.__version__,
         written_at=datetime.now(UTC).isoformat(timespec="seconds"),
         train_frames=train.get("n", "?"), n_train_buildings=len(train.get("buildings", [])),
-        profile_limitation=profile_limitation,
+        profile_limitation=profile_limitation, val_section=val_section(metrics),
+        calibration_section=calibration_section(metrics), evaluation_sets=evaluation_sets,
+        choices="\n".join(choices),
     )
     text = "---\n" + yaml.safe_dump(header, sort_keys=False, allow_unicode=True) + "---\n\n" + body
     path = run.model_card(variant)
