@@ -35,7 +35,8 @@ OutOpt = Annotated[Path, typer.Option("--out", help="Run directory RUN_DIR.")]
 ProfileOpt = Annotated[str, typer.Option("--profile", help="cpu (wall-clock budgets, 2 cores) or paper "
                                          "(Tables I-III, 128x128, batch 100; for a GPU).")]
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Config override section.key=value, e.g. "
-                                                  "gan.steps=200 or fc.subsets=R,RDF (repeatable).")]
+                                                  "gan.steps=200, fc.subsets=R,RDF or calibration=none "
+                                                  "(repeatable).")]
 RestartOpt = Annotated[bool, typer.Option("--restart", help="Ignore existing checkpoints of this stage and "
                                           "train from scratch.")]
 
@@ -52,7 +53,25 @@ def _context(dataset: Path | None, out: Path, profile: str, sets: list[str] | No
     return open_run(dataset, out, config, restart=restart)
 
 
+def _print_val(rows: list[dict[str, Any]]) -> None:
+    val_rows = [r for r in rows if isinstance(r.get("val"), dict)]
+    if not val_rows:
+        return
+    buildings = ", ".join(val_rows[0]["val"].get("buildings", []))
+    table = Table(title=f"Validation split ({buildings}): choose settings on these, not on the test split")
+    for col in ("variant", "calibration", "accuracy", "recall_go", "recall_no_go", "auroc"):
+        table.add_column(col, justify="left" if col in ("variant", "calibration") else "right")
+    for r in val_rows:
+        v = r["val"]
+        cells = [str(r["variant"]), str(r.get("calibration", {}).get("mode", "none"))]
+        cells += ["n/a" if v.get(c) is None else f"{v[c]:.3f}" for c in ("accuracy", "recall_go", "recall_no_go",
+                                                                          "auroc")]
+        table.add_row(*cells)
+    out_console.print(table)
+
+
 def _print_rows(rows: list[dict[str, Any]]) -> None:
+    _print_val(rows)
     table = Table(title="Test split (GO is the positive class)")
     for col in ("variant", "accuracy", "precision", "recall", "f1", "recall_no_go", "auroc", "hz_batch1",
                 "hz_batched", "peak_mem_mb"):
@@ -116,7 +135,8 @@ def evaluate_cmd(
                                                        "(comma-separated or repeated).")] = None,
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Also draw RUN_DIR/figures.")] = True,
 ) -> None:
-    """Evaluate the run's variants on sets/test: metrics.json, model cards, figures, table4.md."""
+    """Evaluate the run's variants on sets/test (and sets/val when the split has one): metrics.json, model cards,
+    figures, table4.md."""
     from training.evaluate import evaluate_run
 
     run = RunLayout(out)

@@ -1,10 +1,14 @@
-"""Evaluation of a run's GONet variants on the test split (the paper's Table IV): the orchestration.
+"""Evaluation of a run's GONet variants on the test split (the paper's Table IV) and the val split: the orchestration.
 
 For each trained variant (``fc-*`` near-unsupervised, ``unsup-*`` unsupervised) this scores
-``sets/test/labeled.parquet``, measures the variant's own pipeline (:func:`training.speed.measure_classifier`),
-writes ``RUN_DIR/<variant>/metrics.json`` (:func:`training.metrics.write_metrics`) and the model card
-(:mod:`training.card`), then the figures (:func:`training.figures.draw_run_figures`) and ``table4.md`` /
-``table4.parquet`` (:func:`training.table4.write_table4`).
+``sets/test/labeled.parquet`` and, when the split has validation buildings, ``sets/val/labeled.parquet`` (the
+``val`` block of ``metrics.json``: settings are chosen on it, never on the test score); a variant trained with
+a ``calibration`` is scored on each building's standardised features, every validation and test building
+calibrated from its calibration part alone (:mod:`training.calibration`). It measures the variant's own pipeline
+(:func:`training.speed.measure_classifier`), writes ``RUN_DIR/<variant>/metrics.json``
+(:func:`training.metrics.write_metrics`) and the model card (:mod:`training.card`), then the figures
+(:func:`training.figures.draw_run_figures`) and ``table4.md`` / ``table4.parquet``
+(:func:`training.table4.write_table4`).
 
 Also reported, per run: the mean residuals R_s, D_s and A of test GO vs NO GO frames, which show whether the
 GAN itself learned the GO manifold (NO GO residuals clearly higher) or the FC layer carries everything.
@@ -12,7 +16,7 @@ GAN itself learned the GO manifold (NO GO residuals clearly higher) or the FC la
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -20,19 +24,29 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
+from pipeline.split import load_split
 from schemas.layout import RunLayout
+from training.calibration import (
+    KINDS,
+    STATISTICS,
+    RunCalibration,
+    load_calibration,
+    part_stats,
+    save_calibration,
+    standardise,
+)
 from training.card import backbone_stages, gonet_summary, gonet_variant_stage, write_model_card
 from training.checkpoint import Backbone, Checkpoint, build_module, load_backbone, load_checkpoint
-from training.data import load_labeled
+from training.data import LabeledSet, labeled_frame_ids, load_labeled
 from training.errors import CheckpointError
 from training.features import ExtractedFeatures, anomaly_score, extract_features
 from training.figures import draw_run_figures
-from training.inference import classifier_from_checkpoint
+from training.inference import classifier_from_checkpoint, is_calibrated, unsup_threshold, variant_calibration
 from training.loop import Log, default_log
-from training.metrics import binary_metrics, features_label, metrics_row, write_metrics
+from training.metrics import auroc, binary_metrics, features_label, metrics_row, write_metrics
 from training.model import FCHead
 from training.run import RunContext
-from training.runtime import busy_warning, make_runtime
+from training.runtime import Runtime, busy_warning, make_runtime
 from training.speed import TIMING_METHOD, Throughput, measure_classifier
 from training.table4 import write_table4
 
@@ -60,9 +74,80 @@ def residual_summary(feats: ExtractedFeatures, go: npt.NDArray[np.bool_], lam: f
     return Residuals(out)
 
 
+@dataclass(frozen=True)
+class EvalSet:
+    """One evaluated split's labeled set and its features (raw, and standardised per building when calibrated)."""
+
+    split: str
+    data: LabeledSet
+    feats: ExtractedFeatures
+    calibrated: ExtractedFeatures | None = None
+
+    @property
+    def go(self) -> npt.NDArray[np.bool_]:
+        return self.data.go.numpy()
+
+    @property
+    def buildings(self) -> list[str]:
+        return sorted(set(self.data.buildings))
+
+
+@dataclass(frozen=True)
+class Scores:
+    """A variant's predictions on one split: GO or not, a score where higher means GO, and the cut(s) used."""
+
+    pred: npt.NDArray[np.bool_]
+    score: npt.NDArray[np.float64]
+    thresholds: dict[str, float]  # building (or "all") -> the cut
+
+
+def load_eval_sets(ctx: RunContext, backbone: Backbone, rt: Runtime, log: Log = default_log) -> dict[str, EvalSet]:
+    """The test split's labeled set and, when the split has validation buildings and their set is labelled, the val
+    split's, with features.
+
+    Raises:
+        TrainingDataError: no test labeled set.
+    """
+    cfg = ctx.config
+    out = {}
+    splits = ["test"]
+    if load_split(ctx.dataset).val_buildings:
+        if labeled_frame_ids(ctx.dataset, "val"):
+            splits.append("val")
+        else:
+            log("evaluate: warning: the split has validation buildings but no labelled val set, so no setting can be "
+                "chosen on them; run `gonogo-data labels import --queue val` (or the app) and `gonogo-data sets`")
+    for split in splits:
+        data = load_labeled(ctx.dataset, split, cfg.model.image_size)
+        log(f"evaluate: {len(data)} {split} frames ({data.n_go} GO, {data.n_no_go} NO GO) from "
+            f"{', '.join(sorted(set(data.buildings)))}")
+        out[split] = EvalSet(split, data, extract_features(backbone.module, data.images, rt))
+    return out
+
+
+def calibrate_eval_sets(ctx: RunContext, backbone: Backbone, rt: Runtime, sets: dict[str, EvalSet],
+                        log: Log = default_log) -> tuple[RunCalibration, dict[str, EvalSet]]:
+    """Calibrate every validation and test building from its calibration part alone (recomputed each time, written
+    to the run's calibration), and standardise each set's features with its buildings' statistics.
+
+    Raises:
+        CheckpointError: the run has no calibration (train `fc` with a ``calibration`` first).
+        SplitError, CalibrationError: a building cannot be calibrated.
+    """
+    cal = load_calibration(ctx.run, backbone)
+    fresh = [part_stats(ctx.dataset, backbone, rt, b, ctx.config.model.image_size, cal.mode)
+             for b in sorted({b for es in sets.values() for b in es.buildings})]
+    for st in fresh:
+        log(f"evaluate: calibration of {st.describe()} from {st.source}; median R_s {np.median(st.r_s):.4f}")
+    cal = cal.with_stats(fresh)
+    save_calibration(ctx.run, cal, ctx.config)
+    return cal, {k: replace(es, calibrated=standardise(es.feats, es.data.buildings, cal)) for k, es in sets.items()}
+
+
 def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log = default_log,
                  figures: bool = True) -> list[dict[str, Any]]:
-    """Evaluate every trained GONet variant of a run on the test split; writes metrics, cards, figures, table.
+    """Evaluate every trained GONet variant of a run on the test split, and on the val split when the split has
+    one; writes metrics (test at the top level, validation in a ``val`` block), cards, figures, table.
 
     Args:
         ctx: the opened run.
@@ -75,53 +160,75 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         The metrics rows written.
 
     Raises:
-        TrainingDataError: no test split labeled set.
+        TrainingDataError: no test split labeled set (or no val one where the split has validation buildings).
         CheckpointError: a stage is missing.
+        CalibrationError: a calibrated variant's building cannot be calibrated.
     """
     cfg = ctx.config
     rt = make_runtime(cfg.device, cfg.precision, cfg.threads)
     backbone = load_backbone(ctx.run, cfg.features)
     rt.prepare(backbone.module)
-    test = load_labeled(ctx.dataset, "test", cfg.model.image_size)
-    go = test.go.numpy()
-    log(f"evaluate: {len(test)} test frames ({test.n_go} GO, {test.n_no_go} NO GO) from "
-        f"{', '.join(sorted(set(test.buildings)))}; {rt.description}")
+    log(f"evaluate: {rt.description}")
     if (busy := busy_warning()) is not None:
         log(f"warning: {busy}")
-    feats = extract_features(backbone.module, test.images, rt)
-    res = residual_summary(feats, go, cfg.features.lam)
+    sets = load_eval_sets(ctx, backbone, rt, log)
+    test = sets["test"]
+    res = residual_summary(test.feats, test.go, cfg.features.lam)
     log(f"evaluate: {res.line()}")
     stages = backbone_stages(backbone)
     configured = [f"fc-{s}" for s in cfg.fc.subsets] + [f"unsup-{s}" for s in cfg.eval.unsup_subsets]
     names = variants or [v for v in configured if ctx.run.checkpoint(v).exists()]
     if not names:
         raise CheckpointError(ctx.run.root, "no trained fc-* / unsup-* variant", "run `gonogo-train fc` first")
+    ckpts = {v: load_checkpoint(ctx.run.checkpoint(v)) for v in names}
+    cal: RunCalibration | None = None
+    if any(is_calibrated(c) for c in ckpts.values()):
+        cal, sets = calibrate_eval_sets(ctx, backbone, rt, sets, log)
+        test = sets["test"]
     rows: list[dict[str, Any]] = []
     fc_histories: dict[str, dict[str, list[float]]] = {}
-    for variant in names:
+    for variant, ckpt in ckpts.items():
         path = ctx.run.checkpoint(variant)
-        ckpt = load_checkpoint(path)
-        clf = classifier_from_checkpoint(variant, ckpt, backbone, rt, path)
+        calibrated = is_calibrated(ckpt)
+        if calibrated and ckpt.kind == "fc" and cal is not None and ckpt.extra.get("calibration_token") != cal.token:
+            raise CheckpointError(path, "fitted on other calibration statistics than the run's current ones",
+                                  "re-run `gonogo-train fc` (then `evaluate`) on this run")
+        speed_stats = cal.stats(test.buildings[0]) if calibrated and cal is not None else None
+        clf = classifier_from_checkpoint(variant, ckpt, backbone, rt, path, speed_stats)
         if cfg.eval.compile:
             clf.compile()
-        speed = measure_classifier(clf, test.images, cfg.eval.speed_batch, cfg.eval.speed_seconds)
+        speed = measure_classifier(clf, test.data.images, cfg.eval.speed_batch, cfg.eval.speed_seconds)
         common = {"hardware": rt.description, "timing_method": TIMING_METHOD, "profile": cfg.profile,
                   "image_size": cfg.model.image_size, **res.values}
+        scores = {k: score_set(ckpt, es, cal if calibrated else None) for k, es in sets.items()}
         if ckpt.kind == "fc":
-            row, extra_md = _fc_row(variant, ckpt, feats, go, speed, backbone, common)
+            row, extra_md = _fc_row(variant, ckpt, test.go, scores["test"], speed, backbone, common)
             fc_histories[variant] = ckpt.history
         else:
-            row, extra_md = _unsup_row(variant, ckpt, feats, go, speed, common)
+            row, extra_md = _unsup_row(variant, ckpt, test, scores["test"], speed, common)
+        row["calibration"] = calibration_block(ckpt, cal if calibrated else None, sets)
+        if "val" in sets:
+            row["val"] = split_block(sets["val"], scores["val"])
         write_metrics(ctx.run, variant, row)
         write_model_card(ctx.run, variant, row, summary=gonet_summary(ckpt),
                          stages=stages + gonet_variant_stage(ckpt),
                          extra_metrics=extra_md + f"\n\nMean residuals on the test split: {res.line()}.")
         rows.append(row)
-        log(f"evaluate: {variant}: accuracy {row['accuracy']:.3f}, F1 {row['f1']:.3f}, recall GO "
-            f"{row['recall_go']:.3f} / NO GO {row['recall_no_go']:.3f}, AUROC {_f(row['auroc'])}, "
-            f"{speed.hz_batch1:.0f} Hz (batch 1), {speed.hz_batched:.0f} Hz (batched), {speed.peak_mem_mb:.0f} MB")
+        val_line = ""
+        if "val" in row:
+            v = row["val"]
+            val_line = (f"; val accuracy {v['accuracy']:.3f}, recall GO {v['recall_go']:.3f} / NO GO "
+                        f"{v['recall_no_go']:.3f}, AUROC {_f(v['auroc'])}")
+        log(f"evaluate: {variant}{' (calibrated)' if calibrated else ''}: accuracy {row['accuracy']:.3f}, F1 "
+            f"{row['f1']:.3f}, recall GO {row['recall_go']:.3f} / NO GO {row['recall_no_go']:.3f}, AUROC "
+            f"{_f(row['auroc'])}{val_line}, {speed.hz_batch1:.0f} Hz (batch 1), {speed.hz_batched:.0f} Hz (batched), "
+            f"{speed.peak_mem_mb:.0f} MB")
     if figures:
-        draw_run_figures(ctx.run, cfg, backbone, test, feats, rt, fc_histories, rows)
+        rdf = ckpts.get("fc-RDF")
+        figure_cal = None
+        if rdf is not None and cal is not None and is_calibrated(rdf):
+            figure_cal = (test.buildings[0], cal.stats(test.buildings[0]).standardiser())
+        draw_run_figures(ctx.run, cfg, backbone, test.data, test.feats, rt, fc_histories, rows, figure_cal)
     write_table(ctx.run, log)
     return rows
 
@@ -130,38 +237,96 @@ def _f(v: float | None) -> str:
     return "n/a" if v is None else f"{v:.3f}"
 
 
-def _fc_row(variant: str, ckpt: Checkpoint, feats: ExtractedFeatures, go: npt.NDArray[np.bool_],
-            speed: Throughput, backbone: Backbone, common: dict[str, Any]) -> tuple[dict[str, Any], str]:
-    head = build_module(ckpt, "head")
-    assert isinstance(head, FCHead)
-    with torch.no_grad():
-        prob = torch.sigmoid(head({k: feats.feats[k] for k in head.subset})).double().numpy()
-    pred = prob >= float(ckpt.extra.get("threshold", 0.5))
+def score_set(ckpt: Checkpoint, es: EvalSet, cal: RunCalibration | None) -> Scores:
+    """A GONet variant's predictions on one split: the FC layer's probability (on the standardised features when
+    ``cal`` is given), or -A against a_th (per building, with that building's own a_th, when ``cal`` is given)."""
+    if ckpt.kind == "fc":
+        head = build_module(ckpt, "head")
+        assert isinstance(head, FCHead)
+        feats = es.calibrated if cal is not None else es.feats
+        if feats is None:
+            raise ValueError(f"{es.split}: calibrated features missing")
+        with torch.no_grad():
+            prob = torch.sigmoid(head({k: feats.feats[k] for k in head.subset})).double().numpy()
+        th = float(ckpt.extra.get("threshold", 0.5))
+        return Scores(prob >= th, prob, {"all": th})
+    e = ckpt.extra
+    a = anomaly_score(es.feats.r_s, es.feats.d_s, float(e["lam"]), str(e["subset"]))
+    if cal is None:
+        th = float(e["threshold"])
+        return Scores(a < th, -a, {"all": th})
+    names = np.asarray(es.data.buildings, dtype=object)
+    th_row, scale_row = np.empty_like(a), np.empty_like(a)
+    thresholds = {}
+    for b in es.buildings:
+        th_b, scale_b = unsup_threshold(ckpt, cal.stats(b))
+        mask = names == b
+        th_row[mask], scale_row[mask] = th_b, scale_b
+        thresholds[b] = th_b
+    return Scores(a < th_row, (th_row - a) / scale_row, thresholds)
+
+
+def split_block(es: EvalSet, scores: Scores) -> dict[str, Any]:
+    """A split's metrics for ``metrics.json`` (the ``val`` block): the rates, AUROC, counts, buildings, cuts."""
+    m = binary_metrics(es.go, scores.pred)
+    return {"split": es.split, "buildings": es.buildings, **m.to_dict(), "auroc": auroc(es.go, scores.score),
+            "thresholds": scores.thresholds, "split_fingerprint": es.data.split_fingerprint,
+            "labels_fingerprint": es.data.labels_fingerprint}
+
+
+def calibration_block(ckpt: Checkpoint, cal: RunCalibration | None, sets: dict[str, EvalSet]) -> dict[str, Any]:
+    """What ``metrics.json`` says of a variant's calibration: the mode, the kind, and each building's statistics."""
+    mode = variant_calibration(ckpt)
+    out: dict[str, Any] = {"mode": mode}
+    if ckpt.extra.get("calibration_note"):
+        out["note"] = ckpt.extra["calibration_note"]
+    if cal is None:
+        return out
+    kind = KINDS[mode] if ckpt.kind == "fc" else "cut"
+    evaluated = sorted({b for es in sets.values() for b in es.buildings})
+    out.update({"kind": kind, "statistic": STATISTICS[mode], "token": cal.token,
+                "buildings": {b: cal.stats(b).summary() for b in [*cal.train_buildings(), *evaluated]}})
+    return out
+
+
+def _fc_row(variant: str, ckpt: Checkpoint, go: npt.NDArray[np.bool_], scores: Scores, speed: Throughput,
+            backbone: Backbone, common: dict[str, Any]) -> tuple[dict[str, Any], str]:
+    calibrated = is_calibrated(ckpt)
     notes = (f"{common['profile']} profile, {common['image_size']}px; GAN {backbone.gan.step} steps; "
-             f"FC best epoch {ckpt.extra.get('best_epoch')}")
-    row = metrics_row(variant, "near-unsupervised", features_label(head.subset), go, pred, prob, speed, notes,
-                      threshold=float(ckpt.extra.get("threshold", 0.5)),
+             f"FC best epoch {ckpt.extra.get('best_epoch')}"
+             f"{'; features calibrated per building' if calibrated else ''}")
+    row = metrics_row(variant, "near-unsupervised", features_label(str(ckpt.extra["subset"])), go, scores.pred,
+                      scores.score, speed, notes, threshold=float(ckpt.extra.get("threshold", 0.5)),
                       val_accuracy=float(ckpt.extra.get("val_accuracy", float("nan"))), **common)
     return row, ""
 
 
-def _unsup_row(variant: str, ckpt: Checkpoint, feats: ExtractedFeatures, go: npt.NDArray[np.bool_],
-               speed: Throughput, common: dict[str, Any]) -> tuple[dict[str, Any], str]:
+def _unsup_row(variant: str, ckpt: Checkpoint, test: EvalSet, scores: Scores, speed: Throughput,
+               common: dict[str, Any]) -> tuple[dict[str, Any], str]:
     e = ckpt.extra
     subset, lam, th = str(e["subset"]), float(e["lam"]), float(e["threshold"])
-    a = anomaly_score(feats.r_s, feats.d_s, lam, subset)
+    go = test.go
+    a = anomaly_score(test.feats.r_s, test.feats.d_s, lam, subset)
     paper_th = float(e.get("paper_threshold", 0.17))
     pm = binary_metrics(go, a < paper_th)
     pct = float(e.get("percentile", 0))
-    notes = (f"{common['profile']} profile, {common['image_size']}px; a_th {th:.4f} = {pct:g}th pct of A "
+    calibrated = is_calibrated(ckpt)
+    per_building = ", ".join(f"{b} {t:.4f}" for b, t in scores.thresholds.items())
+    cut = (f"a_th per building = {pct:g}th pct of A on its calibration auto-positives ({per_building}); train a_th "
+           f"{th:.4f}" if calibrated else f"a_th {th:.4f} = {pct:g}th pct of A")
+    notes = (f"{common['profile']} profile, {common['image_size']}px; {cut} "
              f"on {e.get('n_positives')} train positives kept out of the GAN pool (no negatives); at the paper's "
              f"{paper_th}: "
              f"accuracy {pm.accuracy:.3f}")
-    row = metrics_row(variant, "unsupervised", features_label(subset), go, a < th, -a, speed, notes,
+    row = metrics_row(variant, "unsupervised", features_label(subset), go, scores.pred, scores.score, speed, notes,
                       threshold=th, percentile=e.get("percentile"), paper_threshold=paper_th,
-                      paper_threshold_metrics=pm.to_dict(), **common)
+                      paper_threshold_metrics=pm.to_dict(), building_thresholds=scores.thresholds, **common)
     extra = (f"At the paper's fixed threshold a_th = {paper_th}: accuracy {pm.accuracy:.4f}, recall GO "
-             f"{pm.recall_go:.4f}, recall NO GO {pm.recall_no_go:.4f}, F1 {pm.f1:.4f}. The AUROC is that of -A.")
+             f"{pm.recall_go:.4f}, recall NO GO {pm.recall_no_go:.4f}, F1 {pm.f1:.4f}. The AUROC is that of -A"
+             f"{' less the building a_th, in units of its spread' if calibrated else ''}.")
+    if calibrated:
+        extra += (f" Calibrated per building (a cut): A is compared with each test building's own a_th "
+                  f"({per_building}), the percentile of A on the auto-positives of its calibration part.")
     return row, extra
 
 

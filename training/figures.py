@@ -32,7 +32,7 @@ from schemas.layout import RunLayout
 from training.checkpoint import Backbone, build_module, load_checkpoint
 from training.config import TrainConfig
 from training.data import LabeledSet
-from training.features import ExtractedFeatures, GONetClassifier, anomaly_score, reconstruct
+from training.features import ExtractedFeatures, FeatureStandardiser, GONetClassifier, anomaly_score, reconstruct
 from training.model import FCHead, feature_shapes, from_model_output, to_model_input
 from training.runtime import Runtime
 
@@ -176,7 +176,8 @@ def sample_grid(path: Path, samples: Tensor, title: str = "Gen(z)") -> Path:
 
 def draw_run_figures(run: RunLayout, cfg: TrainConfig, backbone: Backbone, test: LabeledSet,
                      feats: ExtractedFeatures, rt: Runtime, fc_histories: dict[str, dict[str, list[float]]],
-                     rows: list[dict[str, Any]]) -> list[Path]:
+                     rows: list[dict[str, Any]],
+                     calibration: tuple[str, FeatureStandardiser] | None = None) -> list[Path]:
     """Write every figure of an evaluated run (see the module docstring).
 
     Args:
@@ -188,6 +189,8 @@ def draw_run_figures(run: RunLayout, cfg: TrainConfig, backbone: Backbone, test:
         rt: where to compute.
         fc_histories: the FC layers' training curves by variant.
         rows: the evaluation's metrics rows (for the thresholds drawn).
+        calibration: a calibrated fc-RDF's test building and its standardiser: the saliency is then that of the
+            calibrated pipeline, on that building's GO frames.
 
     Returns:
         The paths written.
@@ -217,8 +220,10 @@ def draw_run_figures(run: RunLayout, cfg: TrainConfig, backbone: Backbone, test:
     if rdf.exists():
         head = build_module(load_checkpoint(rdf, "fc"), "head")
         assert isinstance(head, FCHead)
-        model = GONetClassifier(backbone.module, head).to(rt.device).float()
-        go_imgs = test.images[torch.as_tensor(np.flatnonzero(go)[:64])]
+        standardiser = calibration[1] if calibration is not None else None
+        model = GONetClassifier(backbone.module, head, standardiser).to(rt.device).float()
+        mask = go if calibration is None else go & (np.asarray(test.buildings, dtype=object) == calibration[0])
+        go_imgs = test.images[torch.as_tensor(np.flatnonzero(mask)[:64])]
         if go_imgs.shape[0]:
             sal = gradient_saliency(model, go_imgs, rt.device)
             mean_img = go_imgs.float().mean(0).permute(1, 2, 0).round().to(torch.uint8).numpy()
