@@ -47,3 +47,24 @@ def test_steady_speed_at_any_camera_rate_is_positive_inside(tmp_path: Path, name
     assert len(rows) == pytest.approx(SECONDS * sample_hz, abs=2)
     if hz < 3.0:
         assert f"the camera runs at {hz:.2f} Hz, below --fps 3" in res.stderr
+
+
+def test_label_import_matches_within_half_the_recordings_own_sample_period(tmp_path: Path) -> None:
+    """A 2.5 Hz camera is sampled at 2.5 Hz: a label 180 ms off a frame is within half its 400 ms period (it
+    was beyond half of the 3 fps period, 167 ms, that import used to assume)."""
+    from pipeline.label_io import import_labels
+    from pipeline.labels import LabelStore
+    from schemas.layout import DatasetLayout
+
+    write_log(tmp_path / "hall" / "slow.bag", "rosbag1", n_frames=60, fps=2.5, width=160, height=120)
+    ds = tmp_path / "ds"
+    assert run_ingest(tmp_path / "hall" / "slow.bag", "--dataset", ds).exit_code == 0
+    rows = frames_of(ds)
+    labels = tmp_path / "labels.csv"
+    labels.write_text("recording,stamp_ns,label\n" + "".join(
+        f"slow.bag,{rows[k]['stamp_ns'] + 180_000_000},no_go\n" for k in (3, 10, 20)) +
+        f"slow.bag,{rows[-1]['stamp_ns'] + 210_000_000},no_go\n")  # past the last frame by over half a period
+    report = import_labels(DatasetLayout(ds), labels, annotator="ann")
+    assert report.matched == 3 and report.written == 3
+    current = LabelStore(DatasetLayout(ds).labels_db).current_for("ann")
+    assert set(current) == {rows[k]["frame_id"] for k in (3, 10, 20)}
