@@ -259,17 +259,11 @@ class RateSampler(Generic[T]):
             self.mode = GRID
             idx = sorted({self._fit.index_of(s)[0] for s in stamps})
             base = idx[0]
-            best, best_score = 0.0, (-1, 0.0)
-            for off in range(math.ceil(self.ratio)):
-                near: dict[int, float] = {}
-                for i in idx:
-                    x = (i - base - off) / self.ratio
-                    k = math.floor(x + 0.5)
-                    if k >= 0:
-                        near[k] = min(near.get(k, 1.0), abs(x - k))
-                score = (len(near), 0.0)  # most samples filled; the first offset on a tie
-                if score > best_score:
-                    best, best_score = float(off), score
+            best, best_fill = 0, -1
+            for off in range(math.ceil(self.ratio)):  # most samples filled; the first offset on a tie
+                fill = len({k for i in idx if (k := math.floor((i - base - off) / self.ratio + 0.5)) >= 0})
+                if fill > best_fill:
+                    best, best_fill = off, fill
             self.phase = base + best
         for s, seq, it in warm:
             heapq.heappush(self._heap, (s, seq, it))

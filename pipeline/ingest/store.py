@@ -37,14 +37,18 @@ class RecordingStore:
         self.path = Path(spec.path)
         self.layout = layout
         self.warn = warn
+        self._rows: list[dict[str, Any]] | None = None
+
+    def _recordings(self) -> list[dict[str, Any]]:
+        """``recordings.parquet`` as this ingest found it: read once for all its checks (it grows with the
+        dataset); :meth:`commit` re-reads it under the lock, since other writers may have added rows."""
+        if self._rows is None:
+            self._rows = read_recordings(self.layout).to_pylist()
+        return self._rows
 
     def row(self, rid: str) -> dict[str, Any] | None:
         """The recording's row in ``recordings.parquet``, if it has one."""
-        rec = read_recordings(self.layout)
-        if rec.num_rows == 0:
-            return None
-        rows = rec.filter(pa.compute.equal(rec.column("recording_id"), rid)).to_pylist()
-        return rows[0] if rows else None
+        return next((dict(r) for r in self._recordings() if r["recording_id"] == rid), None)
 
     def up_to_date(self, rid: str, params_json: str, *, dry_run: bool) -> SourceResult | None:
         """The result of an ingest with nothing to do (same parameters, part and images present), else None.
@@ -110,7 +114,7 @@ class RecordingStore:
         """The unflipped ``(frame_id, stamp_ns)`` and image paths this recording has now: its own part and the
         parts of the recordings it replaces (an older id of the file at this path)."""
         me = self.path.resolve()
-        rids = [rid] + [str(r["recording_id"]) for r in read_recordings(self.layout).to_pylist()
+        rids = [rid] + [str(r["recording_id"]) for r in self._recordings()
                         if r["recording_id"] != rid and _same_path(str(r["path"]), me)]
         frames: list[tuple[str, int]] = []
         images: set[str] = set()
@@ -163,6 +167,7 @@ class RecordingStore:
     def commit(self, rid: str, row: dict[str, Any], keep: set[str]) -> None:
         """Record the new row (under the lock), then remove what the new part no longer references."""
         me = self.path.resolve()
+        self._rows = None
         with dataset_lock(self.layout):
             rows = read_recordings(self.layout).to_pylist()
             replaced = [r["recording_id"] for r in rows
