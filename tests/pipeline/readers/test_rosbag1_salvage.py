@@ -17,7 +17,7 @@ from rosbags.rosbag1 import Reader
 
 from pipeline.errors import SourceError
 from pipeline.readers import SourceSpec, decode_frame, open_source
-from pipeline.readers.rosbag import Ros1Scan
+from pipeline.readers.ros1scan import Ros1Scan
 from tests.logfixtures import FixtureTruth, copy_log, corrupt, truncate, write_log
 
 COMPRESSIONS = ("none", "bz2", "lz4")
