@@ -35,7 +35,7 @@ from pipeline.dataset import open_dataset
 from pipeline.ingest.params import IngestParams, Report, SourceResult, default_building
 from pipeline.ingest.recording import RecordingIngest
 from pipeline.ingest.stream import write_image
-from pipeline.readers.motion import parse_columns
+from pipeline.readers.odometry_csv import parse_columns
 from pipeline.readers.sources import discover_sources
 from schemas.errors import GoNoGoError
 from schemas.layout import DatasetLayout

@@ -32,7 +32,7 @@ from pipeline.readers.base import (
     RawFrame,
     TopicInfo,
 )
-from pipeline.readers.motion import read_odometry_csv
+from pipeline.readers.odometry_csv import read_odometry_csv
 
 VIDEO_TOPIC = "video"
 
