@@ -201,7 +201,8 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
             return CostmapRun(map_layout, stored.costmap, stored.trajectory, stored.p_go, stored.source, None,
                               None, None, skipped=True)
     trajectory = load_trajectory(layout, ref.recording_id)
-    model = classifier if classifier is not None else load_model(model_run, variant, device)  # type: ignore[arg-type]
+    model = classifier if classifier is not None else load_model(
+        model_run, variant, device, building=ref.building)  # type: ignore[arg-type]
     if hooks.stage:
         hooks.stage("predict", len(trajectory))
     p_go = predict_trajectory(layout, trajectory, model, chunk_size=chunk_size, batch_size=batch_size,

@@ -28,8 +28,10 @@ class GoClassifier(Protocol):
     def predict_go(self, images: npt.NDArray[np.uint8], batch_size: int = 64) -> npt.NDArray[np.float64]: ...
 
 
-def load_model(run_dir: Path, variant: str = "fc-RDF", device: str | None = None) -> GoClassifier:
-    """Load a trained variant of a training run.
+def load_model(run_dir: Path, variant: str = "fc-RDF", device: str | None = None,
+               building: str | None = None) -> GoClassifier:
+    """Load a trained variant of a training run, served for ``building`` (the building the recording was made in:
+    a variant trained with a per-building calibration then uses that building's statistics; others ignore it).
 
     Raises:
         CostmapError: the training package is not installed.
@@ -42,7 +44,8 @@ def load_model(run_dir: Path, variant: str = "fc-RDF", device: str | None = None
     except ImportError as err:
         raise CostmapError("training.inference", f"cannot import the model loader ({err})",
                            "install gonogo-data with its training dependencies (torch)") from err
-    return cast(GoClassifier, inference.load_classifier(Path(run_dir), variant=variant, device=device))
+    return cast(GoClassifier, inference.load_classifier(Path(run_dir), variant=variant, device=device,
+                                                        building=building))
 
 
 def predict_trajectory(layout: DatasetLayout, trajectory: Trajectory, classifier: GoClassifier,

@@ -268,3 +268,21 @@ def test_every_setting_choice_is_its_profiles_default_and_the_card_says_how() ->
         assert any(f"`{c.key} = {c.value}`: the {c.profile} profile's default" in line for line in lines)
     other = resolve_config("cpu", ["calibration=features"]).to_dict()
     assert any("set for this run" in line for line in setting_choices(other))
+
+
+def test_a_costmap_serves_a_calibrated_variant_with_its_recordings_building(cal_dataset: FactoryDataset,
+                                                                             cal_run: Path, tmp_path: Path) -> None:
+    """`gonogo-map costmap` on a validation recording uses that building's statistics (no pooled-statistics
+    warning), so its probabilities are those of ``load_classifier(..., building=VAL)``."""
+    from costmap.make import load_trajectory, make_costmap
+    from costmap.predict import predict_trajectory
+
+    recs = pq.read_table(cal_dataset.layout.recordings, columns=["recording_id", "building"]).to_pylist()
+    recording = next(str(r["recording_id"]) for r in recs if r["building"] == VAL)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibrationWarning)
+        result = make_costmap(cal_dataset.layout.root, recording, tmp_path / "map", model_run=cal_run,
+                              variant="fc-RDF", device="cpu")
+    clf = load_classifier(cal_run, "fc-RDF", device="cpu", building=VAL)
+    expected = predict_trajectory(cal_dataset.layout, load_trajectory(cal_dataset.layout, recording), clf)
+    np.testing.assert_allclose(result.p_go, expected, atol=1e-6)
