@@ -21,12 +21,13 @@ add_global_options(
 
 def _register() -> None:
     # Each command family lives in its own module with a `register(app)` function.
-    from pipeline import cli_ingest, cli_sets
+    from pipeline import cli_export, cli_ingest, cli_sets
     from simulator import cli as simulator_cli
 
     simulator_cli.register(app)
     cli_ingest.register(app)
     cli_sets.register(app)
+    cli_export.register(app)
 
 
 _register()

@@ -23,3 +23,7 @@ class SplitError(GoNoGoError):
 
 class LabelError(GoNoGoError):
     """The label store refused an operation (bad label, unknown frame, bad import file)."""
+
+
+class ExportError(GoNoGoError):
+    """An export cannot be written (bad options, an output in the way, a frame whose image is missing)."""

@@ -104,6 +104,69 @@ class DatasetLayout:
 
 
 @dataclass(frozen=True)
+class ExportLayout:
+    """An export ``OUT`` written by `gonogo-data export` (data/README.md, "Exports").
+
+    ``name`` is an exported image's file-system-safe name (see ``pipeline.export.select.export_name``).
+    """
+
+    root: Path
+
+    @property
+    def marker(self) -> Path:
+        """What was exported, with which options and counts: marks a folder a later export may replace."""
+        return self.root / "gonogo_export.json"
+
+    # -- hf: a Hugging Face `datasets` folder
+    @property
+    def hf_card(self) -> Path:
+        return self.root / "README.md"
+
+    @staticmethod
+    def hf_shard_relpath(split: str, index: int, count: int) -> str:
+        return f"data/{split}-{index:05d}-of-{count:05d}.parquet"
+
+    @staticmethod
+    def hf_shard_glob(split: str) -> str:
+        return f"data/{split}-*.parquet"
+
+    def hf_shard(self, split: str, index: int, count: int) -> Path:
+        return self.root / self.hf_shard_relpath(split, index, count)
+
+    # -- imagefolder: split/class/*.png
+    def imagefolder_split(self, split: str) -> Path:
+        return self.root / split
+
+    @staticmethod
+    def imagefolder_relpath(label: str, name: str) -> str:
+        """An image's path relative to its split folder (``metadata.csv``'s ``file_name``)."""
+        return f"{label}/{name}.png"
+
+    def imagefolder_metadata(self, split: str) -> Path:
+        return self.imagefolder_split(split) / "metadata.csv"
+
+    # -- labelstudio: tasks + labelling config + images
+    @property
+    def ls_tasks(self) -> Path:
+        return self.root / "tasks.json"
+
+    @property
+    def ls_config(self) -> Path:
+        return self.root / "label_config.xml"
+
+    @staticmethod
+    def ls_image_relpath(name: str) -> str:
+        return f"images/{name}.png"
+
+    # -- cvat: entries of the CVAT for images 1.1 zip
+    CVAT_ANNOTATIONS = "annotations.xml"
+
+    @staticmethod
+    def cvat_image_entry(name: str) -> str:
+        return f"images/{name}.png"
+
+
+@dataclass(frozen=True)
 class SimLayout:
     """Simulator output ``OUT`` (contracts.md)."""
 

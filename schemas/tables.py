@@ -284,9 +284,71 @@ MAP_PREDICTIONS = TableSchema(
     ),
 )
 
+EXPORT_LABEL_SOURCES = ("algorithm1", "hand")
+FRAME_PARTS = ("evaluation", "calibration", "guard")
+EXPORT_SPLITS = (*SPLITS, "unsplit")
+_EXPORT_FRAME_COLUMNS = (
+    Column("frame_id", pa.string(), "frame id (`:flip` for a flipped twin, exported with --flipped only)"),
+    Column("recording_id", pa.string(), "content-derived id of the source recording"),
+    Column("recording", pa.string(), "the source's file or folder name (recordings `name`)"),
+    Column("building", pa.string(), "building the recording was made in"),
+    Column("split", pa.string(), "split of the frame's building; `unsplit` without a split or for a building "
+           "added since", allowed=EXPORT_SPLITS),
+)
+
+HF_EXPORT = TableSchema(
+    name="hf_export",
+    version=1,
+    path="OUT/data/<split>-<i>-of-<n>.parquet (`gonogo-data export --format hf`)",
+    description="One row per exported frame: a Hugging Face `datasets` Parquet shard with the image embedded; the "
+    "file's `huggingface` metadata declares `image` an `Image` and `label` a `ClassLabel`.",
+    columns=(
+        Column("image", pa.struct([("bytes", pa.binary()), ("path", pa.string())]),
+               "the frame's RGB PNG: `bytes` and the file name `path` (Hugging Face `Image` feature)"),
+        Column("label", pa.int64(), "class: 0 no_go, 1 go (Hugging Face `ClassLabel`); -1 without a class "
+               "(--include all)"),
+        Column("label_source", pa.string(), "where the label came from: algorithm1 (auto-positive) or hand (a "
+               "person; overrides Algorithm 1); null without a label", nullable=True, allowed=EXPORT_LABEL_SOURCES),
+        Column("annotator", pa.string(), "who gave the hand label; null otherwise", nullable=True),
+        Column("hand_label", pa.string(), "the annotator's current label, unsure included; null without one",
+               nullable=True, allowed=("go", "no_go", "unsure")),
+        *_EXPORT_FRAME_COLUMNS,
+        Column("part", pa.string(), "evaluation, or the calibration part (or its guard) of a validation or test "
+               "building", allowed=FRAME_PARTS),
+        Column("sample_index", pa.int32(), "position in the recording's sampled sequence"),
+        Column("stamp_ns", pa.int64(), "the sampled source frame's time", unit="ns"),
+        Column("lens", pa.string(), "which lens the crop shows", allowed=LENSES),
+        Column("flipped", pa.bool_(), "true for a mirrored twin (--flipped)"),
+        Column("speed_mps", pa.float64(), "signed forward speed; NaN when unknown", unit="m/s"),
+        Column("speed_source", pa.string(), "where the speed came from; null when unknown", nullable=True,
+               allowed=SPEED_SOURCES),
+        Column("x_m", pa.float64(), "odometry x at the frame time; NaN when unknown", unit="m"),
+        Column("y_m", pa.float64(), "odometry y at the frame time; NaN when unknown", unit="m"),
+        Column("yaw_rad", pa.float64(), "odometry heading at the frame time; NaN when unknown", unit="rad"),
+        Column("auto_label", pa.string(), "Algorithm 1 result", allowed=AUTO_LABELS),
+    ),
+)
+
+IMAGEFOLDER_METADATA = TableSchema(
+    name="imagefolder_metadata",
+    version=1,
+    path="OUT/<split>/metadata.csv (`gonogo-data export --format imagefolder`)",
+    description="One row per image of a split folder; keys a label back to its frame (by `frame_id`, or by "
+    "`recording_id` + `stamp_ns` after a re-ingest) for `gonogo-data labels import`.",
+    columns=(
+        Column("file_name", pa.string(), "the image, relative to the split folder: `<label>/<name>.png`"),
+        *_EXPORT_FRAME_COLUMNS,
+        Column("stamp_ns", pa.int64(), "the sampled source frame's time", unit="ns"),
+        Column("label", pa.string(), "class (the image's folder)", allowed=SET_LABELS),
+        Column("label_source", pa.string(), "algorithm1 or hand; `labels import` skips an algorithm1 row whose "
+               "label is still Algorithm 1's", allowed=EXPORT_LABEL_SOURCES),
+        Column("annotator", pa.string(), "who gave the hand label; empty for Algorithm 1", nullable=True),
+    ),
+)
+
 ALL_TABLES: tuple[TableSchema, ...] = (
     FRAMES, RECORDINGS, POSITIVES, CANDIDATES, LABELED, GAN_POOL, LABEL_EXPORT, TRUTH, TABLE4, TABLE4_SWEEP, PLAN_PATH,
-    MAP_PREDICTIONS,
+    MAP_PREDICTIONS, HF_EXPORT, IMAGEFOLDER_METADATA,
 )
 
 LABEL_EVENTS = TableSchema(
