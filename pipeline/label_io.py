@@ -8,6 +8,12 @@ Import accepts a CSV or Parquet file with a ``label`` column and, per row, eithe
   matched to the nearest sampled frame of that recording within half its sampling period
   (``1 / (2 sample_hz)``, the recording's own sample rate).
 
+Label Studio's JSON export and CVAT's XML (or zip) export of what `gonogo-data export` wrote are read by
+:mod:`pipeline.label_formats` into the same rows. A row with both keys whose ``frame_id`` is gone (a re-ingest with
+other sampling) goes to the nearest frame by ``recording`` + ``stamp_ns``. A row marked ``label_source``
+``algorithm1`` (an export's pre-label: a CVAT ``auto`` tag, an ``imagefolder`` metadata row) that still says GO on
+an auto-positive frame is Algorithm 1's label given back, not a person's: it is counted and not written.
+
 Accepted labels (case and surrounding spaces ignored): ``go``; ``no_go``, ``nogo``, ``no-go``, ``no go``;
 ``unsure``, ``?``; ``retract`` (clears the annotator's current label). Numbers such as ``0``/``1`` are refused:
 whether 1 means traversable or blocked differs between tools. The annotator is ``--annotator`` or, without it,
@@ -83,6 +89,7 @@ class ImportReport:
     target_negatives: int = 0
     unused: int = 0  # resolved labels not applied because they are outside the walked queue
     warnings: tuple[str, ...] = field(default=())  # other than refused rows (see ``problem_lines``)
+    prelabels_unchanged: int = 0  # Algorithm 1 pre-labels given back unchanged (CVAT auto tags, imagefolder rows)
 
     def render(self) -> str:
         """Human-readable summary."""
@@ -92,6 +99,9 @@ class ImportReport:
             lines.append(f"  queue {self.queue}/candidates: walked {self.queue_walked} frames "
                          f"({self.queue_not_in_file} not in the file, {self.queue_extended} added to the queue), "
                          f"{self.negatives}/{self.target_negatives} NO GO; {self.unused} file labels not used")
+        if self.prelabels_unchanged:
+            lines.append(f"  {self.prelabels_unchanged} Algorithm 1 pre-label(s) given back unchanged: not a "
+                         "person's label, not written")
         if self.problems:
             lines.append(f"  {sum(p.count for p in self.problems)} row(s) refused: "
                          + "; ".join(f"{p.count} {p.what}" for p in self.problems))
@@ -125,6 +135,10 @@ def _read_rows(path: Path) -> list[dict[str, str]]:
     if not path.is_file():
         raise LabelError(path, "label file not found", "check the path")
     suffix = path.suffix.lower()
+    if suffix in (".json", ".xml", ".zip"):
+        from pipeline.label_formats import read_cvat, read_labelstudio
+
+        return read_labelstudio(path) if suffix == ".json" else read_cvat(path)
     try:
         if suffix == ".csv":
             with path.open(newline="", encoding="utf-8-sig") as f:
@@ -137,7 +151,8 @@ def _read_rows(path: Path) -> list[dict[str, str]]:
             rows = [{k.strip().lower(): "" if v is None else str(v).strip() for k, v in r.items()}
                     for r in table.to_pylist()]
         else:
-            raise LabelError(path, f"unknown label file type {suffix!r}", "use a .csv or .parquet file")
+            raise LabelError(path, f"unknown label file type {suffix!r}",
+                             "use a .csv or .parquet file, a Label Studio .json or a CVAT .xml / .zip export")
     except (OSError, UnicodeDecodeError, csv.Error, ValueError) as err:
         raise LabelError(path, f"unreadable label file ({err})", "fix the file") from err
     if "label" not in names:
@@ -207,61 +222,110 @@ class _Resolved:
     matched: int
     superseded: int
     problems: tuple[Problem, ...]
+    prelabels_unchanged: int = 0  # Algorithm 1 pre-labels the file gives back unchanged (not a person's label)
+
+
+#: A row whose ``label_source`` is this carries a label an export wrote from Algorithm 1 (a CVAT ``auto`` tag, an
+#: ``imagefolder`` metadata row): while it still says GO on an auto-positive frame, it is not a person's label.
+PRELABEL_SOURCE = "algorithm1"
+#: Row keys a reader (``pipeline.label_formats``) sets: ``_problem`` refuses the row for that reason (``_value``
+#: names it); ``_untagged`` is an image the file gives no label, worth a word only where Algorithm 1 had one.
+PROBLEM_KEY, VALUE_KEY, UNTAGGED_KEY = "_problem", "_value", "_untagged"
+
+
+class _Resolver:
+    """Row keys to frame ids: ``frame_id`` first, else ``recording`` + ``stamp_ns`` (nearest sampled frame)."""
+
+    def __init__(self, layout: DatasetLayout) -> None:
+        frames = read_frames(layout, columns=["frame_id", "auto_label", "flipped"])
+        self.known: set[str] = set()
+        self.positive: set[str] = set()
+        for fid, auto, flipped in zip(*(frames.column(c).to_pylist() for c in ("frame_id", "auto_label", "flipped")),
+                                      strict=True):
+            self.known.add(unflipped_id(str(fid)))
+            if auto == "positive" and not flipped:
+                self.positive.add(str(fid))
+        self.layout = layout
+        self.index: dict[str, _Recording] | None = None
+        self.keys: dict[str, set[str]] = {}
+
+    def resolve(self, row: Mapping[str, str], problems: _Problems) -> tuple[str, int] | None:
+        """(frame_id, |dt| in ns) of a row, or None (the reason added to ``problems``)."""
+        fid_raw = row.get("frame_id", "")
+        rec_key = row.get("recording", "") or row.get("recording_id", "")
+        stamp_raw = row.get("stamp_ns", "")
+        if fid_raw:
+            fid = unflipped_id(fid_raw)
+            if fid in self.known:
+                return fid, 0
+            if not (rec_key and stamp_raw):
+                problems.add("with an unknown frame_id", fid_raw)
+                return None
+        try:
+            stamp = int(stamp_raw)
+        except ValueError:
+            problems.add("with a bad stamp_ns (an integer in ns)", f"{rec_key}@{stamp_raw}")
+            return None
+        if self.index is None:
+            self.index, self.keys = _recording_index(self.layout)
+        rids = self.keys.get(rec_key) or self.keys.get(rec_key.replace("\\", "/")) or set()
+        if not rids:
+            problems.add("with an unknown recording", rec_key)
+            return None
+        hits = [h for h in (_nearest(self.index[r], stamp) for r in sorted(rids) if r in self.index) if h is not None]
+        if not hits:
+            problems.add("with no sampled frame within half a sampling period", f"{rec_key}@{stamp}")
+            return None
+        if len(hits) > 1:
+            problems.add("matching frames of several recordings of that name (use the recording_id)",
+                         f"{rec_key}@{stamp}")
+            return None
+        return hits[0]
 
 
 def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annotator: str | None) -> _Resolved:
-    """Resolve file rows to ``(annotator, frame) -> label``, collecting every refused row by reason."""
+    """Resolve file rows to ``(annotator, frame) -> label``, collecting every refused row by reason.
+
+    A row with both a ``frame_id`` and ``recording`` + ``stamp_ns`` whose frame id is gone (a re-ingest with other
+    sampling) goes to the nearest sampled frame in time. A row marked ``label_source`` ``algorithm1`` that still
+    says GO on an auto-positive frame is Algorithm 1's pre-label given back unchanged: it is counted, not written.
+    """
     problems = _Problems()
-    known = {unflipped_id(str(f)) for f in read_frames(layout, columns=["frame_id"]).column("frame_id").to_pylist()}
-    index: dict[str, _Recording] | None = None
-    keys: dict[str, set[str]] = {}
+    res = _Resolver(layout)
     best: dict[tuple[str, str], tuple[int, int, str]] = {}  # key -> (distance, -row number, label)
-    matched = 0
+    matched = unchanged = 0
     for n, row in enumerate(rows):
+        if row.get(PROBLEM_KEY):
+            problems.add(row[PROBLEM_KEY], row.get(VALUE_KEY, ""))
+            continue
+        if row.get(UNTAGGED_KEY):
+            hit = res.resolve(row, _Problems())
+            if hit is not None and hit[0] in res.positive:
+                problems.add("of auto-positive frames whose Algorithm 1 tag was removed and no label given (a "
+                             "removed tag is not a NO GO: tag them go, no_go or unsure)", hit[0])
+            continue
         label = normalise_label(row.get("label", ""))
-        who = annotator if annotator is not None else row.get("annotator", "").strip()
         if label is None:
             problems.add("with a bad label (accepted: go, no_go/nogo/no-go, unsure, retract)", row.get("label", ""))
             continue
+        hit = res.resolve(row, problems)
+        if hit is None:
+            continue
+        fid, distance = hit
+        if row.get("label_source", "") == PRELABEL_SOURCE and label == "go" and fid in res.positive:
+            unchanged += 1
+            continue
+        who = annotator if annotator is not None else row.get("annotator", "").strip()
         if not who:
             problems.add("without an annotator (pass --annotator or add an `annotator` column)", n + 1)
             continue
-        fid_raw = row.get("frame_id", "")
-        if fid_raw:
-            fid = unflipped_id(fid_raw)
-            if fid not in known:
-                problems.add("with an unknown frame_id", fid_raw)
-                continue
-            distance = 0
-        else:
-            rec_key = row.get("recording", "") or row.get("recording_id", "")
-            stamp_raw = row.get("stamp_ns", "")
-            try:
-                stamp = int(stamp_raw)
-            except ValueError:
-                problems.add("with a bad stamp_ns (an integer in ns)", f"{rec_key}@{stamp_raw}")
-                continue
-            if index is None:
-                index, keys = _recording_index(layout)
-            rids = keys.get(rec_key) or keys.get(rec_key.replace("\\", "/")) or set()
-            if not rids:
-                problems.add("with an unknown recording", rec_key)
-                continue
-            hits = [h for h in (_nearest(index[r], stamp) for r in sorted(rids) if r in index) if h is not None]
-            if not hits:
-                problems.add("with no sampled frame within half a sampling period", f"{rec_key}@{stamp}")
-                continue
-            if len(hits) > 1:
-                problems.add("matching frames of several recordings of that name (use the recording_id)",
-                             f"{rec_key}@{stamp}")
-                continue
-            fid, distance = hits[0]
         matched += 1
         key = (who, fid)
         cand = (distance, -n, label)
         if key not in best or cand < best[key]:
             best[key] = cand
-    return _Resolved({k: v[2] for k, v in best.items()}, len(rows), matched, matched - len(best), problems.frozen())
+    return _Resolved({k: v[2] for k, v in best.items()}, len(rows), matched, matched - len(best), problems.frozen(),
+                     unchanged)
 
 
 def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = None, queue: str | None = None,
@@ -286,7 +350,7 @@ def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = 
     who = annotator.strip() if annotator is not None else None
     if queue is not None and who is None:
         raise LabelError("--queue", "a queue is labelled by one annotator", "pass --annotator NAME")
-    if who is None and rows and "annotator" not in rows[0]:
+    if who is None and rows and not any("annotator" in r for r in rows):
         raise LabelError(file, "no annotator given and the file has no `annotator` column", "pass --annotator NAME")
     res = resolve_rows(layout, rows, who)
     if strict and res.problems:
@@ -303,7 +367,8 @@ def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = 
                 if current.get(k) != v and not (v == "retract" and k not in current)}
         written = _write(store, todo, "import", None)
         return ImportReport(file, res.rows, res.matched, len(res.labels), written, len(res.labels) - written,
-                            res.superseded, res.problems, warnings=tuple(warnings))
+                            res.superseded, res.problems, warnings=tuple(warnings),
+                            prelabels_unchanged=res.prelabels_unchanged)
     assert who is not None
     return _import_queue(layout, store, file, res, who, queue, current, warnings)
 
@@ -357,7 +422,7 @@ def _import_queue(layout: DatasetLayout, store: LabelStore, file: Path, res: _Re
                         f"{target}")
     return ImportReport(file, res.rows, res.matched, len(res.labels), written, unchanged, res.superseded,
                         res.problems, split, walked, not_in_file, extended, negatives, target,
-                        len(set(file_labels) - used), tuple(warnings))
+                        len(set(file_labels) - used), tuple(warnings), res.prelabels_unchanged)
 
 
 def export_labels(layout: DatasetLayout, out: Path, *, events: bool = False) -> int:

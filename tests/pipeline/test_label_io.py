@@ -151,8 +151,8 @@ def test_import_refuses_files_without_keys_or_matches(ds: FactoryDataset, tmp_pa
     with pytest.raises(LabelError, match="label file not found"):
         import_labels(ds.layout, tmp_path / "missing.csv", annotator="a")
     with pytest.raises(LabelError, match="unknown label file type"):
-        (tmp_path / "d.json").write_text("{}")
-        import_labels(ds.layout, tmp_path / "d.json", annotator="a")
+        (tmp_path / "d.txt").write_text("{}")  # .json is Label Studio's export now
+        import_labels(ds.layout, tmp_path / "d.txt", annotator="a")
     with pytest.raises(LabelError, match="no annotator given and the file has no `annotator` column"):
         import_labels(ds.layout, _write_csv(tmp_path / "e.csv", ["frame_id", "label"], [["x", "go"]]))
     ok = sorted(ds.truth)[0]
