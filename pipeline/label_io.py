@@ -226,7 +226,8 @@ class _Resolved:
 
 
 #: A row whose ``label_source`` is this carries a label an export wrote from Algorithm 1 (a CVAT ``auto`` tag, an
-#: ``imagefolder`` metadata row): while it still says GO on an auto-positive frame, it is not a person's label.
+#: ``imagefolder`` metadata row): while it still says GO on an auto-positive frame, it is not a person's label, and
+#: once edited it is the edit of whoever ``--annotator`` names (its ``annotator`` column, if any, is not a person).
 PRELABEL_SOURCE = "algorithm1"
 #: Row keys a reader (``pipeline.label_formats``) sets: ``_problem`` refuses the row for that reason (``_value``
 #: names it); ``_untagged`` is an image the file gives no label, worth a word only where Algorithm 1 had one.
@@ -248,6 +249,14 @@ class _Resolver:
         self.layout = layout
         self.index: dict[str, _Recording] | None = None
         self.keys: dict[str, set[str]] = {}
+        self._current: dict[tuple[str, str], str] | None = None
+
+    def current_label(self, annotator: str, frame_id: str) -> str | None:
+        """``annotator``'s current label of ``frame_id`` in the store (None without one)."""
+        if self._current is None:
+            store = LabelStore(self.layout.labels_db) if self.layout.labels_db.exists() else None
+            self._current = {(e.annotator, e.frame_id): e.label for e in store.current()} if store else {}
+        return self._current.get((annotator, frame_id))
 
     def resolve(self, row: Mapping[str, str], problems: _Problems) -> tuple[str, int] | None:
         """(frame_id, |dt| in ns) of a row, or None (the reason added to ``problems``)."""
@@ -287,8 +296,9 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
     """Resolve file rows to ``(annotator, frame) -> label``, collecting every refused row by reason.
 
     A row with both a ``frame_id`` and ``recording`` + ``stamp_ns`` whose frame id is gone (a re-ingest with other
-    sampling) goes to the nearest sampled frame in time. A row marked ``label_source`` ``algorithm1`` that still
-    says GO on an auto-positive frame is Algorithm 1's pre-label given back unchanged: it is counted, not written.
+    sampling) goes to the nearest sampled frame in time. A row an export wrote and nobody changed is counted, not
+    written: ``label_source`` ``algorithm1`` still saying GO on an auto-positive frame (Algorithm 1's pre-label), or
+    ``hand`` still saying its ``annotator``'s current label. An edited ``algorithm1`` row needs ``--annotator``.
     """
     problems = _Problems()
     res = _Resolver(layout)
@@ -312,10 +322,14 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
         if hit is None:
             continue
         fid, distance = hit
-        if row.get("label_source", "") == PRELABEL_SOURCE and label == "go" and fid in res.positive:
+        source, named = row.get("label_source", ""), row.get("annotator", "").strip()
+        if source == PRELABEL_SOURCE and label == "go" and fid in res.positive:
             unchanged += 1
             continue
-        who = annotator if annotator is not None else row.get("annotator", "").strip()
+        if source == "hand" and named and res.current_label(named, fid) == label:
+            unchanged += 1  # a hand label an export wrote, given back as its annotator's current label
+            continue
+        who = annotator if annotator is not None else "" if source == PRELABEL_SOURCE else named
         if not who:
             problems.add("without an annotator (pass --annotator or add an `annotator` column)", n + 1)
             continue

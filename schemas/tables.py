@@ -340,9 +340,11 @@ IMAGEFOLDER_METADATA = TableSchema(
         *_EXPORT_FRAME_COLUMNS,
         Column("stamp_ns", pa.int64(), "the sampled source frame's time", unit="ns"),
         Column("label", pa.string(), "class (the image's folder)", allowed=SET_LABELS),
-        Column("label_source", pa.string(), "algorithm1 or hand; `labels import` skips an algorithm1 row whose "
-               "label is still Algorithm 1's", allowed=EXPORT_LABEL_SOURCES),
-        Column("annotator", pa.string(), "who gave the hand label; empty for Algorithm 1", nullable=True),
+        Column("label_source", pa.string(), "algorithm1 or hand; `labels import` skips a row still as exported (an "
+               "algorithm1 row still go, a hand row still its annotator's current label)",
+               allowed=EXPORT_LABEL_SOURCES),
+        Column("annotator", pa.string(), "who gave the hand label; `algorithm1` for Algorithm 1's (never taken as a "
+               "person: an edited algorithm1 row is imported with --annotator)"),
     ),
 )
 

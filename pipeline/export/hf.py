@@ -62,10 +62,12 @@ def card_features() -> list[dict[str, object]]:
 
 
 def _schema() -> pa.Schema:
+    """Table ``hf_export``'s schema as ``datasets`` writes it: every field nullable (``datasets`` takes a feature
+    from the ``huggingface`` metadata only where the field matches its own, nullable, one), plus that metadata."""
     schema = HF_EXPORT.arrow_schema()
     meta = dict(schema.metadata or {})
     meta[b"huggingface"] = json.dumps({"info": {"features": hf_features()}}).encode()
-    return schema.with_metadata(meta)
+    return pa.schema([f.with_nullable(True) for f in schema], metadata=meta)
 
 
 def _rows_table(sel: Selection, frames: list[ExportFrame]) -> pa.Table:

@@ -62,6 +62,6 @@ def _write_split(sel: Selection, lay: ExportLayout, split: str, writer: Any, adv
         write_bytes(lay.imagefolder_split(split) / rel, sel.image_bytes(f))
         row = {"file_name": rel, "frame_id": f.frame_id, "recording_id": f.recording_id,
                "recording": f.recording, "building": f.building, "split": f.split, "stamp_ns": f.stamp_ns,
-               "label": f.label, "label_source": f.label_source, "annotator": f.annotator or ""}
+               "label": f.label, "label_source": f.label_source, "annotator": f.annotator or f.label_source}
         writer.writerow([row[n] for n in IMAGEFOLDER_METADATA.names])
         advance()
