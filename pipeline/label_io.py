@@ -227,7 +227,7 @@ class _Resolved:
 
 #: A row whose ``label_source`` is this carries a label an export wrote from Algorithm 1 (a CVAT ``auto`` tag, an
 #: ``imagefolder`` metadata row): while it still says GO on an auto-positive frame, it is not a person's label, and
-#: once edited it is the edit of whoever ``--annotator`` names (its ``annotator`` column, if any, is not a person).
+#: and the annotator name ``algorithm1`` (an imagefolder row's) is never taken as a person: pass ``--annotator``.
 PRELABEL_SOURCE = "algorithm1"
 #: Row keys a reader (``pipeline.label_formats``) sets: ``_problem`` refuses the row for that reason (``_value``
 #: names it); ``_untagged`` is an image the file gives no label, worth a word only where Algorithm 1 had one.
@@ -250,13 +250,23 @@ class _Resolver:
         self.index: dict[str, _Recording] | None = None
         self.keys: dict[str, set[str]] = {}
         self._current: dict[tuple[str, str], str] | None = None
+        self._labelled: set[str] = set()
 
-    def current_label(self, annotator: str, frame_id: str) -> str | None:
-        """``annotator``'s current label of ``frame_id`` in the store (None without one)."""
+    def _labels(self) -> dict[tuple[str, str], str]:
         if self._current is None:
             store = LabelStore(self.layout.labels_db) if self.layout.labels_db.exists() else None
             self._current = {(e.annotator, e.frame_id): e.label for e in store.current()} if store else {}
-        return self._current.get((annotator, frame_id))
+            self._labelled = {f for _, f in self._current}
+        return self._current
+
+    def current_label(self, annotator: str, frame_id: str) -> str | None:
+        """``annotator``'s current label of ``frame_id`` in the store (None without one)."""
+        return self._labels().get((annotator, frame_id))
+
+    def hand_labelled(self, frame_id: str) -> bool:
+        """Whether anyone has a current label on ``frame_id`` (an export gives such a frame no pre-label)."""
+        self._labels()
+        return frame_id in self._labelled
 
     def resolve(self, row: Mapping[str, str], problems: _Problems) -> tuple[str, int] | None:
         """(frame_id, |dt| in ns) of a row, or None (the reason added to ``problems``)."""
@@ -298,7 +308,8 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
     A row with both a ``frame_id`` and ``recording`` + ``stamp_ns`` whose frame id is gone (a re-ingest with other
     sampling) goes to the nearest sampled frame in time. A row an export wrote and nobody changed is counted, not
     written: ``label_source`` ``algorithm1`` still saying GO on an auto-positive frame (Algorithm 1's pre-label), or
-    ``hand`` still saying its ``annotator``'s current label. An edited ``algorithm1`` row needs ``--annotator``.
+    ``hand`` still saying its ``annotator``'s current label. The annotator ``algorithm1`` is no person: such a row,
+    once edited, needs ``--annotator``.
     """
     problems = _Problems()
     res = _Resolver(layout)
@@ -310,7 +321,7 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
             continue
         if row.get(UNTAGGED_KEY):
             hit = res.resolve(row, _Problems())
-            if hit is not None and hit[0] in res.positive:
+            if hit is not None and hit[0] in res.positive and not res.hand_labelled(hit[0]):
                 problems.add("of auto-positive frames whose Algorithm 1 tag was removed and no label given (a "
                              "removed tag is not a NO GO: tag them go, no_go or unsure)", hit[0])
             continue
@@ -329,7 +340,7 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
         if source == "hand" and named and res.current_label(named, fid) == label:
             unchanged += 1  # a hand label an export wrote, given back as its annotator's current label
             continue
-        who = annotator if annotator is not None else "" if source == PRELABEL_SOURCE else named
+        who = annotator if annotator is not None else "" if named == PRELABEL_SOURCE else named  # not a person
         if not who:
             problems.add("without an annotator (pass --annotator or add an `annotator` column)", n + 1)
             continue
