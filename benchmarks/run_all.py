@@ -17,6 +17,7 @@ QUICK = [
     ["benchmarks.bench_ingest_memory", "--small-mb", "100", "--large-mb", "400"],
     ["benchmarks.bench_simulator"],
     ["benchmarks.bench_labels"],
+    ["benchmarks.bench_export"],
     ["benchmarks.bench_training"],
     ["benchmarks.bench_app_latency", "--frames", "100000", "--presses", "20"],
 ]
@@ -26,6 +27,7 @@ FULL = [
     ["benchmarks.bench_simulator"],
     ["benchmarks.trivial_baseline"],
     ["benchmarks.bench_labels"],
+    ["benchmarks.bench_export"],
     ["benchmarks.bench_training"],
     ["benchmarks.bench_app_latency"],
     ["benchmarks.bench_ablation"],
