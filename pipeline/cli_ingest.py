@@ -106,7 +106,18 @@ def register(app: typer.Typer) -> None:
         ] = 0.5,
         building: Annotated[str | None, typer.Option(
             "--building", help="Building name (default: each source's parent folder name).")] = None,
-        workers: Annotated[int, typer.Option("--workers", help="Decode threads.")] = 2,
+        workers: Annotated[int, typer.Option(
+            "--workers", help="Decode threads per source (0: 2 for one source at a time, else the cores divided "
+                              "among the --jobs).")] = 0,
+        jobs: Annotated[int, typer.Option(
+            "--jobs", help="Sources ingested at once, each in its own process (0: as many as cores are free; "
+                           "1: one after another in this process).")] = 0,
+        executor: Annotated[str, typer.Option(
+            "--executor", help="local: this machine (--jobs processes); dask: tasks on a dask cluster (needs "
+                               "gonogo-data[cluster]; a local one of --jobs workers unless --scheduler).")] = "local",
+        scheduler: Annotated[str | None, typer.Option(
+            "--scheduler", help="--executor dask: the address of a running dask scheduler, e.g. tcp://host:8786 "
+                                "(logs and dataset on a file system every worker shares, absolute paths).")] = None,
         preview: Annotated[bool, typer.Option(
             "--preview/--no-preview", help="Write a contact sheet + speed trace per recording into DIR/figures.")
         ] = True,
@@ -122,6 +133,10 @@ def register(app: typer.Typer) -> None:
             gonogo-data ingest logs/ --dataset ds --camera theta-s-1280
 
             gonogo-data ingest walk.mp4 --odometry walk_odom.bag --time-offset 2.5 --dataset ds --camera plain
+
+            gonogo-data ingest logs/ --dataset ds --jobs 4
+
+            gonogo-data ingest /shared/logs --dataset /shared/ds --executor dask --scheduler tcp://head:8786
         """
         from pipeline.ingest.engine import IngestParams, ingest_paths
 
@@ -133,7 +148,8 @@ def register(app: typer.Typer) -> None:
         )
         results = ingest_paths(
             sources, dataset, params, odometry=odometry, odometry_columns=odometry_columns,
-            time_offset_s=time_offset, on_error=error_line, on_warning=_warning_line,
+            time_offset_s=time_offset, on_error=error_line, on_warning=_warning_line, jobs=jobs,
+            executor=executor, scheduler=scheduler,
         )
         for res in results:
             if res.ok:

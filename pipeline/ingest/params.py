@@ -11,7 +11,9 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
+
+from rich.progress import TaskID
 
 from pipeline.errors import IngestError
 from pipeline.ingest.crop import PROFILES
@@ -19,6 +21,16 @@ from pipeline.ingest.sampling import SAMPLING_VERSION
 from pipeline.ingest.topics import SPEED_SOURCES
 
 Report = Callable[[str], None]
+
+
+class ProgressBoard(Protocol):
+    """Where one source's ingest reports its progress: a ``rich`` Progress, or a relay to the driver's display
+    (:class:`pipeline.ingest.jobs.EventBoard`) when the source is ingested in another process or on a cluster."""
+
+    def add_task(self, description: str, *, total: float | None = ..., **fields: Any) -> TaskID: ...
+
+    def update(self, task_id: TaskID, *, total: float | None = ..., completed: float | None = ...,
+               **fields: Any) -> None: ...
 
 #: Version of the ingest's output for equal inputs and parameters: recorded in every recording's ``params``, so a
 #: code change that alters what an ingest writes makes existing recordings out of date. Bump it (the thousands)
@@ -48,7 +60,7 @@ class IngestParams:
     future: int = 3
     max_odom_gap_s: float = 0.5
     building: str | None = None
-    workers: int = 2
+    workers: int = 2  # decode threads per source; 0: auto (see pipeline.ingest.jobs.plan_jobs)
     preview: bool = True
     dry_run: bool = False
     speed_source: str = "odometry"  # or cmd_vel: allowed where a log has no odometry (keyed by motion_topic)
@@ -65,7 +77,7 @@ class IngestParams:
             (self.v_th > 0, "--v-th", f"{self.v_th:g} is not positive", "use a positive speed, e.g. 0.3 m/s"),
             (self.past >= 0 and self.future >= 0, "--past/--future", "must be >= 0", "use e.g. --past 5 --future 3"),
             (self.max_odom_gap_s > 0, "--max-odom-gap", f"{self.max_odom_gap_s:g} is not positive", "use e.g. 0.5"),
-            (1 <= self.workers <= 64, "--workers", f"{self.workers} is out of range", "use 1 to 64"),
+            (0 <= self.workers <= 64, "--workers", f"{self.workers} is out of range", "use 1 to 64, or 0 for auto"),
             (self.speed_source in SPEED_SOURCES, "--speed-source", f"{self.speed_source!r} is not odometry or cmd_vel",
              "pass --speed-source odometry or --speed-source cmd_vel"),
             (self.rotate in (None, 0, 90, 180, 270), "--rotate", f"{self.rotate} is not 0, 90, 180 or 270",

@@ -4,7 +4,10 @@
 then takes one of four ways: *up to date* (nothing is written), a *plan* (``--dry-run``: the first camera messages
 only), a *relabel* (only labelling parameters changed: speed, pose and Algorithm 1 on the frames the recording
 has, no decoding), or a full *ingest*: the camera stream writes the images, hand labels are re-attached, the
-frames part is written, and the row in ``recordings.parquet`` last (see :mod:`pipeline.ingest.store`).
+frames part is written, and the row for ``recordings.parquet`` is handed back as a
+:class:`~pipeline.ingest.store.RowCommit`, which the ingest's driver commits last (see
+:mod:`pipeline.ingest.store`): the same steps whether the recording is ingested in the driver's process, in a
+worker process (``--jobs``) or on a cluster (``--executor dask``).
 """
 
 from __future__ import annotations
@@ -15,19 +18,26 @@ import json
 import time
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pyarrow as pa
-from rich.progress import Progress
 
 from pipeline import __version__
 from pipeline.errors import SourceError
 from pipeline.ingest.crop import CropSpec
 from pipeline.ingest.frames import frames_table, id_stamp
-from pipeline.ingest.params import ALGORITHM_VERSION, IngestParams, Report, SourceResult, default_building, json_default
+from pipeline.ingest.params import (
+    ALGORITHM_VERSION,
+    IngestParams,
+    ProgressBoard,
+    Report,
+    SourceResult,
+    default_building,
+    json_default,
+)
 from pipeline.ingest.speed import build_track
-from pipeline.ingest.store import RecordingStore
+from pipeline.ingest.store import RecordingStore, RowCommit
 from pipeline.ingest.stream import (
     Sample,
     camera_clock,
@@ -50,10 +60,17 @@ from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES
 
 
-class RecordingIngest:
-    """One source's ingest (internal; see :func:`pipeline.ingest.engine.ingest_source`)."""
+class Ingested(NamedTuple):
+    """What one source's ingest gives: its result, and the row its driver commits (None: nothing to commit)."""
 
-    def __init__(self, spec: Any, layout: DatasetLayout, params: IngestParams, progress: Progress,
+    result: SourceResult
+    commit: RowCommit | None
+
+
+class RecordingIngest:
+    """One source's ingest, all but the commit (internal; see :func:`pipeline.ingest.engine.ingest_source`)."""
+
+    def __init__(self, spec: Any, layout: DatasetLayout, params: IngestParams, progress: ProgressBoard,
                  warn: Report) -> None:
         self.spec = spec
         self.path = Path(spec.path)
@@ -69,7 +86,7 @@ class RecordingIngest:
         self.warnings.append(text)
         self.warn_cb(text)
 
-    def run(self) -> SourceResult:
+    def run(self) -> Ingested:
         started = time.monotonic()
         p = self.params
         identity = recording_identity(self.spec)
@@ -86,7 +103,7 @@ class RecordingIngest:
             self.store.check_one_building(rid, building)
             current = self.store.up_to_date(rid, params_json, dry_run=p.dry_run)
             if current is not None:
-                return current
+                return Ingested(*current)
             video = reader.format == "video"
             motion = reader.read_motion(choice.motion.topic)
             if len(motion) < 2:
@@ -95,7 +112,7 @@ class RecordingIngest:
             self.store.note_upgrade(rid)
             relabel_row = self.store.relabel_candidate(rid, key, video)
             if p.dry_run:
-                return self._plan(reader, choice, rid, building, motion, relabel_row is not None, video)
+                return Ingested(self._plan(reader, choice, rid, building, motion, relabel_row is not None, video), None)
             if relabel_row is not None:
                 return self._relabel(rid, relabel_row, motion, choice, building, params_json, started)
             cam = stream_camera(reader, choice, rid, video, path=self.path, layout=self.layout, params=p,
@@ -142,10 +159,10 @@ class RecordingIngest:
             "ingested_at": datetime.now(UTC).isoformat(timespec="seconds"), "tool_version": __version__,
             "params": params_json,
         }
-        self.store.commit(rid, row, {s.relpath for s in good})
         self._preview(rid, table)
-        return SourceResult(self.path, "ingested", rid, building, len(good), positives, base.kind, source,
-                            crop.profile, time.monotonic() - started, warnings=tuple(self.warnings))
+        return Ingested(SourceResult(self.path, "ingested", rid, building, len(good), positives, base.kind, source,
+                                     crop.profile, time.monotonic() - started, warnings=tuple(self.warnings)),
+                        self.store.commit(rid, row, {s.relpath for s in good}))
 
     def _plan(self, reader: Any, choice: TopicChoice, rid: str, building: str, motion: MotionSeries,
               relabel: bool, video: bool) -> SourceResult:
@@ -176,7 +193,7 @@ class RecordingIngest:
                             camera_topic=choice.camera.topic, motion_topic=choice.motion.topic)
 
     def _relabel(self, rid: str, row: dict[str, Any], motion: MotionSeries, choice: TopicChoice, building: str,
-                 params_json: str, started: float) -> SourceResult:
+                 params_json: str, started: float) -> Ingested:
         """Recompute speed, pose and Algorithm 1 on the recording's existing frames (no decoding)."""
         p = self.params
         part = read_parquet(FRAMES, self.layout.frames_part(rid))
@@ -195,10 +212,11 @@ class RecordingIngest:
                "motion_topic": choice.motion.topic, "motion_type": choice.motion.msgtype,
                "motion_messages": len(motion), "auto_positive": positives, "params": params_json,
                "ingested_at": datetime.now(UTC).isoformat(timespec="seconds"), "tool_version": __version__}
-        self.store.commit(rid, row, {s.relpath for s in good})
         self._preview(rid, table)
-        return SourceResult(self.path, "relabelled", rid, building, len(good), positives, base.kind, source,
-                            str(row["camera_profile"]), time.monotonic() - started, warnings=tuple(self.warnings))
+        return Ingested(SourceResult(self.path, "relabelled", rid, building, len(good), positives, base.kind, source,
+                                     str(row["camera_profile"]), time.monotonic() - started,
+                                     warnings=tuple(self.warnings)),
+                        self.store.commit(rid, row, {s.relpath for s in good}))
 
     def _preview(self, rid: str, table: pa.Table) -> None:
         """The recording's contact sheet and speed trace, unless ``--no-preview``."""

@@ -1,10 +1,13 @@
 """A recording's state in the dataset: its row in ``recordings.parquet``, its part and images, its hand labels.
 
 :class:`RecordingStore` answers what an ingest of one source finds in the dataset (up to date, only relabelling,
-the same log under another building, an older ingest algorithm) and makes the changes it commits to: hand labels
-of vanishing frames re-attached (before the new part is written), then the row in ``recordings.parquet`` (under
-the dataset's lock file), then the files the new part no longer references removed. A recording is the file at one
-path: rows of an older recording id at that path are *replaced*, their files removed only once the new part is in.
+the same log under another building, an older ingest algorithm) and makes the changes of the source's own files:
+hand labels of vanishing frames re-attached (before the new part is written). The row in ``recordings.parquet``
+is not written there: the ingest hands a :class:`RowCommit` to its driver, and the driver alone commits it
+(:func:`commit_rows`, under the dataset's lock file), then removes the files the new part no longer references.
+So a worker, in another process or on another host, writes its recording's images and part and never the shared
+table. A recording is the file at one path: rows of an older recording id at that path are *replaced*, their
+files removed only once the new part is in.
 """
 
 from __future__ import annotations
@@ -13,6 +16,8 @@ import contextlib
 import json
 import os
 import shutil
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +34,23 @@ from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES, RECORDINGS
 
 
+@dataclass(frozen=True)
+class RowCommit:
+    """What one source's ingest leaves for its driver to commit to ``recordings.parquet``.
+
+    ``row`` is the recording's whole new row, which replaces the rows of its id and of older ids at its path;
+    ``keep`` names the images its part references (the others in its folder are removed after the commit). A
+    *move* (``move=True``) only gives an up-to-date recording found at a new path that path (``row`` holds
+    ``path`` and ``name``).
+    """
+
+    path: Path
+    recording_id: str
+    row: Mapping[str, Any]
+    keep: frozenset[str] = frozenset()
+    move: bool = False
+
+
 class RecordingStore:
     """The dataset's view of the recording of one source (``spec``); ``warn`` takes messages without the path."""
 
@@ -41,7 +63,7 @@ class RecordingStore:
 
     def _recordings(self) -> list[dict[str, Any]]:
         """``recordings.parquet`` as this ingest found it: read once for all its checks (it grows with the
-        dataset); :meth:`commit` re-reads it under the lock, since other writers may have added rows."""
+        dataset); :func:`commit_rows` re-reads it under the lock, since other writers may have added rows."""
         if self._rows is None:
             self._rows = read_recordings(self.layout).to_pylist()
         return self._rows
@@ -50,29 +72,27 @@ class RecordingStore:
         """The recording's row in ``recordings.parquet``, if it has one."""
         return next((dict(r) for r in self._recordings() if r["recording_id"] == rid), None)
 
-    def up_to_date(self, rid: str, params_json: str, *, dry_run: bool) -> SourceResult | None:
+    def up_to_date(self, rid: str, params_json: str, *,
+                   dry_run: bool) -> tuple[SourceResult, RowCommit | None] | None:
         """The result of an ingest with nothing to do (same parameters, part and images present), else None.
 
-        A recording found at a new path (moved) gets that path in its row, except on a dry run.
+        A recording found at a new path (moved) comes with a move commit giving its row that path, except on a
+        dry run.
         """
         row = self.row(rid)
         if row is None or row.get("params") != params_json or not self.layout.frames_part(rid).exists():
             return None
         if _png_count(self.layout, rid) != row["frames"]:
             return None
+        move: RowCommit | None = None
         if row["path"] != str(self.spec.path) and _same_path(row["path"], self.path.resolve()):
             pass  # the same file named from another folder
         elif row["path"] != str(self.spec.path) and Path(row["path"]).exists():
             self.warn(f"same content as {row['path']} (recording {rid}), which stays the recording's path")
         elif row["path"] != str(self.spec.path) and not dry_run:  # moved: note the new path
-            with dataset_lock(self.layout):
-                rec = read_recordings(self.layout).to_pylist()
-                for r in rec:
-                    if r["recording_id"] == rid:
-                        r["path"], r["name"] = str(self.spec.path), self.path.name
-                write_recordings(self.layout, RECORDINGS.from_rows(rec, self.layout.recordings))
-        return SourceResult(self.path, "up to date", rid, row["building"], row["frames"], row["auto_positive"],
-                            row["time_base"], _speed_source_of(self.layout, rid), row["camera_profile"])
+            move = RowCommit(self.path, rid, {"path": str(self.spec.path), "name": self.path.name}, move=True)
+        return (SourceResult(self.path, "up to date", rid, row["building"], row["frames"], row["auto_positive"],
+                             row["time_base"], _speed_source_of(self.layout, rid), row["camera_profile"]), move)
 
     def relabel_candidate(self, rid: str, key: dict[str, Any], video: bool) -> dict[str, Any] | None:
         """The recording's row if only labelling parameters changed (so its images can be kept), else None."""
@@ -164,30 +184,48 @@ class RecordingStore:
             self.warn(f"--force: {len(plan.unplaced)} hand label(s) are detached and stay in labels.sqlite: "
                       f"{plan.describe_unplaced()}")
 
-    def commit(self, rid: str, row: dict[str, Any], keep: set[str]) -> None:
-        """Record the new row (under the lock), then remove what the new part no longer references."""
-        me = self.path.resolve()
-        self._rows = None
-        with dataset_lock(self.layout):
-            rows = read_recordings(self.layout).to_pylist()
+    def commit(self, rid: str, row: dict[str, Any], keep: set[str]) -> RowCommit:
+        """The commit of the new row, for the driver (:func:`commit_rows`); the part must be in place."""
+        return RowCommit(self.path, rid, row, frozenset(Path(k).name for k in keep))
+
+
+def commit_rows(layout: DatasetLayout, commits: Sequence[RowCommit]) -> list[str]:
+    """Record the rows of ``commits`` in ``recordings.parquet`` (one read-modify-write under the dataset's lock),
+    then remove what the new parts no longer reference. Returns the warnings, each naming its source.
+
+    The driver of an ingest calls it, and only the driver: the workers of a parallel or cluster ingest write
+    their images and parts, never this table (a file lock is not reliable across hosts).
+    """
+    notes: list[str] = []
+    with dataset_lock(layout):
+        rows = read_recordings(layout).to_pylist()
+        for c in commits:
+            if c.move:
+                for r in rows:
+                    if r["recording_id"] == c.recording_id:
+                        r.update(c.row)
+                continue
+            me = c.path.resolve()
             replaced = [r["recording_id"] for r in rows
-                        if r["recording_id"] != rid and _same_path(r["path"], me)]
+                        if r["recording_id"] != c.recording_id and _same_path(r["path"], me)]
             for old in replaced:  # the new part is in place: the old recording's files can go
                 with contextlib.suppress(FileNotFoundError):
-                    self.layout.frames_part(old).unlink()
-                shutil.rmtree(self.layout.images_dir(old), ignore_errors=True)
-            rows = [r for r in rows if r["recording_id"] != rid and r["recording_id"] not in replaced]
-            rows.append(row)
-            write_recordings(self.layout, RECORDINGS.from_rows(rows, self.layout.recordings))
-        if replaced:
-            self.warn(f"replaced recording {', '.join(replaced)} (the file at this path changed)")
-        img_dir = self.layout.images_dir(rid)
-        keep_names = {Path(k).name for k in keep}
-        if img_dir.exists():
-            for e in os.scandir(img_dir):
-                if e.name.endswith(".png") and e.name not in keep_names:
-                    with contextlib.suppress(FileNotFoundError):
-                        os.unlink(e.path)
+                    layout.frames_part(old).unlink()
+                shutil.rmtree(layout.images_dir(old), ignore_errors=True)
+            rows = [r for r in rows if r["recording_id"] != c.recording_id and r["recording_id"] not in replaced]
+            rows.append(dict(c.row))
+            if replaced:
+                notes.append(f"{c.path}: replaced recording {', '.join(replaced)} (the file at this path changed)")
+        write_recordings(layout, RECORDINGS.from_rows(rows, layout.recordings))
+    for c in commits:
+        img_dir = layout.images_dir(c.recording_id)
+        if c.move or not img_dir.exists():
+            continue
+        for e in os.scandir(img_dir):
+            if e.name.endswith(".png") and e.name not in c.keep:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(e.path)
+    return notes
 
 
 def _png_count(layout: DatasetLayout, rid: str) -> int:

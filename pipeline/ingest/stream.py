@@ -20,12 +20,11 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from rich.progress import Progress
 
 from pipeline.errors import IngestError, SourceError
 from pipeline.images import encode_png
 from pipeline.ingest.crop import CropSpec, resolve_crop
-from pipeline.ingest.params import IngestParams, Report
+from pipeline.ingest.params import IngestParams, ProgressBoard, Report
 from pipeline.ingest.sampling import NATIVE_BELOW, REORDER_FRAMES, RateSampler, Sampled, SamplingReport, estimate_period
 from pipeline.ingest.timebase import PREFIX_FRAMES, CameraClock, decide_time_base
 from pipeline.ingest.topics import TopicChoice
@@ -118,7 +117,7 @@ def camera_clock(prefix: Sequence[RawFrame], video: bool) -> CameraClock:
 
 
 def stream_camera(reader: Any, choice: TopicChoice, rid: str, video: bool, *, path: Path, layout: DatasetLayout,
-                  params: IngestParams, progress: Progress, warn: Report) -> CameraStream:
+                  params: IngestParams, progress: ProgressBoard, warn: Report) -> CameraStream:
     """Sample the camera topic of ``reader`` and write one PNG per sampled frame (see the module docstring).
 
     Raises:

@@ -32,8 +32,10 @@ __all__ = ["cpu_load"]  # the fixture, imported for pytest
 
 
 def _ingest_cmd(sources: list[Path], dataset: Path, *extra: str) -> list[str]:
+    """The ingest CLI in a child, one source after another in that one process (``--jobs 1``: the kill-at-rename
+    hook below patches that process; ``test_parallel_kill`` kills worker processes and drivers of ``--jobs 2``)."""
     return [sys.executable, "-c", "from pipeline.cli import app; app()", "ingest", *map(str, sources),
-            "--dataset", str(dataset), *extra]
+            "--dataset", str(dataset), "--jobs", "1", *extra]
 
 
 def _check_consistent(dataset: Path) -> int:
