@@ -68,7 +68,8 @@ class DaskExecutor:
                                   "the address") from err
         else:
             self._cluster = LocalCluster(  # type: ignore[no-untyped-call]
-                n_workers=self.jobs, threads_per_worker=1, processes=True, dashboard_address=":0",  # any free port: its HTTP server always starts
+                # dashboard ":0": any free port (its HTTP server starts even without the dashboard's packages)
+                n_workers=self.jobs, threads_per_worker=1, processes=True, dashboard_address=":0",
                 silence_logs=logging.ERROR)
             self._client = Client(self._cluster)  # type: ignore[no-untyped-call]
         self._client.subscribe_topic(self.topic, lambda event: self._events.put(event[1]))

@@ -47,8 +47,9 @@ def cluster() -> Iterator[str]:
     """A real dask cluster of two worker processes, started by the test; its scheduler's address."""
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=logging.ERROR) as lc:
+    with LocalCluster(  # type: ignore[no-untyped-call]
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+            silence_logs=logging.ERROR) as lc:
         yield lc.scheduler_address
 
 
