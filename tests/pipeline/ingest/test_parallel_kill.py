@@ -59,7 +59,7 @@ def _env(**extra: str) -> dict[str, str]:
 def logs(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Path], Path]:
     """Three logs in two buildings, and their dataset ingested one after another (the reference)."""
     root = tmp_path_factory.mktemp("jobs_kill")
-    sources = [write_log(root / "logs" / ("alpha", "beta")[i % 2] / f"k{i}.bag", "rosbag1", n_frames=150,
+    sources = [write_log(root / "logs" / ("alpha", "beta")[i % 2] / f"k{i}.bag", "rosbag1", n_frames=100,
                          width=320, height=240, seed=i, t0_ns=1_700_000_000_000_000_000 + i * 10**12).path
                for i in range(3)]
     done = subprocess.run(_cmd(sources, root / "ref", "--jobs", "1"), cwd=REPO, env=_env(), capture_output=True,
