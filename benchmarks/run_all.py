@@ -14,6 +14,7 @@ import time
 
 QUICK = [
     ["benchmarks.bench_ingest", "--seconds", "60"],
+    ["benchmarks.bench_ingest_jobs", "--seconds", "20"],
     ["benchmarks.bench_ingest_memory", "--small-mb", "100", "--large-mb", "400"],
     ["benchmarks.bench_simulator"],
     ["benchmarks.bench_labels"],
@@ -22,6 +23,7 @@ QUICK = [
 ]
 FULL = [
     ["benchmarks.bench_ingest"],
+    ["benchmarks.bench_ingest_jobs"],
     ["benchmarks.bench_ingest_memory"],
     ["benchmarks.bench_simulator"],
     ["benchmarks.trivial_baseline"],

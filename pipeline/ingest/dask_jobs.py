@@ -70,7 +70,7 @@ class DaskExecutor:
             self._cluster = LocalCluster(  # type: ignore[no-untyped-call]
                 # dashboard ":0": any free port (its HTTP server starts even without the dashboard's packages)
                 n_workers=self.jobs, threads_per_worker=1, processes=True, dashboard_address=":0",
-                silence_logs=logging.ERROR)
+                silence_logs=logging.CRITICAL)  # its workers' own complaints: each failure is reported per source
             self._client = Client(self._cluster)  # type: ignore[no-untyped-call]
         self._client.subscribe_topic(self.topic, lambda event: self._events.put(event[1]))
         return self
