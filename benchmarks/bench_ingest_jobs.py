@@ -5,11 +5,12 @@ The logs are ROS1 bags of THETA S-like 1280x720 JPEG frames at 15 fps with odome
 (:func:`benchmarks.bench_ingest.write_jpeg_log`). Each mode ingests all 8 into a fresh dataset (previews off);
 imports and the workers' start-up are warmed on a small log first, so the figures are the steady state (a
 ``--jobs`` call pays about a second more to start its workers' forkserver, a dask call a few seconds to start its
-cluster). The three datasets are checked to be the same. Prints messages/s and input MB/s per mode and the
-ratio against one after another, then the commit's time per source at 8 and at 2,000 recordings (the driver
+cluster). The modes run in turn, ``--repeat`` times, and the best run of each counts (a neighbour's busy moment
+then hits no mode alone). The three datasets are checked to be the same. Prints messages/s and input MB/s per
+mode and the ratio against one after another, then the commit's time per source at 8 and at 2,000 recordings (the driver
 rewrites ``recordings.parquet`` once per finished source).
 
-    python -m benchmarks.bench_ingest_jobs [--logs 8] [--seconds 30] [--jobs 2] [--no-dask] [--keep DIR]
+    python -m benchmarks.bench_ingest_jobs [--logs 8] [--seconds 30] [--jobs 2] [--repeat 2] [--no-dask]
 """
 
 from __future__ import annotations
@@ -51,6 +52,16 @@ def commit_ms(ds: Path, n_rows: int, repeat: int = 5) -> float:
     return (time.perf_counter() - start) / repeat * 1000
 
 
+def cluster_s(jobs: int) -> float:
+    """Seconds to start and stop the dask LocalCluster an ``--executor dask`` call starts (no task)."""
+    from pipeline.ingest.dask_jobs import DaskExecutor
+
+    start = time.perf_counter()
+    with DaskExecutor(jobs):
+        pass
+    return time.perf_counter() - start
+
+
 def same_dataset(a: Path, b: Path) -> bool:
     fa, fb = read_frames(DatasetLayout(a)), read_frames(DatasetLayout(b))
     key = ["recording_id", "frame_id"]
@@ -67,6 +78,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0, help="length of each log (s)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--no-dask", action="store_true", help="leave out the dask LocalCluster run")
+    ap.add_argument("--repeat", type=int, default=2, help="runs per mode, in turn (the best counts)")
     ap.add_argument("--keep", type=Path, default=None, help="work folder to keep (default: a temp folder)")
     args = ap.parse_args()
     work = args.keep or Path(tempfile.mkdtemp(prefix="gonogo-bench-jobs-"))
@@ -86,16 +98,23 @@ def main() -> None:
         if not args.no_dask:
             modes.append((f"--executor dask ({args.jobs} workers)", args.jobs, "dask"))
         print(f"{args.logs} logs, {n_msgs} JPEG messages at 1280x720, {size / 1e6:.0f} MB, on {cores()} cores")
-        timings = []
-        for k, (name, jobs, executor) in enumerate(modes):
+        for k, (_name, jobs, executor) in enumerate(modes):
             if executor == "local":  # warm the imports and the workers' forkserver
                 run_mode(work / "warm", work / f"warm_ds{k}", jobs, executor)
-            took = run_mode(work / "logs", work / f"ds{k}", jobs, executor)
-            timings.append(took)
+        best = [float("inf")] * len(modes)
+        for _rep in range(args.repeat):  # the modes in turn, so that a busy moment of the machine hits them alike
+            for k, (_name, jobs, executor) in enumerate(modes):
+                shutil.rmtree(work / f"ds{k}", ignore_errors=True)
+                best[k] = min(best[k], run_mode(work / "logs", work / f"ds{k}", jobs, executor))
+        print(f"best of {args.repeat} runs per mode:")
+        timings = best
+        for (name, _jobs, _executor), took in zip(modes, timings, strict=True):
             print(f"  {name:<30} {took:6.2f} s  {n_msgs / took:7.1f} messages/s  {size / 1e6 / took:6.1f} MB/s"
                   f"  {timings[0] / took:5.2f}x")
         for k in range(1, len(modes)):
             assert same_dataset(work / "ds0", work / f"ds{k}"), f"{modes[k][0]} gave another dataset"
+        if not args.no_dask:
+            print(f"  (the dask run includes its LocalCluster's start and stop: {cluster_s(args.jobs):.2f} s alone)")
         print("  the datasets are the same (frames tables and every image)")
         print(f"\nratio --jobs {args.jobs} vs one after another: {timings[0] / timings[1]:.2f}x")
         small, large = commit_ms(work / "ds0", args.logs), commit_ms(work / "ds0", 2000)
