@@ -1,7 +1,7 @@
 """``--jobs N``: N sources at once on this machine, in N worker processes.
 
-The workers are forked from a ``forkserver`` that has the ingest imported once (so a worker starts in
-milliseconds, without the driver's threads) and live for the whole call: each takes one source at a time from the
+The workers are forked from a ``forkserver`` that has the ingest imported once (it starts in about a second;
+each worker then in milliseconds, without the driver's threads) and live for the whole call: each takes one source at a time from the
 driver through a pipe of its own, runs :func:`pipeline.ingest.jobs.run_task` on it and sends back its progress
 events and then its outcome (the readers' one-time set-up is paid once per worker, not per source).
 
