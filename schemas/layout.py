@@ -252,3 +252,28 @@ class MapLayout:
     @property
     def evaluation_json(self) -> Path:
         return self.root / "evaluation.json"
+
+
+def export_manifest_path(model_file: Path) -> Path:
+    """The JSON manifest beside an exported model file (``fc-RDF.onnx`` -> ``fc-RDF.onnx.json``)."""
+    return model_file.with_name(model_file.name + ".json")
+
+
+@dataclass(frozen=True)
+class LiveLayout(MapLayout):
+    """The output folder of `gonogo-map live`: a costmap folder (``MapLayout``) plus the live run's own files."""
+
+    @property
+    def live_parquet(self) -> Path:
+        """Per classified frame: pose, speed, p_go and the latency of each step (table ``live_frames``)."""
+        return self.root / "live.parquet"
+
+    @property
+    def live_mcap(self) -> Path:
+        """Probability of GO over time, the costmap (foxglove.Grid), the crops and the poses, for Foxglove."""
+        return self.root / "live.mcap"
+
+    @property
+    def live_json(self) -> Path:
+        """What the live run read, dropped, calibrated and measured (written last)."""
+        return self.root / "live.json"

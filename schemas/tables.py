@@ -284,9 +284,38 @@ MAP_PREDICTIONS = TableSchema(
     ),
 )
 
+LIVE_FRAMES = TableSchema(
+    name="live_frames",
+    version=1,
+    path="MAP_DIR/live.parquet",
+    description="Every frame `gonogo-map live` classified, in the order it did, with the latency of each step.",
+    columns=(
+        Column("frame_id", pa.string(), "`<source name>:<stamp_ns>:<lens>`"),
+        Column("sample_index", pa.int32(), "position in the sampled sequence (the model's sample rate)"),
+        Column("stamp_ns", pa.int64(), "the sampled frame's time on the source's time base", unit="ns"),
+        Column("log_time_ns", pa.int64(), "the frame's log (receive) time", unit="ns"),
+        Column("x_m", pa.float64(), "odometry x at the frame time; NaN when unknown", unit="m"),
+        Column("y_m", pa.float64(), "odometry y at the frame time; NaN when unknown", unit="m"),
+        Column("yaw_rad", pa.float64(), "heading of the view (robot yaw + lens offset); NaN when unknown",
+               unit="rad"),
+        Column("speed_mps", pa.float64(), "signed forward speed at the frame time; NaN when unknown", unit="m/s"),
+        Column("p_go", pa.float64(), "predicted probability of GO"),
+        Column("go", pa.bool_(), "p_go >= the decision threshold"),
+        Column("auto_positive", pa.bool_(), "Algorithm 1 over the sampled sequence (the model's v_th, past, "
+               "future)"),
+        Column("calibrated", pa.bool_(), "scored with the building's own calibration (a calibrated variant, once "
+               "enough auto-positives were seen)"),
+        Column("read_ms", pa.float64(), "parsing the camera message and decoding its image", unit="ms"),
+        Column("crop_ms", pa.float64(), "crop, mask, resize to the model's input", unit="ms"),
+        Column("classify_ms", pa.float64(), "the model at batch 1", unit="ms"),
+        Column("map_ms", pa.float64(), "pose at the frame time and the costmap update", unit="ms"),
+        Column("latency_ms", pa.float64(), "read + crop + classify + map", unit="ms"),
+    ),
+)
+
 ALL_TABLES: tuple[TableSchema, ...] = (
     FRAMES, RECORDINGS, POSITIVES, CANDIDATES, LABELED, GAN_POOL, LABEL_EXPORT, TRUTH, TABLE4, TABLE4_SWEEP, PLAN_PATH,
-    MAP_PREDICTIONS,
+    MAP_PREDICTIONS, LIVE_FRAMES,
 )
 
 LABEL_EVENTS = TableSchema(

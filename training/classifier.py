@@ -47,6 +47,11 @@ class GoNoGoClassifier:
         """Bytes of the parameters and buffers of the networks this variant runs."""
         return module_bytes(*self.modules)
 
+    def model_forward(self, x: Tensor) -> Tensor:
+        """The variant's forward function alone: model input (float N x 3 x S x S in [-1, 1], on the runtime's
+        device) -> N probabilities of GO, no autocast or no-grad around it (for ``torch.export``)."""
+        return self._forward(x)
+
     def prob_from_tensor(self, images_u8: Tensor) -> Tensor:
         """GO probabilities (float32, on the CPU) of uint8 N x 3 x S x S images."""
         with torch.inference_mode():
