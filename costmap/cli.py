@@ -226,3 +226,12 @@ def evaluate_cmd(
         if result.true_pose_path is not None:
             _print_path(result.true_pose_path)
     typer.echo(f"wrote {MapLayout(map_dir).evaluation_json}")
+
+
+def _register_live() -> None:
+    from costmap.cli_live import register
+
+    register(app)
+
+
+_register_live()
