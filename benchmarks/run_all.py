@@ -19,6 +19,8 @@ QUICK = [
     ["benchmarks.bench_labels"],
     ["benchmarks.bench_training"],
     ["benchmarks.bench_app_latency", "--frames", "100000", "--presses", "20"],
+    ["benchmarks.bench_export", "--seconds", "2"],
+    ["benchmarks.bench_live", "--minutes", "0.5"],
 ]
 FULL = [
     ["benchmarks.bench_ingest"],
@@ -29,6 +31,8 @@ FULL = [
     ["benchmarks.bench_training"],
     ["benchmarks.bench_app_latency"],
     ["benchmarks.bench_ablation"],
+    ["benchmarks.bench_export"],
+    ["benchmarks.bench_live", "--minutes", "2"],
 ]
 
 

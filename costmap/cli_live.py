@@ -50,19 +50,14 @@ def register(app: typer.Typer) -> None:
         Example: gonogo-map live sim/hall/rec_000.bag --model fc-RDF.onnx --out live/rec0
                  gonogo-map live /data/recording.mcap --model runs/demo --out live/now --follow
         """
-        from costmap.build import CostmapParams
         from costmap.live.folder import LiveRequest, live_to_folder
         from costmap.live.messages import LivePrediction
         from costmap.live.runner import LiveOptions, describe_summary
 
-        params = None
-        if threshold is not None or resolution != 0.05:
-            params = CostmapParams(resolution=resolution, **({} if threshold is None else
-                                                             {"decision_threshold": threshold}))
         req = LiveRequest(source=source, model=model, out=out, variant=variant, dataset=dataset, follow=follow,
                           idle_s=idle_timeout, camera_topic=camera_topic, odom_topic=odom_topic,
                           calibration_frames=calibration_frames, threads=threads, foxglove=foxglove, force=force,
-                          options=LiveOptions(params=params, map_every_s=map_every))
+                          options=LiveOptions(threshold=threshold, resolution=resolution, map_every_s=map_every))
         with make_progress() as progress:
             task = progress.add_task(f"live {source.name}", total=None, info="")
 

@@ -40,7 +40,8 @@ def _first_image_path(layout: DatasetLayout, recording_id: str) -> str | None:
     return str(table.column("image_path")[0].as_py()) if table.num_rows else None
 
 
-def crop_contract(profile: str, lens: str, out_size: int, params: dict[str, Any], image_key: str | None) -> CropContract:
+def crop_contract(profile: str, lens: str, out_size: int, params: dict[str, Any],
+                  image_key: str | None) -> CropContract:
     """The crop of one recording as a :class:`CropContract` (geometry resolved for the THETA S profiles)."""
     center = params.get("lens_center")
     lens_center = (float(center[0]), float(center[1])) if center else None

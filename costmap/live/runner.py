@@ -57,7 +57,9 @@ KEEP_NS = 20_000_000_000  # odometry kept in memory behind the newest message
 class LiveOptions:
     """How the runner samples, maps and reports (the source and model are given separately)."""
 
-    params: CostmapParams | None = None  # None: defaults with the model's threshold
+    params: CostmapParams | None = None  # every costmap parameter; None: the defaults with the fields below
+    threshold: float | None = None  # p_go below this is NO GO; None: the model's threshold
+    resolution: float = 0.05  # cell size (m)
     map_every_s: float = 10.0  # render the costmap for the sinks every this many seconds of the stream
     max_wait_s: float = 1.0  # how long a sample waits for odometry past its stamp (stream time)
     max_odom_gap_s: float = 0.5  # the ingest's --max-odom-gap
@@ -136,7 +138,9 @@ class LiveRunner:
                  on_event: Callable[[str], None] | None = None) -> None:
         self.source, self.model, self.sinks = source, model, list(sinks)
         self.options = options or LiveOptions()
-        params = self.options.params or CostmapParams(decision_threshold=model.threshold)
+        o = self.options
+        params = o.params or CostmapParams(resolution=o.resolution, decision_threshold=model.threshold
+                                           if o.threshold is None else o.threshold)
         self.params = params
         self.map = GrowingCostmap(params)
         self.on_prediction = on_prediction or (lambda p: None)

@@ -108,8 +108,8 @@ class MapFolderSink:
                               np.array([p.x for p in posed]), np.array([p.y for p in posed]),
                               np.array([p.yaw for p in posed]), dropped_unknown_pose=len(rows) - len(posed))
             p_go = np.array([p.p_go for p in posed], np.float64)
-            save_map(self.layout.root, self.last, traj, p_go, self.source,
-                     {"live": {"frames": len(rows), "map_writes": self.map_writes, "summary": self.layout.live_json.name}})
+            live = {"frames": len(rows), "map_writes": self.map_writes, "summary": self.layout.live_json.name}
+            save_map(self.layout.root, self.last, traj, p_go, self.source, {"live": live})
             from costmap.make import render_map_png
 
             render_map_png(self.layout.costmap_png, self.last, traj, p_go, title=self.title)
@@ -169,7 +169,7 @@ class FoxgloveSink:
             sid = self.writer.register_schema(name=cls.DESCRIPTOR.full_name, encoding="protobuf",
                                               data=_descriptor_set(cls.DESCRIPTOR))
             self._channels[topic] = self.writer.register_channel(topic, "protobuf", sid)
-        self.counts = {t: 0 for t in self._channels}
+        self.counts = dict.fromkeys(self._channels, 0)
 
     def _write(self, topic: str, stamp_ns: int, data: bytes) -> None:
         seq = self._seq.get(topic, 0)

@@ -142,7 +142,7 @@ def test_live_mcap_for_foxglove_holds_predictions_images_poses_and_the_grid(mode
     g = stored.costmap.geometry
     assert grid.column_count == g.width and abs(grid.cell_size.x - g.resolution) < 1e-12
     cells = np.frombuffer(grid.data, np.uint8).reshape(g.height, g.width, len(grid.fields))
-    assert [f.name for f in grid.fields][0] == "cost" and np.array_equal(cells[..., 0], stored.costmap.costs)
+    assert grid.fields[0].name == "cost" and np.array_equal(cells[..., 0], stored.costmap.costs)
     assert len(msgs["/gonogo/costmap"]) >= 3
 
 
@@ -193,7 +193,7 @@ def test_a_cut_stream_stops_cleanly_with_what_it_has(model: tuple[Path, Path], t
 def test_a_camera_the_model_was_not_trained_on_is_refused(model: tuple[Path, Path], tmp_path: Path) -> None:
     run, onnx = model
     truth = _log(tmp_path / "wide.mcap", "mcap", n_frames=4, width=1920, height=1080)
-    code, out, err = _live(truth.path, onnx, tmp_path / "live")
+    code, _, err = _live(truth.path, onnx, tmp_path / "live")
     assert code == 1
     assert err.startswith(f"error: {truth.path.name}: its 1920x1080 camera frames do not match the model's input "
                           "contract: theta-s-1280 1280x720 front lens -> 128 px (key ")

@@ -1,0 +1,132 @@
+"""`gonogo-train export`: the exported classifier under its real runtime (onnxruntime, torch.export.load) against the
+PyTorch classifier in float32 on real frames of the test split, its manifest and input contract, and refusals."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from pipeline.images import load_frame_image
+from schemas.io import read_parquet
+from schemas.layout import DatasetLayout, RunLayout, export_manifest_path
+from schemas.model_contract import METADATA_KEY, PT2_EXTRA_FILE, ContractError, ExportManifest
+from schemas.tables import LABELED
+from training.checkpoint import new_checkpoint, save_checkpoint
+from training.cli import app
+from training.config import resolve_config
+from training.contract import crop_contract, image_crop_key
+from training.data import images_to_tensor
+from training.export import PARITY_TOL, ExportError, export_variant
+from training.exported import open_exported
+from training.inference import load_classifier
+
+pytestmark = pytest.mark.slow
+
+
+def _test_frames(run: Path, size: int) -> np.ndarray:
+    info = json.loads(RunLayout(run).config_json.read_text())
+    layout = DatasetLayout(Path(info["data"]["path"]))
+    table = read_parquet(LABELED, layout.labeled("test"))
+    images = [load_frame_image(layout, p) for p in table.column("image_path").to_pylist()]
+    return images_to_tensor(images, size).numpy()
+
+
+def _agree(p_exp: np.ndarray, p_ref: np.ndarray, threshold: float) -> None:
+    assert np.max(np.abs(p_exp - p_ref)) < PARITY_TOL
+    near = np.abs(p_ref - threshold) <= PARITY_TOL
+    assert np.array_equal((p_exp >= threshold)[~near], (p_ref >= threshold)[~near])
+
+
+@pytest.mark.parametrize("variant", ["fc-RDF", "unsup-RD"])
+def test_onnx_export_agrees_with_pytorch_under_onnxruntime(tiny_run: Path, tmp_path: Path, variant: str) -> None:
+    out = tmp_path / f"{variant}.onnx"
+    result = export_variant(tiny_run, variant, "onnx", out)
+    clf = load_classifier(tiny_run, variant, device="cpu", precision="fp32")
+    x = _test_frames(tiny_run, clf.image_size)
+    session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    (inp,), (outp,) = session.get_inputs(), session.get_outputs()
+    assert (inp.name, inp.type, inp.shape[1:]) == ("images", "tensor(uint8)", [3, clf.image_size, clf.image_size])
+    assert isinstance(inp.shape[0], str) and outp.name == "p_go"  # batch size dynamic
+    p_ref = clf.prob_from_tensor(torch.from_numpy(x)).double().numpy()
+    p_all = session.run(None, {"images": x})[0].astype(np.float64)
+    p_one = np.concatenate([session.run(None, {"images": x[i:i + 1]})[0] for i in range(len(x))])
+    _agree(p_all, p_ref, clf.threshold)
+    _agree(p_one.astype(np.float64), p_ref, clf.threshold)
+    assert result.parity.frames == len(x) and result.parity.max_abs_diff < PARITY_TOL
+    # the manifest, inside the file and beside it
+    meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    inside = ExportManifest.from_json(meta[METADATA_KEY], out)
+    beside = ExportManifest.from_json(export_manifest_path(out).read_text(), out)
+    assert inside == beside == result.manifest
+    card = json.loads(RunLayout(tiny_run).metrics(variant).read_text())
+    assert inside.metrics["accuracy"] == card["accuracy"] and inside.threshold == 0.5
+    c = inside.contract
+    assert c.image_size == clf.image_size and c.color_order == "RGB" and c.sample_rate_hz == 3.0
+    assert (c.v_th, c.past, c.future) == (0.3, 5, 3) and set(c.buildings) == {"alpha", "beta"}
+    (crop,) = c.crops
+    assert (crop.profile, crop.lens, crop.out_size, crop.key_source) == ("theta-s-1280", "front", 128, "resolved")
+    assert crop.geometry is not None and (crop.geometry["cx"], crop.geometry["cy"]) == (310.0, 321.0)
+
+
+def test_pt2_export_agrees_with_pytorch_under_torch_export_load(tiny_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "fc-RDF.pt2"
+    result = export_variant(tiny_run, "fc-RDF", "pt2", out)
+    clf = load_classifier(tiny_run, "fc-RDF", device="cpu", precision="fp32")
+    x = _test_frames(tiny_run, clf.image_size)
+    extra = {PT2_EXTRA_FILE: ""}
+    program = torch.export.load(str(out), extra_files=extra)
+    assert ExportManifest.from_json(extra[PT2_EXTRA_FILE], out) == result.manifest
+    with torch.inference_mode():
+        p_all = program.module()(torch.from_numpy(x)).double().numpy()
+        p_one = np.concatenate([program.module()(torch.from_numpy(x[i:i + 1])).double().numpy()
+                                for i in range(3)])
+    p_ref = clf.prob_from_tensor(torch.from_numpy(x)).double().numpy()
+    _agree(p_all, p_ref, clf.threshold)
+    _agree(p_one, p_ref[:3], clf.threshold)
+    assert np.allclose(open_exported(out).predict(x), p_all, atol=1e-6)
+
+
+def test_export_cli_prints_the_contract_and_the_check(tiny_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "m.onnx"
+    result = CliRunner().invoke(app, ["export", "--model", str(tiny_run), "--variant", "fc-R", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert f"fc-R -> {out} (onnx, " in result.stdout
+    assert ("input: uint8 RGB N x 3 x 32 x 32 (N dynamic); output: p_go, GO when >= 0.5; sampled at 3 Hz"
+            in result.stdout)
+    assert "crop theta-s-1280 1280x720 front lens -> 128 px (key " in result.stdout
+    assert "checked under its runtime against PyTorch (float32) on 35 frames of the test split" in result.stdout
+    bad = CliRunner().invoke(app, ["export", "--model", str(tiny_run), "--out", str(out), "--format", "tflite"])
+    assert bad.exit_code == 2 and "use one of onnx, pt2" in bad.output
+
+
+def test_export_refuses_anogan_and_untrained_variants(run_copy: Path, tmp_path: Path) -> None:
+    save_checkpoint(RunLayout(run_copy).checkpoint("anogan-RD"), new_checkpoint("anogan", resolve_config("cpu", [])))
+    with pytest.raises(ExportError, match="AnoGAN scores each image by a gradient search"):
+        export_variant(run_copy, "anogan-RD", "onnx", tmp_path / "a.onnx")
+    result = CliRunner().invoke(app, ["export", "--model", str(run_copy), "--variant", "resnet50", "--out",
+                                      str(tmp_path / "r.onnx")])
+    assert result.exit_code == 1 and "variant 'resnet50' not trained in this run" in result.stderr
+    assert not (tmp_path / "a.onnx").exists() and not (tmp_path / "r.onnx").exists()
+
+
+def test_export_needs_the_runs_dataset_for_its_contract(run_copy: Path, tmp_path: Path) -> None:
+    with pytest.raises(ContractError, match="the run's dataset is not there"):
+        export_variant(run_copy, "fc-F", "onnx", tmp_path / "f.onnx", dataset=tmp_path / "nowhere")
+
+
+def test_crop_contract_keeps_the_images_key_when_the_geometry_under_a_name_changed() -> None:
+    assert image_crop_key("images/r/1700_front_e910df14.png") == "e910df14"
+    assert image_crop_key("images/r/1700_front.png") is None
+    same = crop_contract("theta-s-1280", "front", 128, {}, "e910df14")
+    assert same.geometry is not None and same.key == "e910df14" and same.key_source == "images"
+    moved = crop_contract("theta-s-1280", "front", 128, {}, "0badc0de")  # made by older geometry constants
+    assert moved.geometry is None and moved.key == "0badc0de"
+    plain = crop_contract("plain", "plain", 128, {"rotate": 90}, "12345678")
+    assert plain.geometry is None and plain.rotate == 90 and plain.key == "12345678"
