@@ -7,6 +7,9 @@ The world: 5 buildings x 2 recordings x 2 minutes (the last building is the test
 validation building, the other 3 train); the validation and test buildings each keep one whole recording as their
 calibration part, so their sets come from the other recording (with seed 0: 147 and 162 auto-positives, about
 135 and 115 true NO GO among the unlabelled frames), hence targets of 100 + 100 per split.
+
+It ends on the robot's side: fc-RDF exported to ONNX (`gonogo-train export`) and run by `gonogo-map live` over the
+test building's log, as it would run while driving, then that live costmap evaluated against the truth.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ def run(*args: str, capture: bool = False) -> str:
 
 def main(out: Path) -> None:
     sim, dataset, run_dir, map_dir = out / "sim", out / "dataset", out / "run", out / "map"
+    model_file, live_dir = out / "export" / "fc-RDF.onnx", out / "live"
     t0 = time.monotonic()
     if not (sim / "world.json").exists():
         run("gonogo-data", "simulate", str(sim), "--format", FORMAT, "--buildings", str(BUILDINGS),
@@ -69,16 +73,23 @@ def main(out: Path) -> None:
         "print(json.dumps([(r['recording_id'], r['name'], r['building']) for r in t]))"), str(dataset), capture=True))
     # the costmap replays a recording of the test building's evaluation part (not its calibration recording)
     calibration = set(status["split"]["calibration"]["buildings"][test_building]["recordings"])
-    rec_id, _name, building = next(r for r in recordings if r[2] == test_building and r[0] not in calibration)
+    rec_id, name, building = next(r for r in recordings if r[2] == test_building and r[0] not in calibration)
     run("gonogo-map", "costmap", "--model", str(run_dir), "--variant", "fc-RDF", "--dataset", str(dataset),
         "--recording", rec_id, "--out", str(map_dir), "--replay")
     run("gonogo-map", "evaluate", "--map", str(map_dir), "--truth", str(sim / building))
+    # the robot's side: the model exported to one ONNX file, run live over the same log as it would while driving
+    run("gonogo-train", "export", "--model", str(run_dir), "--variant", "fc-RDF", "--format", "onnx",
+        "--out", str(model_file))
+    run("gonogo-map", "live", str(sim / building / name), "--model", str(model_file), "--out", str(live_dir))
+    run("gonogo-map", "evaluate", "--map", str(live_dir), "--truth", str(sim / building))
     print(f"\nDemo finished in {(time.monotonic() - t0) / 60:.1f} min. Results:")
     for what, path in [
         ("simulated logs + truth", sim), ("contact sheet", sim / "contact_sheet.png"), ("dataset", dataset),
         ("training run, Table IV", run_dir / "table4.md"), ("model card (fc-RDF)", run_dir / "fc-RDF" / "README.md"),
         ("figures", run_dir / "figures"), ("costmap", map_dir / "costmap.png"), ("planned path", map_dir / "plan.png"),
-        ("replay animation", map_dir / "replay.gif"),
+        ("replay animation", map_dir / "replay.gif"), ("exported model (ONNX)", model_file),
+        ("live run: costmap", live_dir / "costmap.png"), ("live run: per frame", live_dir / "live.parquet"),
+        ("live run: for Foxglove", live_dir / "live.mcap"),
     ]:
         print(f"  {what:24s} {path}")
 
