@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from pipeline.errors import IngestError
-from pipeline.ingest.crop import CropSpec, resolve_crop
+from pipeline.ingest.crop import THETA_SIZES, CropSpec, resolve_crop
 from schemas.model_contract import ContractError, InputContract
 
 
@@ -118,8 +118,8 @@ def resolve_source_crop(contract: InputContract, frame: npt.NDArray[np.uint8], w
         if c.key is None or spec.key == c.key:
             return spec
         problems.append(f"{c.describe()}: this {w}x{h} frame gives crop key {spec.key}" +
-                        (" (the profile's geometry changed since the model was trained)"
-                         if c.geometry and (c.geometry["width"], c.geometry["height"]) == (w, h) else ""))
+                        (" (the profile's geometry changed since the model was trained: re-ingest and train "
+                         "again)" if THETA_SIZES.get(c.profile) == (w, h) else ""))
     raise ContractError(where, f"its {w}x{h} camera frames do not match the model's input contract: "
                         + "; ".join(problems),
                         "run a model trained on this camera (ingest its logs, train, export), or drive with the "

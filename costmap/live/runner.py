@@ -39,6 +39,7 @@ from costmap.build import LENS_HEADING, CostmapParams
 from costmap.live.grow import GrowingCostmap
 from costmap.live.messages import CameraMessage, LivePrediction, LiveSink, LiveSource, LiveSummary, MotionMessage
 from costmap.live.model import LiveModel, resolve_source_crop
+from pipeline.errors import SourceError
 from pipeline.ingest.algorithm1 import auto_labels
 from pipeline.ingest.crop import CropSpec
 from pipeline.ingest.sampling import RateSampler, Sampled
@@ -161,6 +162,7 @@ class LiveRunner:
         self.events: list[str] = []
         self.last_stamp = 0
         self.renders = 0
+        self.read_error = ""
         from training.data import resize_rgb  # the very resize the classifier applies to stored frames
 
         self._resize = resize_rgb
@@ -208,8 +210,24 @@ class LiveRunner:
             self._flush(final=True)
         except KeyboardInterrupt:
             ended = "interrupted"
+        except SourceError as err:
+            if not self.frames:  # nothing to keep: the source is unreadable
+                self._abort()
+                raise
+            self.read_error = f"{err.thing}: {err.problem} (after {self.camera_messages} camera messages)"
+            ended = "damaged"
+        except BaseException:
+            self._abort()
+            raise
         ended = ended or str(getattr(self.source, "ended", "")) or "end"
         return self._close(ended)
+
+    def _abort(self) -> None:
+        """The run failed before it had anything: sinks drop what they started (no half-written file stays)."""
+        for sink in self.sinks:
+            abort = getattr(sink, "abort", None)
+            if abort is not None:
+                abort()
 
     def _check_contract(self, msg: CameraMessage) -> None:
         try:
@@ -317,6 +335,8 @@ class LiveRunner:
     def _close(self, ended: str) -> LiveSummary:
         self._render(self.last_stamp, final=True)
         warnings = [*getattr(self.source, "warnings", []), *sorted(self.motion.notes)[:5]]
+        if self.read_error:
+            warnings.append(f"the stream broke off: {self.read_error}; kept what came before")
         report = self.sampler.report()
         if self.without_pose:
             warnings.append(f"{self.without_pose} of {self.frames} frames had no odometry at their time: classified, "

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -203,13 +204,16 @@ class FoxgloveSink:
         self._write("/gonogo/costmap", stamp_ns, grid_message(costmap, stamp_ns, self.frame))
 
     def close(self, summary: LiveSummary) -> None:
-        import os
-
         try:
             self.writer.finish()
         finally:
             self._fh.close()
         os.replace(self._tmp, self.path)
+
+    def abort(self) -> None:
+        """Drop the unfinished file."""
+        self._fh.close()
+        self._tmp.unlink(missing_ok=True)
 
 
 FIELDS = ("cost", "red", "green", "blue", "alpha")

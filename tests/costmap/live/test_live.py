@@ -198,7 +198,7 @@ def test_a_camera_the_model_was_not_trained_on_is_refused(model: tuple[Path, Pat
     assert err.startswith(f"error: {truth.path.name}: its 1920x1080 camera frames do not match the model's input "
                           "contract: theta-s-1280 1280x720 front lens -> 128 px (key ")
     assert "frames are 1920x1080 but theta-s-1280 expects 1280x720" in err and "run a model trained on" in err
-    assert not (tmp_path / "live" / "live.parquet").exists()
+    assert not [p.name for p in (tmp_path / "live").iterdir()]  # nothing half-written stays behind
     with pytest.raises(ContractError, match="do not match the model's input contract"):
         live_to_folder(LiveRequest(source=truth.path, model=run, out=tmp_path / "live-run"))
 
