@@ -23,7 +23,7 @@ from pathlib import Path
 from costmap.live.messages import CameraMessage, Message, MotionMessage
 from pipeline.errors import SourceError
 from pipeline.ingest.topics import choose_topics
-from pipeline.readers.base import CAMERA_TYPES, VIDEO_TYPE
+from pipeline.readers.base import CAMERA_TYPES, VIDEO_TYPE, MotionSeries
 from pipeline.readers.common import typestore
 from pipeline.readers.mcapstream import McapStream
 from pipeline.readers.motion import MOTION_TYPES, ODOMETRY, motion_record
@@ -143,10 +143,7 @@ class BagSource:
         self.ended = "salvaged" if getattr(reader, "salvaged", False) else "end"
 
     @staticmethod
-    def _motion(m: object, msgtype: str, k: int) -> MotionMessage:
-        from pipeline.readers.base import MotionSeries
-
-        assert isinstance(m, MotionSeries)
+    def _motion(m: MotionSeries, msgtype: str, k: int) -> MotionMessage:
         return MotionMessage(m.topic, msgtype, int(m.log_time_ns[k]), int(m.header_stamp_ns[k]), float(m.vx[k]),
                              float(m.x[k]), float(m.y[k]), float(m.yaw[k]), m.frame_id, m.child_frame_id)
 

@@ -118,10 +118,14 @@ def test_live_mcap_for_foxglove_holds_predictions_images_poses_and_the_grid(mode
     from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
     from mcap.reader import make_reader
 
-    _, onnx = model
+    run, onnx = model
     truth = _log(tmp_path / "rec.mcap", "mcap")
     code, out, err = _live(truth.path, onnx, tmp_path / "live", "--map-every", "3")
     assert code == 0, out + err
+    code, out, err = _live(truth.path, run, tmp_path / "live-run", "--no-mcap")  # the run folder works the same
+    assert code == 0, out + err
+    by_run = pq.read_table(tmp_path / "live-run" / "live.parquet").to_pandas()
+    assert not (tmp_path / "live-run" / "live.mcap").exists()
     with (tmp_path / "live" / "live.mcap").open("rb") as fh:
         reader = make_reader(fh)
         summary = reader.get_summary()
@@ -132,6 +136,7 @@ def test_live_mcap_for_foxglove_holds_predictions_images_poses_and_the_grid(mode
         for _s, channel, message in reader.iter_messages():
             msgs.setdefault(channel.topic, []).append(message.data)
     live = pq.read_table(tmp_path / "live" / "live.parquet").to_pandas()
+    assert by_run.stamp_ns.tolist() == live.stamp_ns.tolist() and np.allclose(by_run.p_go, live.p_go, atol=1e-4)
     preds = [json.loads(m) for m in msgs["/gonogo/prediction"]]
     assert [p["p_go"] for p in preds] == live.p_go.tolist()
     assert len(msgs["/gonogo/image"]) == len(preds) == len(msgs["/gonogo/pose"])
