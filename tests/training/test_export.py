@@ -130,3 +130,23 @@ def test_crop_contract_keeps_the_images_key_when_the_geometry_under_a_name_chang
     assert moved.geometry is None and moved.key == "0badc0de"
     plain = crop_contract("plain", "plain", 128, {"rotate": 90}, "12345678")
     assert plain.geometry is None and plain.rotate == 90 and plain.key == "12345678"
+
+
+def test_a_baseline_exports_too(run_copy: Path, tmp_path: Path) -> None:
+    from training.baselines.probe import LinearProbe
+    from training.baselines.trivial import feature_dim
+
+    torch.manual_seed(0)
+    probe = LinearProbe(feature_dim())
+    torch.nn.init.normal_(probe.linear.weight, std=0.05)  # a probe with an opinion: p_go spread around 0.5
+    ckpt = new_checkpoint("trivial", resolve_config("cpu", []))
+    ckpt.modules, ckpt.done, ckpt.extra = {"probe": probe.state_dict()}, True, {"variant": "trivial",
+                                                                                  "dim": feature_dim()}
+    save_checkpoint(RunLayout(run_copy).checkpoint("trivial"), ckpt)
+    result = export_variant(run_copy, "trivial", "onnx", tmp_path / "trivial.onnx")
+    assert result.manifest.contract.image_size == 128 and result.parity.max_abs_diff < PARITY_TOL
+    clf = load_classifier(run_copy, "trivial", device="cpu", precision="fp32")
+    x = _test_frames(run_copy, 128)
+    p = ort.InferenceSession(str(tmp_path / "trivial.onnx")).run(None, {"images": x})[0]
+    _agree(p.astype(np.float64), clf.prob_from_tensor(torch.from_numpy(x)).double().numpy(), 0.5)
+    assert float(np.std(p)) > 1e-3
