@@ -62,35 +62,37 @@ class McapSource:
         motion_types = MOTION_TYPES if self.odom_topic else (ODOMETRY,)
         ignored: dict[str, int] = {}
         bad_camera = bad_motion = index = 0
-        t_read = time.perf_counter()
+        t_read, w_read = time.perf_counter(), 0.0
         for m in stream:
-            if m.msgtype in LIVE_CAMERA_TYPES:
-                cam = self._choose(cam, m.topic, ignored)
-                if m.topic != cam:
-                    continue
-                try:
-                    frame = parse_camera(m.data, m.msgtype, cdr=m.encoding == "cdr", index=index,
-                                         log_time_ns=m.log_time_ns)
-                except MessageFormatError:
-                    bad_camera += 1
-                    continue
-                index += 1
-                now = time.perf_counter()
-                yield CameraMessage(m.topic, m.msgtype, frame, now - t_read)
-            elif m.msgtype in motion_types:
-                odom = self._choose(odom, m.topic, ignored)
-                if m.topic != odom:
-                    continue
-                ts = typestore(m.encoding == "ros1")
-                try:
-                    msg = (ts.deserialize_ros1(m.data, m.msgtype) if m.encoding == "ros1"
-                           else ts.deserialize_cdr(m.data, m.msgtype))
-                    hdr, vx, x, y, yaw, frame_id, child = motion_record(m.msgtype, msg)
-                except Exception:  # a damaged message is counted, not fatal, in a live stream
-                    bad_motion += 1
-                    continue
-                yield MotionMessage(m.topic, m.msgtype, m.log_time_ns, hdr, vx, x, y, yaw, frame_id, child)
-            t_read = time.perf_counter()
+            try:
+                if m.msgtype in LIVE_CAMERA_TYPES:
+                    cam = self._choose(cam, m.topic, ignored)
+                    if m.topic != cam:
+                        continue
+                    try:
+                        frame = parse_camera(m.data, m.msgtype, cdr=m.encoding == "cdr", index=index,
+                                             log_time_ns=m.log_time_ns)
+                    except MessageFormatError:
+                        bad_camera += 1
+                        continue
+                    index += 1
+                    read_s = time.perf_counter() - t_read - (stream.file.waited_s - w_read)  # not the wait for data
+                    yield CameraMessage(m.topic, m.msgtype, frame, max(read_s, 0.0))
+                elif m.msgtype in motion_types:
+                    odom = self._choose(odom, m.topic, ignored)
+                    if m.topic != odom:
+                        continue
+                    ts = typestore(m.encoding == "ros1")
+                    try:
+                        msg = (ts.deserialize_ros1(m.data, m.msgtype) if m.encoding == "ros1"
+                               else ts.deserialize_cdr(m.data, m.msgtype))
+                        hdr, vx, x, y, yaw, frame_id, child = motion_record(m.msgtype, msg)
+                    except Exception:  # a damaged message is counted, not fatal, in a live stream
+                        bad_motion += 1
+                        continue
+                    yield MotionMessage(m.topic, m.msgtype, m.log_time_ns, hdr, vx, x, y, yaw, frame_id, child)
+            finally:  # the next message's read time starts when this one is handled
+                t_read, w_read = time.perf_counter(), stream.file.waited_s
         self.ended = stream.ended
         if stream.describe_end():
             self.warnings.append(stream.describe_end())

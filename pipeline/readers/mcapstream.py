@@ -43,7 +43,7 @@ class GrowingFile:
         self.idle_s = float(idle_s)
         self.pos = 0
         self.short_tail = 0  # bytes at the end that did not make a whole read (an unfinished record)
-        self.waited_s = 0.0
+        self.waited_s = 0.0  # time spent waiting for a writer
         self._fd: int | None = None
         self._size = -1
         self._grew_at = time.monotonic()
@@ -71,8 +71,9 @@ class GrowingFile:
             if not self.follow or time.monotonic() - self._grew_at >= self.idle_s:
                 self.short_tail = max(size - self.pos, 0)
                 return b""
+            t0 = time.perf_counter()
             time.sleep(POLL_S)
-            self.waited_s += POLL_S
+            self.waited_s += time.perf_counter() - t0
 
     def close(self) -> None:
         if self._fd is not None:
