@@ -21,6 +21,8 @@ QUICK = [
     ["benchmarks.bench_export"],
     ["benchmarks.bench_training"],
     ["benchmarks.bench_app_latency", "--frames", "100000", "--presses", "20"],
+    ["benchmarks.bench_model_export", "--seconds", "2"],
+    ["benchmarks.bench_live", "--minutes", "0.5"],
 ]
 FULL = [
     ["benchmarks.bench_ingest"],
@@ -33,6 +35,8 @@ FULL = [
     ["benchmarks.bench_training"],
     ["benchmarks.bench_app_latency"],
     ["benchmarks.bench_ablation"],
+    ["benchmarks.bench_model_export"],
+    ["benchmarks.bench_live", "--minutes", "2"],
 ]
 
 
