@@ -28,9 +28,10 @@ import streamlit as st
 from pipeline.calibration import CalibrationPlan
 from pipeline.dataset import open_dataset
 from pipeline.errors import DatasetError, SplitError
-from pipeline.images import load_frame_image
+from pipeline.images import encode_png, load_frame_image
 from pipeline.labels import LabelEvent, LabelStore
 from pipeline.manifest import read_frames, read_recordings
+from pipeline.split import RankingInfo
 from schemas.errors import GoNoGoError
 from schemas.layout import DatasetLayout
 from schemas.tables import SPLITS
@@ -38,7 +39,7 @@ from schemas.tables import SPLITS
 SCALE = 4  # 128 px -> 512 px, nearest neighbour
 NEIGHBOUR_SCALE = 2
 TRACE_HALF_WIDTH = 24  # samples either side of the frame in the speed trace
-IMAGE_CACHE_ENTRIES = 512
+IMAGE_CACHE_ENTRIES = 2048  # 128 px images (about 50 kB each with their PNG) and traces
 PREFETCH_AHEAD = 4
 
 _FRAME_COLUMNS = ["frame_id", "recording_id", "building", "sample_index", "stamp_ns", "log_time_ns",
@@ -183,6 +184,7 @@ class SplitView:
     seed: int
     val_buildings: frozenset[str] = frozenset()
     calibration: CalibrationPlan | None = None  # the held-out buildings' calibration parts (in no queue)
+    ranking: RankingInfo | None = None  # the model that ranked the train candidates (None: seeded order)
 
     @property
     def splits(self) -> tuple[str, ...]:
@@ -211,7 +213,8 @@ def load_split_view(root: str, signature: tuple[str, int, int]) -> SplitView:
                          "run `gonogo-data split --dataset DIR --test-buildings A,B` first")
     info = load_split(layout)
     return SplitView(frozenset(info.test_buildings), frozenset(info.train_buildings), int(info.target_positives),
-                     int(info.target_negatives), int(info.seed), frozenset(info.val_buildings), info.calibration)
+                     int(info.target_negatives), int(info.seed), frozenset(info.val_buildings), info.calibration,
+                     info.ranking)
 
 
 @st.cache_resource(show_spinner=False, max_entries=32)
@@ -221,6 +224,15 @@ def load_queue(root: str, split: str, kind: str, signature: tuple[str, int, int]
     from pipeline.sets import read_queue
 
     return tuple(read_queue(DatasetLayout(Path(root)), split, kind))
+
+
+@st.cache_resource(show_spinner=False, max_entries=8)
+def load_scores(root: str, split: str, signature: tuple[str, int, int]) -> Mapping[str, float]:
+    """A ranked candidate queue's scores (re-read when its file changes; empty in the seeded order)."""
+    del signature
+    from pipeline.split import read_candidate_scores
+
+    return MappingProxyType(read_candidate_scores(DatasetLayout(Path(root)), split))
 
 
 def queue_file(layout: DatasetLayout, split: str, kind: str) -> Path:
@@ -393,46 +405,78 @@ def upscale(rgb: npt.NDArray[np.uint8], factor: int) -> npt.NDArray[np.uint8]:
 
 @dataclass(frozen=True)
 class ImageResult:
-    """A loaded image, or the reason it could not be shown."""
+    """A loaded image (its pixels and the PNG the page sends), or the reason it could not be shown."""
 
     image: npt.NDArray[np.uint8] | None
     error: str | None = None
+    png: bytes | None = None  # the image as stored (128 px): the browser enlarges it, nearest neighbour
+
+    def width(self, scale: int) -> int:
+        """Display width in CSS pixels at ``scale``."""
+        return int(self.image.shape[1]) * scale if self.image is not None else 0
 
 
 class ImageCache:
-    """A thread-safe LRU of upscaled frame images plus a one-thread prefetcher, shared by all sessions."""
+    """A thread-safe LRU of frame images (pixels + PNG bytes) and speed traces, plus a one-thread prefetcher,
+    shared by all sessions.
+
+    The page sends each frame's 128 px PNG as it is and the browser enlarges it with ``image-rendering:
+    pixelated`` (nearest neighbour): no per-key upscale or PNG encoding of a 512 px image on the server.
+    """
 
     def __init__(self, root: Path, entries: int = IMAGE_CACHE_ENTRIES) -> None:
         self.layout = DatasetLayout(root)
         self.entries = entries
         self._lock = threading.Lock()
-        self._items: OrderedDict[tuple[str, int], ImageResult] = OrderedDict()
+        self._items: OrderedDict[tuple[str, str], ImageResult] = OrderedDict()
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="gonogo-prefetch")
 
-    def get(self, image_path: str, scale: int) -> ImageResult:
-        key = (image_path, scale)
+    def _cached(self, key: tuple[str, str]) -> ImageResult | None:
         with self._lock:
             hit = self._items.get(key)
             if hit is not None:
                 self._items.move_to_end(key)
-                return hit
-        try:
-            img = load_frame_image(self.layout, image_path, flipped=False)
-            result = ImageResult(_readonly(upscale(img, scale)))
-        except GoNoGoError as err:
-            result = ImageResult(None, str(err))
+            return hit
+
+    def _store(self, key: tuple[str, str], result: ImageResult) -> ImageResult:
         with self._lock:
             self._items[key] = result
             while len(self._items) > self.entries:
                 self._items.popitem(last=False)
         return result
 
-    def prefetch(self, items: Sequence[tuple[str, int]]) -> None:
-        """Load ``(image_path, scale)`` pairs in the background (errors are cached like results)."""
+    def get(self, image_path: str) -> ImageResult:
+        """The frame image at ``image_path`` (relative to the dataset; never outside it)."""
+        key = ("image", image_path)
+        hit = self._cached(key)
+        if hit is not None:
+            return hit
+        try:
+            img = _readonly(load_frame_image(self.layout, image_path, flipped=False))
+            result = ImageResult(img, None, encode_png(img))
+        except GoNoGoError as err:
+            result = ImageResult(None, str(err))
+        return self._store(key, result)
+
+    def trace(self, info: FrameInfo) -> bytes:
+        """The speed trace of a frame as PNG (drawn once per frame)."""
+        key = ("trace", info.frame_id)
+        hit = self._cached(key)
+        if hit is not None and hit.png is not None:
+            return hit.png
+        png = encode_png(render_trace(info.trace))
+        self._store(key, ImageResult(None, None, png))
+        return png
+
+    def prefetch(self, paths: Sequence[str], traces: Sequence[FrameInfo] = ()) -> None:
+        """Load images and draw traces in the background (errors are cached like results)."""
         with self._lock:
-            todo = [k for k in items if k not in self._items]
-        for image_path, scale in todo:
-            self._pool.submit(self.get, image_path, scale)
+            todo = [p for p in paths if ("image", p) not in self._items]
+            todo_traces = [i for i in traces if ("trace", i.frame_id) not in self._items]
+        for p in todo:
+            self._pool.submit(self.get, p)
+        for info in todo_traces:
+            self._pool.submit(self.trace, info)
 
 
 @st.cache_resource(show_spinner=False, max_entries=4)

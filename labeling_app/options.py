@@ -12,12 +12,16 @@ from __future__ import annotations
 import argparse
 import ipaddress
 import shlex
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from labeling_app.keys import KeyMap, KeysError, parse_keys
+from pipeline.labels import annotator_problem
 from schemas.tables import SPLITS  # train, val, test (val only where the split has validation buildings)
 
 QUEUE_KINDS = ("candidates", "positives", "overlap")
+LABEL_VIEWS = ("single", "grid")  # one frame at a time, or a page of thumbnails
+MIN_TOKEN_CHARS = 16
 LOOPBACK_NAMES = ("localhost", "localhost.localdomain", "ip6-localhost", "ip6-loopback")
 
 
@@ -37,6 +41,9 @@ class AppOptions:
     overlap_size: int = 100
     overlap_seed: int = 0
     min_view_ms: int = 300
+    keys: KeyMap = field(default_factory=lambda: parse_keys(None))
+    token: str | None = None  # --token (with --allow-remote); None: generated when the app first needs it
+    label_view: str = "single"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -48,7 +55,13 @@ def _parser() -> _Parser:
     p = _Parser(prog="streamlit run labeling_app --", add_help=False)
     p.add_argument("--dataset", type=Path, help="dataset directory (written by `gonogo-data ingest`)")
     p.add_argument("--annotator", help="who labels: stored with every label")
-    p.add_argument("--allow-remote", action="store_true", help="allow a non-loopback --server.address")
+    p.add_argument("--allow-remote", action="store_true",
+                   help="serve other machines (a non-loopback --server.address); needs the access token")
+    p.add_argument("--token", help="the access token with --allow-remote (default: generated and printed)")
+    p.add_argument("--keys", action="append", help="remap keys: action=key,... (go, no_go, unsure, undo, "
+                   "previous, next, commit), e.g. go=1,no_go=0,unsure=2")
+    p.add_argument("--view", choices=LABEL_VIEWS, default="single",
+                   help="label one frame at a time (single) or a page of thumbnails (grid)")
     p.add_argument("--split", choices=SPLITS, default="train",
                    help="split to start in (val: where the split has validation buildings)")
     p.add_argument("--queue", choices=QUEUE_KINDS, default="candidates", help="queue to start in")
@@ -74,9 +87,25 @@ def parse_options(argv: list[str]) -> AppOptions:
         raise OptionsError("--overlap-size must be at least 1")
     if ns.min_view_ms < 0:
         raise OptionsError("--min-view-ms must be at least 0")
-    annotator = ns.annotator.strip() if ns.annotator else None
-    return AppOptions(Path(ns.dataset), annotator or None, bool(ns.allow_remote), ns.split, ns.queue,
-                      int(ns.overlap_size), int(ns.overlap_seed), int(ns.min_view_ms))
+    annotator = ns.annotator.strip() if ns.annotator is not None else None
+    if annotator is not None and (problem := annotator_problem(annotator)) is not None:
+        raise OptionsError(f"--annotator: {problem}; pass a printable name of 1 to 64 characters")
+    if ns.allow_remote and annotator is not None:
+        raise OptionsError("--annotator with --allow-remote: everyone who opens the app with the token names "
+                           "themselves in the page, and their labels carry that name; drop --annotator")
+    token = ns.token
+    if token is not None and not ns.allow_remote:
+        raise OptionsError("--token is for --allow-remote (a loopback app needs no token)")
+    if token is not None and (len(token) < MIN_TOKEN_CHARS or not token.isascii() or not token.isprintable()
+                              or " " in token):
+        raise OptionsError(f"--token must be at least {MIN_TOKEN_CHARS} printable ASCII characters without spaces "
+                           "(or leave it out: one is generated)")
+    try:
+        keys = parse_keys(ns.keys)
+    except KeysError as err:
+        raise OptionsError(f"--keys: {err}") from err
+    return AppOptions(Path(ns.dataset), annotator, bool(ns.allow_remote), ns.split, ns.queue,
+                      int(ns.overlap_size), int(ns.overlap_seed), int(ns.min_view_ms), keys, token, ns.view)
 
 
 def is_loopback(address: str | None) -> bool:

@@ -36,7 +36,15 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from pipeline.errors import LabelError
-from pipeline.labels import LabelEvent, LabelStore, unflipped_id
+from pipeline.labels import (
+    ANNOTATOR_MAX_CHARS,
+    LabelEvent,
+    LabelStore,
+    annotator_problem,
+    check_annotator,
+    strip_control,
+    unflipped_id,
+)
 from pipeline.manifest import read_frames, read_recordings
 from schemas.io import write_csv, write_parquet
 from schemas.layout import DatasetLayout
@@ -108,8 +116,9 @@ class _Problems:
 
     def add(self, what: str, value: object) -> None:
         n, ex = self.found.get(what, (0, []))
-        if len(ex) < EXAMPLES and str(value) not in ex:
-            ex.append(str(value))
+        shown = strip_control(str(value))  # a value from the file reaches the terminal: no control characters
+        if len(ex) < EXAMPLES and shown not in ex:
+            ex.append(shown)
         self.found[what] = (n + 1, ex)
 
     def frozen(self) -> tuple[Problem, ...]:
@@ -226,6 +235,10 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
         if not who:
             problems.add("without an annotator (pass --annotator or add an `annotator` column)", n + 1)
             continue
+        if annotator_problem(who) is not None:
+            problems.add(f"with a bad annotator name (printable, at most {ANNOTATOR_MAX_CHARS} characters, no "
+                         "control characters)", repr(who[:80]))
+            continue
         fid_raw = row.get("frame_id", "")
         if fid_raw:
             fid = unflipped_id(fid_raw)
@@ -281,9 +294,7 @@ def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = 
         SplitError: ``queue`` given but no split yet, or not a split of it (``val`` without validation buildings).
     """
     rows = _read_rows(file)
-    if annotator is not None and not annotator.strip():
-        raise LabelError("--annotator", "empty annotator name", "pass --annotator NAME")
-    who = annotator.strip() if annotator is not None else None
+    who = check_annotator(annotator) if annotator is not None else None
     if queue is not None and who is None:
         raise LabelError("--queue", "a queue is labelled by one annotator", "pass --annotator NAME")
     if who is None and rows and "annotator" not in rows[0]:

@@ -29,6 +29,7 @@ from schemas.tables import HAND_LABELS, LABEL_EVENTS, LABEL_SOURCES, sqlite_ddl
 
 FLIP_SUFFIX = ":flip"
 BUSY_TIMEOUT_S = 60.0
+ANNOTATOR_MAX_CHARS = 64
 _COLUMNS = ", ".join(LABEL_EVENTS.names)
 _TABLE = LABEL_EVENTS.name
 
@@ -68,11 +69,39 @@ def _check_label(label: str) -> str:
     return label
 
 
-def _check_annotator(annotator: str) -> str:
+def annotator_problem(annotator: str) -> str | None:
+    """Why ``annotator`` (already stripped) is not a valid name, or None: names are shown and stored as given, so
+    they must be printable text (no control or format characters such as a newline, an escape or a bidi
+    override), non-empty and at most :data:`ANNOTATOR_MAX_CHARS` characters."""
+    if not annotator:
+        return "empty annotator name"
+    if len(annotator) > ANNOTATOR_MAX_CHARS:
+        return f"annotator name of {len(annotator)} characters (at most {ANNOTATOR_MAX_CHARS})"
+    bad = sorted({f"U+{ord(ch):04X}" for ch in annotator if not ch.isprintable()})
+    if bad:
+        return f"annotator name with control or non-printable character(s) {', '.join(bad[:5])}"
+    return None
+
+
+def check_annotator(annotator: str) -> str:
+    """The annotator name stripped of surrounding spaces, when it is valid (:func:`annotator_problem`).
+
+    Raises:
+        LabelError: empty, longer than 64 characters, or holding a control or other non-printable character.
+    """
     name = annotator.strip()
-    if not name:
-        raise LabelError("annotator", "empty annotator name", "pass --annotator NAME")
+    problem = annotator_problem(name)
+    if problem is not None:
+        raise LabelError(repr(name[:80]) if name else "annotator", problem,
+                         f"pass a printable name of 1 to {ANNOTATOR_MAX_CHARS} characters with --annotator NAME")
     return name
+
+
+def strip_control(text: str) -> str:
+    """``text`` without control and other non-printable characters (for terminal output of data strings)."""
+    return "".join(ch for ch in text if ch.isprintable())
+
+
 
 
 def _check_source(source: str) -> str:
@@ -197,7 +226,7 @@ class LabelStore:
         Raises:
             LabelError: bad label, empty annotator, or the store cannot be written.
         """
-        fid, lab, who, src = unflipped_id(frame_id), _check_label(label), _check_annotator(annotator), \
+        fid, lab, who, src = unflipped_id(frame_id), _check_label(label), check_annotator(annotator), \
             _check_source(source)
         at = utc_now()
         with self._write() as con:
@@ -215,7 +244,7 @@ class LabelStore:
         Raises:
             LabelError: any bad label (nothing is written then) or the store cannot be written.
         """
-        who, src = _check_annotator(annotator), _check_source(source)
+        who, src = check_annotator(annotator), _check_source(source)
         rows = [(unflipped_id(f), lab, who, src, queue) for f, lab in items]
         bad = sorted({lab for _, lab, *_ in rows if lab not in HAND_LABELS})
         if bad:
@@ -236,7 +265,7 @@ class LabelStore:
         Repeated calls walk further back. The frame is left without a label by this annotator (a retract is not
         a revert to an older label). Returns the event that was undone, or None when there is nothing to undo.
         """
-        who = _check_annotator(annotator)
+        who = check_annotator(annotator)
         with self._write() as con:
             sql = (f"SELECT {_COLUMNS} FROM {_TABLE} e WHERE e.annotator = ? AND e.label != 'retract' "
                    f"AND e.event_id = (SELECT MAX(event_id) FROM {_TABLE} x "
@@ -252,6 +281,30 @@ class LabelStore:
             con.execute(
                 f"INSERT INTO {_TABLE} (frame_id, label, annotator, labeled_at, source, queue) "
                 "VALUES (?, 'retract', ?, ?, 'app', ?)", (undone.frame_id, who, utc_now(), undone.queue))
+        return undone
+
+    def undo_last_batch(self, annotator: str, queue: str) -> list[LabelEvent]:
+        """Retract the annotator's most recent still-current batch of labels in ``queue``, in one transaction.
+
+        A batch is what one :meth:`add_many` call wrote (its events share their ``labeled_at``), e.g. a page of
+        the app's grid view; a label written alone by :meth:`add` is a batch of one. Repeated calls walk further
+        back. Returns the events undone (oldest first; empty when there is nothing to undo).
+        """
+        who = check_annotator(annotator)
+        current = (f"SELECT {_COLUMNS} FROM {_TABLE} e WHERE e.annotator = ? AND e.queue = ? "
+                   "AND e.label != 'retract' AND e.event_id = (SELECT MAX(event_id) FROM "
+                   f"{_TABLE} x WHERE x.annotator = e.annotator AND x.frame_id = e.frame_id)")
+        with self._write() as con:
+            last = con.execute(current + " ORDER BY e.event_id DESC LIMIT 1", (who, queue)).fetchone()
+            if last is None:
+                return []
+            at = LabelEvent.from_row(last).labeled_at
+            rows = con.execute(current + " AND e.labeled_at = ? ORDER BY e.event_id", (who, queue, at)).fetchall()
+            undone = [LabelEvent.from_row(r) for r in rows]
+            now = utc_now()
+            con.executemany(
+                f"INSERT INTO {_TABLE} (frame_id, label, annotator, labeled_at, source, queue) "
+                "VALUES (?, 'retract', ?, ?, 'app', ?)", [(e.frame_id, who, now, queue) for e in undone])
         return undone
 
     # -- reads -------------------------------------------------------------------------------------------------

@@ -35,6 +35,7 @@ from pipeline.labels import LabelEvent, LabelStore
 from pipeline.manifest import read_frames
 from pipeline.split import (
     SplitInfo,
+    candidates_table,
     canonical_sha256,
     check_split_current,
     check_split_present,
@@ -48,7 +49,7 @@ from pipeline.split import (
 )
 from schemas.io import atomic_write_json, write_parquet
 from schemas.layout import DatasetLayout
-from schemas.tables import CANDIDATES, GAN_POOL, LABELED, POSITIVES, SPLITS
+from schemas.tables import CANDIDATES, GAN_POOL, LABELED, SPLITS
 
 SETS_FORMAT_VERSION = 1
 REJECTING = ("no_go", "unsure")  # a primary label that removes an auto-positive from the set
@@ -149,6 +150,8 @@ def extend_candidates(layout: DatasetLayout, split: str, n: int) -> int:
             seeded order any more).
     """
     info = load_split(layout)
+    if info.ranking is not None and info.ranking.split == split:
+        return 0  # a ranked queue holds every unlabelled frame of the split already
     frames = unflipped_frames(layout)
     check_split_current(layout, info, frames)
     part = split_part(frames, info, check_split_present(info, split))
@@ -162,9 +165,7 @@ def extend_candidates(layout: DatasetLayout, split: str, n: int) -> int:
     if len(new) == len(queue):
         return 0
     building = dict(zip(part.column("frame_id").to_pylist(), part.column("building").to_pylist(), strict=True))
-    write_parquet(CANDIDATES, POSITIVES.from_columns({
-        "rank": pa.array(range(len(new)), pa.int32()), "frame_id": pa.array(new, pa.string()),
-        "building": pa.array([building[f] for f in new], pa.string())}), layout.candidates(split))
+    write_parquet(CANDIDATES, candidates_table(new, building), layout.candidates(split))
     return len(new) - len(queue)
 
 

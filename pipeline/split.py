@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import NotRequired, TypedDict
 
@@ -67,6 +67,18 @@ class CalibrationDoc(CalibrationJson):
     counts: dict[str, dict[str, int]]  # building -> calibration_frames, calibration_auto_positive, guard_frames
 
 
+class RankingJson(TypedDict):
+    """``split.json``'s ``ranking``: which model ordered a split's candidate queue (not part of the fingerprint)."""
+
+    split: str  # the ranked split (train: a ranked evaluation set would be biased)
+    order: str  # anomaly (the unsupervised anomaly score A) or model (P(NO GO) of an FC variant)
+    model: str  # the run directory, as given
+    variant: str  # the variant scored (`gan+invgen` for the anomaly score)
+    fingerprint: str  # sha256 of the scoring checkpoints' bytes
+    scored: int  # candidates scored (every unlabelled frame of the split)
+    ranked_at: str  # UTC, ISO 8601
+
+
 class SplitJson(TypedDict):
     """``split.json``: written last by `gonogo-data split`, so its presence means the split is complete."""
 
@@ -81,6 +93,30 @@ class SplitJson(TypedDict):
     splits: dict[str, SplitJsonPart]
     val_buildings: NotRequired[list[str]]  # format 2, only with validation buildings
     calibration: NotRequired[CalibrationDoc]  # format 2, only with calibration parts
+    ranking: NotRequired[RankingJson]  # only after `gonogo-data sets --order anomaly|model`
+
+
+@dataclass(frozen=True)
+class RankingInfo:
+    """Typed view of ``split.json``'s ``ranking``."""
+
+    split: str
+    order: str
+    model: str
+    variant: str
+    fingerprint: str
+    scored: int
+    ranked_at: str
+
+    @property
+    def model_name(self) -> str:
+        """The run directory's last part (for short displays)."""
+        return self.model.rstrip("/").rsplit("/", 1)[-1] or self.model
+
+    @classmethod
+    def from_json(cls, doc: RankingJson) -> RankingInfo:
+        return cls(str(doc["split"]), str(doc["order"]), str(doc["model"]), str(doc["variant"]),
+                   str(doc["fingerprint"]), int(doc["scored"]), str(doc["ranked_at"]))
 
 
 @dataclass(frozen=True)
@@ -95,6 +131,7 @@ class SplitInfo:
     fingerprint: str
     val_buildings: tuple[str, ...] = ()
     calibration: CalibrationPlan | None = None
+    ranking: RankingInfo | None = None  # how the train candidates were ranked (None: seeded random order)
 
     @property
     def splits(self) -> tuple[str, ...]:
@@ -267,7 +304,7 @@ def check_no_overlap(frames: pa.Table, test_buildings: Sequence[str], val_buildi
                              "a recording ingested under two buildings must be re-ingested under one")
 
 
-def _hand_labelled(layout: DatasetLayout) -> set[str]:
+def hand_labelled(layout: DatasetLayout) -> set[str]:
     """Frames with a current hand label by anyone (empty when there is no label store yet)."""
     if not layout.labels_db.exists():
         return set()
@@ -279,6 +316,16 @@ def _queue_table(schema_rows: Sequence[str], building_of: dict[str, str]) -> pa.
         "rank": pa.array(range(len(schema_rows)), pa.int32()),
         "frame_id": pa.array(list(schema_rows), pa.string()),
         "building": pa.array([building_of[f] for f in schema_rows], pa.string()),
+    })
+
+
+def candidates_table(ids: Sequence[str], building_of: Mapping[str, str],
+                     scores: Sequence[float] | None = None) -> pa.Table:
+    """A ``candidates`` table of ``ids`` in that order, with their ranking scores (null in the seeded order)."""
+    return CANDIDATES.from_columns({
+        "rank": pa.array(range(len(ids)), pa.int32()), "frame_id": pa.array(list(ids), pa.string()),
+        "building": pa.array([building_of[f] for f in ids], pa.string()),
+        "score": pa.array(list(scores) if scores is not None else [None] * len(ids), pa.float64()),
     })
 
 
@@ -363,7 +410,11 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
         except GoNoGoError as err:  # an unreadable old split is replaced, not a dead end
             previous = None
             warnings.append(f"previous split unreadable and replaced ({err})")
-    labelled = _hand_labelled(layout)
+    labelled = hand_labelled(layout)
+    if previous is not None and previous.ranking is not None:
+        warnings.append(f"the {previous.ranking.split} candidates were ranked by {previous.ranking.order} "
+                        f"({previous.ranking.model}); they are back in the seeded order: re-run `gonogo-data sets "
+                        f"--order {previous.ranking.order} --model RUN` to rank them again")
 
     building_of = dict(zip(frames.column("frame_id").to_pylist(), frames.column("building").to_pylist(),
                            strict=True))
@@ -382,7 +433,7 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
         cand_order = seeded_order(unl_ids, seed, "candidates")
         queue = cand_order[: initial_queue_length(cand_order, negatives, labelled)]
         write_parquet(POSITIVES, _queue_table(pos_order, building_of), layout.positives(split))
-        write_parquet(CANDIDATES, _queue_table(queue, building_of), layout.candidates(split))
+        write_parquet(CANDIDATES, candidates_table(queue, building_of), layout.candidates(split))
         if len(pos_order) < positives:
             warnings.append(f"{split}: only {len(pos_order)} auto-positive frames for a target of {positives} "
                             f"(buildings {', '.join(buildings)})")
@@ -516,10 +567,11 @@ def load_split(layout: DatasetLayout) -> SplitInfo:
         if plan is not None and canonical_sha256(plan.to_json()) != cal["fingerprint"]:
             raise SplitError(path, "the calibration plan does not match its fingerprint (edited by hand?)",
                              "re-run `gonogo-data split` with the same options")
+        ranking = RankingInfo.from_json(doc["ranking"]) if doc.get("ranking") else None
         return SplitInfo(tuple(str(b) for b in doc["test_buildings"]), tuple(str(b) for b in doc["train_buildings"]),
                          int(doc["seed"]), int(doc["target_positives"]), int(doc["target_negatives"]),
                          str(doc["fingerprint"]), tuple(str(b) for b in doc.get("val_buildings", [])),
-                         plan)
+                         plan, ranking)
     except (KeyError, TypeError, ValueError, AttributeError) as err:
         raise SplitError(path, f"unreadable split.json ({err})", "re-run `gonogo-data split`") from err
 
@@ -571,5 +623,19 @@ def read_queue_ids(layout: DatasetLayout, split: str, kind: str) -> list[str]:
         (CANDIDATES, layout.candidates(split))
     if not path.exists():
         return []
-    table = read_parquet(schema, path).sort_by("rank")
+    table = read_parquet(schema, path, columns=["rank", "frame_id"]).sort_by("rank")
     return [str(f) for f in table.column("frame_id").to_pylist()]
+
+
+def read_candidate_scores(layout: DatasetLayout, split: str) -> dict[str, float]:
+    """``frame_id -> score`` of a ranked candidate queue (empty in the seeded order, for a version-1 file, which
+    has no scores, or without a queue)."""
+    check_split_name(split)
+    path = layout.candidates(split)
+    if not path.exists():
+        return {}
+    table = read_parquet(CANDIDATES, path, columns=["frame_id", "score"])  # a missing column is left out
+    if "score" not in table.column_names:
+        return {}
+    return {str(f): float(v) for f, v in zip(table.column("frame_id").to_pylist(), table.column("score").to_pylist(),
+                                             strict=True) if v is not None}

@@ -35,10 +35,11 @@ import pyarrow as pa
 import pyarrow.compute as pc
 from rich.console import Group
 from rich.table import Table
+from rich.text import Text
 
 from pipeline.agreement import agreement
 from pipeline.errors import SplitError
-from pipeline.labels import LabelStore
+from pipeline.labels import LabelStore, strip_control
 from pipeline.manifest import read_frames
 from pipeline.sets import select_set
 from pipeline.split import (
@@ -194,6 +195,11 @@ def cmd_vel_line(buildings: dict[str, dict[str, int]]) -> str:
             "labels from its commands")
 
 
+def _plain(text: str) -> Text:
+    """A data string (annotator, building) for the terminal: control characters stripped, no Rich markup."""
+    return Text(strip_control(str(text)))
+
+
 def render_status(status: dict[str, object]) -> Group:
     """Rich tables of a :func:`dataset_status` dictionary."""
     buildings = status["buildings"]
@@ -208,8 +214,8 @@ def render_status(status: dict[str, object]) -> Group:
     for col in ("building", "split", "recordings", "frames", "auto-positive", "hand-labelled"):
         bt.add_column(col, justify="left" if col in ("building", "split") else "right")
     for name, b in buildings.items():
-        bt.add_row(name, split_of.get(name, "-"), str(b["recordings"]), str(b["frames"]), str(b["auto_positive"]),
-                   str(b["hand_labelled"]))
+        bt.add_row(_plain(name), split_of.get(name, "-"), str(b["recordings"]), str(b["frames"]),
+                   str(b["auto_positive"]), str(b["hand_labelled"]))
     parts: list[object] = [bt]
     cmd_vel = {name: b for name, b in buildings.items() if b.get("cmd_vel_recordings")}
     if cmd_vel:
@@ -229,8 +235,8 @@ def render_status(status: dict[str, object]) -> Group:
         st.add_row(name, str(s["frames"]), str(s["auto_positive"]),
                    f"{s['positives_selected']}/{s['target_positives']}",
                    f"{s['negatives_selected']}/{s['target_negatives']}", str(s["hand_go"]), str(s["unsure"]),
-                   str(s["candidates_remaining"]), s["primary_annotator"] or "-", ", ".join(s["annotators"]) or "-",
-                   kappa)
+                   str(s["candidates_remaining"]), _plain(s["primary_annotator"] or "-"),
+                   _plain(", ".join(s["annotators"]) or "-"), _plain(kappa))
     parts.append(st)
     cal = split_doc.get("calibration")
     if isinstance(cal, dict):

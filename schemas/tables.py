@@ -107,11 +107,16 @@ POSITIVES = TableSchema(
 
 CANDIDATES = TableSchema(
     name="candidates",
-    version=1,
+    version=2,
     path="sets/<split>/candidates.parquet",
-    description="The seeded queue of negative candidates (unlabelled frames, unflipped ids; never a frame of a "
-    "calibration part), in labelling order.",
-    columns=POSITIVES.columns,
+    description="The queue of negative candidates (unlabelled frames, unflipped ids; never a frame of a "
+    "calibration part), in labelling order: a prefix of the seeded order, or (train only, `gonogo-data sets "
+    "--order anomaly|model`) every unlabelled frame ranked by a model's score, highest first.",
+    columns=(
+        *POSITIVES.columns,
+        Column("score", pa.float64(), "the ranking model's score (anomaly score A, or P(NO GO)); null in the "
+               "seeded order (version 1 files have no such column and read as null)", nullable=True),
+    ),
 )
 
 LABELED = TableSchema(

@@ -5,11 +5,13 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
 from labeling_app import data
 from pipeline.errors import DatasetError
+from pipeline.images import load_frame_image
 from pipeline.ingest.engine import IngestParams, ingest_paths
 from pipeline.labels import LabelEvent
 from pipeline.manifest import read_frames
@@ -49,13 +51,20 @@ def test_image_cache_refuses_escaping_path_and_caches(dataset: FactoryDataset) -
     m = data.build_manifest(dataset.layout)
     path = data.image_path_of(m, str(m.frame_ids[0]))
     assert path is not None
-    res = cache.get(path, 4)
-    assert res.image is not None and res.image.shape == (512, 512, 3)
-    assert cache.get(path, 4) is res
-    bad = cache.get("../../etc/passwd", 4)
-    assert bad.image is None and bad.error is not None and "path escapes the dataset directory" in bad.error
-    missing = cache.get("images/none.png", 4)
-    assert missing.image is None and missing.error is not None and "missing or unreadable" in missing.error
+    res = cache.get(path)
+    assert res.image is not None and res.image.shape == (128, 128, 3) and res.width(4) == 512
+    assert res.png is not None and res.png.startswith(b"\x89PNG")  # the 128 px PNG; the browser enlarges it
+    assert np.array_equal(cv2.cvtColor(cv2.imdecode(np.frombuffer(res.png, np.uint8), cv2.IMREAD_COLOR),
+                                       cv2.COLOR_BGR2RGB), load_frame_image(dataset.layout, path))
+    assert cache.get(path) is res
+    bad = cache.get("../../etc/passwd")
+    assert bad.png is None and bad.error is not None and "path escapes the dataset directory" in bad.error
+    missing = cache.get("images/none.png")
+    assert missing.png is None and missing.error is not None and "missing or unreadable" in missing.error
+    info = data.frame_info(m, str(m.frame_ids[0]))
+    assert info is not None
+    trace = cache.trace(info)
+    assert trace.startswith(b"\x89PNG") and cache.trace(info) is trace
 
 
 def _ev(fid: str, label: str) -> LabelEvent:

@@ -14,8 +14,10 @@ CONFIG = Path(__file__).resolve().parents[2] / "labeling_app" / ".streamlit" / "
 
 def test_parse_options_full_and_defaults() -> None:
     o = parse_options(["--dataset", "d", "--annotator", " ann ", "--split", "test", "--queue", "overlap",
-                       "--overlap-size", "50", "--overlap-seed", "3", "--allow-remote"])
-    assert o == AppOptions(Path("d"), "ann", True, "test", "overlap", 50, 3)
+                       "--overlap-size", "50", "--overlap-seed", "3", "--view", "grid"])
+    assert o == AppOptions(Path("d"), "ann", False, "test", "overlap", 50, 3, label_view="grid")
+    r = parse_options(["--dataset", "d", "--allow-remote", "--token", "t" * 20])
+    assert r.allow_remote and r.token == "t" * 20 and r.annotator is None
     d = parse_options(["--dataset", "d"])
     assert d.annotator is None and d.split == "train" and d.queue == "candidates" and not d.allow_remote
     assert parse_options(["--dataset", "d", "--split", "val"]).split == "val"
@@ -26,6 +28,16 @@ def test_parse_options_full_and_defaults() -> None:
     (["--dataset", "d", "--nope"], "unknown argument(s) --nope"),
     (["--dataset", "d", "--split", "dev"], "invalid choice: 'dev'"),
     (["--dataset", "d", "--overlap-size", "0"], "--overlap-size must be at least 1"),
+    (["--dataset", "d", "--annotator", "a\x1b[31mb"], "--annotator: annotator name with control"),
+    (["--dataset", "d", "--annotator", "x" * 65], "--annotator: annotator name of 65 characters (at most 64)"),
+    (["--dataset", "d", "--annotator", "   "], "--annotator: empty annotator name"),
+    (["--dataset", "d", "--allow-remote", "--annotator", "ann"], "--annotator with --allow-remote"),
+    (["--dataset", "d", "--token", "t" * 20], "--token is for --allow-remote"),
+    (["--dataset", "d", "--allow-remote", "--token", "short"], "--token must be at least 16"),
+    (["--dataset", "d", "--keys", "go=n"], "--keys: no_go=n collides with go=n in the one-by-one view"),
+    (["--dataset", "d", "--keys", "commit=1"], "--keys: cell 1=1 collides with commit=1 in the grid view"),
+    (["--dataset", "d", "--keys", "go=r"], "c and r are Streamlit's own keys"),
+    (["--dataset", "d", "--keys", "fly=1"], "unknown action 'fly'"),
 ])
 def test_parse_options_errors(argv: list[str], message: str) -> None:
     with pytest.raises(OptionsError, match=message.replace("(", r"\(").replace(")", r"\)")):
@@ -56,3 +68,10 @@ def test_app_config_binds_loopback_without_usage_stats() -> None:
     cfg = tomllib.loads(CONFIG.read_text())
     assert cfg["server"]["address"] == "127.0.0.1"
     assert cfg["browser"]["gatherUsageStats"] is False
+
+
+def test_parse_options_remaps_keys() -> None:
+    keys = parse_options(["--dataset", "d", "--keys", "go=1,no_go=0", "--keys", "unsure=2,previous=ArrowUp"]).keys
+    assert (keys["go"], keys["no_go"], keys["unsure"], keys["previous"], keys["undo"]) == ("1", "0", "2", "up", "z")
+    assert keys.help_line("single").startswith("Keys: 1 GO · 0 NO GO · 2 unsure · z undo · ↑ previous")
+    assert parse_options(["--dataset", "d", "--keys", "commit=Ctrl+Enter"]).keys["commit"] == "ctrl+enter"

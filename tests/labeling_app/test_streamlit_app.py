@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 
 import pyarrow as pa
@@ -13,15 +14,22 @@ from pipeline.agreement import cohen_kappa
 from pipeline.images import write_png
 from pipeline.manifest import read_frames, write_frames_part
 from pipeline.sets import read_queue
+from labeling_app.text import esc
 from tests.factories import FactoryDataset, make_dataset
 from tests.labeling_app.conftest import APP, TIMEOUT_S, AppFactory, store_of
 
 
-def page_text(at: AppTest) -> str:
+def page_source(at: AppTest) -> str:
+    """The Markdown sources of the page's texts (what Streamlit renders)."""
     parts = [m.value for m in at.markdown]
     for kind in (at.caption, at.error, at.warning, at.info, at.success):
         parts += [str(e.value) for e in kind]
     return "\n".join(parts)
+
+
+def page_text(at: AppTest) -> str:
+    """The page's texts with Markdown's backslash escapes resolved (as they read on screen)."""
+    return re.sub(r"\\([!-/:-@\[-`{-~])", r"\1", page_source(at))
 
 
 def args(ds: FactoryDataset, annotator: str = "ann", *extra: str) -> list[str]:
@@ -51,8 +59,8 @@ def test_page_shows_first_frame_with_context(dataset: FactoryDataset, app: AppFa
     assert bars == ["train: NO GO found 0 / 3", "train: positives 5 / 5"]
     # the main image is the 128 px frame shown 4x with nearest-neighbour, between its two neighbours
     captions = [c for img in at.image for c in img.captions]
-    assert captions == [f"{first} (128 px shown 4x, nearest neighbour)", "previous sampled frame",
-                        "next sampled frame", "speed around sample 22 of rec0.bag"]
+    assert captions == [f"{esc(first)} (128 px shown 4x, nearest neighbour)", "previous sampled frame",
+                        "next sampled frame", "speed around sample 22 of rec0\\.bag"]
     assert all(img.proto.imgs[0].url for img in at.image)
     labels = {b.proto.label: b.proto.shortcut for b in at.button}
     assert labels["GO"].lower() == "g" and labels["NO GO"].lower() == "n" and labels["Unsure"].lower() == "u"
@@ -346,8 +354,14 @@ def test_page_refuses_non_loopback_address(dataset: FactoryDataset, monkeypatch:
             text = page_text(at)
             assert "Refusing to serve on a network address." in text and "--server.address 127.0.0.1" in text
             assert not at.button and not dataset.layout.labels_db.exists()
-        monkeypatch.setattr(sys, "argv", [str(APP), *args(dataset), "--allow-remote"])
-        at = AppTest.from_file(str(APP), default_timeout=TIMEOUT_S).run()
-        assert "Refusing" not in page_text(at) and at.button(key="lbl_go")
+        token = "t0ken-for-the-test-0123"
+        monkeypatch.setattr(sys, "argv", [str(APP), "--dataset", str(dataset.layout.root), "--min-view-ms", "0",
+                                          "--allow-remote", "--token", token])
+        at = AppTest.from_file(str(APP), default_timeout=TIMEOUT_S)
+        at.query_params["token"] = token
+        at.run()
+        assert "Refusing" not in page_text(at) and not at.button
+        at.text_input(key="annotator_name").input("remote-ann").run()
+        assert at.button(key="lbl_go")
     finally:
         st_config.set_option("server.address", old)
