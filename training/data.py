@@ -264,13 +264,28 @@ class GanTrainingPool:
 
 
 def _labeled_go(layout: DatasetLayout) -> tuple[frozenset[str], frozenset[str]]:
-    """(every frame id, the GO frame ids) of the train labeled set; empty when the set is absent."""
+    """(every frame id, the GO frame ids) of what the train labeled set holds or will hold.
+
+    That is the labeled set's frames together with the first ``target_positives`` of the split's
+    ``positives.parquet``: the seeded positives the set takes before any label. So a GAN trained before anyone
+    labels (to rank the NO GO candidates) leaves out the positives the labeled set will hold, as one trained after
+    does (an auto-positive rejected since by a hand NO GO stays out of the pool too). Empty without a split or set.
+    """
+    from pipeline.split import load_split, read_queue_ids
+
+    ids: list[str] = []
+    go: set[str] = set()
+    if layout.split_json.exists() and layout.positives("train").exists():
+        first = read_queue_ids(layout, "train", "positives")[: load_split(layout).target_positives]
+        ids += first
+        go.update(first)
     path = layout.labeled("train")
-    if not path.exists():
-        return frozenset(), frozenset()
-    d = _read("labeled", path).select(["frame_id", "label"]).to_pydict()
-    ids = [str(v) for v in d["frame_id"]]
-    return frozenset(ids), frozenset(f for f, lab in zip(ids, d["label"], strict=True) if lab == "go")
+    if path.exists():
+        d = _read("labeled", path).select(["frame_id", "label"]).to_pydict()
+        labeled = [str(v) for v in d["frame_id"]]
+        ids += labeled
+        go.update(f for f, lab in zip(labeled, d["label"], strict=True) if lab == "go")
+    return frozenset(ids), frozenset(go)
 
 
 def gan_training_pool(dataset: Path | DatasetLayout, image_size: int, cfg: GanConfig, seed: int) -> GanTrainingPool:

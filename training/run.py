@@ -3,7 +3,9 @@
 The data section records, per split, the fingerprints of the split and of the label snapshot taken from
 ``sets/<split>/labeled.parquet`` (and of the GAN pool), the counts per label and the buildings, so a model
 card can state exactly what a model saw. A stage refuses to add to a run made on other sets or with another
-architecture (``--restart`` starts it over).
+architecture (``--restart`` starts it over), with one exception: the labels may change after the GAN and Gen^-1
+were trained and before any variant is (the ranked-labelling workflow: train the unsupervised networks, rank the
+NO GO candidates with them, label, then train the FC layers), since those two learn from the GAN pool alone.
 """
 
 from __future__ import annotations
@@ -88,6 +90,19 @@ def _fingerprints(data: dict[str, Any]) -> dict[str, str]:
     return fp
 
 
+def labels_only_change(old: dict[str, Any], new: dict[str, Any]) -> bool:
+    """True when two runs' data differ only in their label snapshots (same splits and GAN pool)."""
+    def frozen(d: dict[str, Any]) -> dict[str, str]:
+        return {k: v for k, v in _fingerprints(d).items() if not k.endswith(".labels_fingerprint")}
+
+    return frozen(old) == frozen(new) and set(old.get("splits", {})) == set(new.get("splits", {}))
+
+
+def variants_trained(run: RunLayout) -> list[str]:
+    """The variant folders of a run that hold a checkpoint (anything but the GAN and Gen^-1 stages)."""
+    return sorted(p.parent.name for p in run.root.glob("*/checkpoint.pt") if p.parent.name not in ("gan", "invgen"))
+
+
 def read_run_info(run: RunLayout) -> dict[str, Any]:
     """The content of ``config.json``.
 
@@ -121,8 +136,11 @@ def open_run(dataset: Path, out: Path, config: TrainConfig, *, restart: bool = F
         old = read_run_info(run)
         old_data = old.get("data", {})
         if _fingerprints(old_data) != _fingerprints(data):
-            raise RunError(run.root, "holds a run trained on other sets (fingerprints differ)",
-                           "use another --out, or --restart to train again from scratch")
+            if not (labels_only_change(old_data, data) and not variants_trained(run)):
+                raise RunError(run.root, "holds a run trained on other sets (fingerprints differ)",
+                               "use another --out, or --restart to train again from scratch")
+            info["labels_changed"] = ("the labels changed after the GAN and Gen^-1 were trained (they learn from "
+                                      "the GAN pool alone, which leaves out the positives the labeled set takes)")
         if old.get("config", {}).get("model") != config.to_dict()["model"]:
             raise RunError(run.root, "holds a run with another architecture (model config differs)",
                            "use another --out, or --restart to train again from scratch")
