@@ -86,25 +86,25 @@ def token_ok(opts: AppOptions) -> bool:
     if ss.get("token_ok"):
         return True
     want = expected_token(opts).encode()
-    sent = st.query_params.get("token", "") or ss.get("token_typed", "")
-    if sent and hmac.compare_digest(str(sent).encode(), want):
-        ss.token_ok = True
-        return True
+    for sent in (st.query_params.get("token", ""), ss.get("token_typed", "")):
+        if sent and hmac.compare_digest(str(sent).encode(), want):
+            ss.token_ok = True
+            return True
     return False
 
 
 def token_ui(opts: AppOptions) -> bool:
     """Ask for the token until this session has sent the right one; True once it has."""
+    typed = str(st.session_state.get("token_input") or "")
+    if typed:
+        st.session_state.token_typed = typed
     if token_ok(opts):
         return True
     st.error("**This labelling app serves other machines and needs its access token.** Open the URL with "
              "`?token=...` printed by the server when it first asked for one (or given with `--token` / "
              f"`{TOKEN_ENV}`), or type the token here.")
-    typed = st.text_input("Access token", type="password", key="token_input")
+    st.text_input("Access token", type="password", key="token_input")
     if typed:
-        st.session_state.token_typed = typed
-        if token_ok(opts):
-            st.rerun()
         st.warning("That is not the token.")
     return False
 
