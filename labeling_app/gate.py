@@ -113,6 +113,9 @@ def annotator_ui(opts: AppOptions) -> str | None:
     """The session's annotator: ``--annotator``, else the name typed in (validated), else None."""
     if opts.annotator:
         return opts.annotator
+    ss = st.session_state
+    if ss.get("annotator_chosen"):
+        return str(ss.annotator_chosen)
     if opts.allow_remote:
         st.info("Every label is stored with the name you give here.")
     else:
@@ -125,4 +128,6 @@ def annotator_ui(opts: AppOptions) -> str | None:
     if problem is not None:
         st.error(f"{esc(problem)}: use printable characters only, at most {ANNOTATOR_MAX_CHARS}.")
         return None
+    ss.annotator_chosen = name  # kept for the session; the field goes, so the keys reach the page again
+    st.rerun()
     return name

@@ -14,6 +14,8 @@ import re
 # Markdown or Streamlit's extensions (math, colours, directives) give a meaning to
 _SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|<>~:$&=\"'^%@])")
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+_AUTOLINK = re.compile(r":/|www\.|@", re.IGNORECASE)  # what the page's link detection looks for
+WORD_JOINER = "\u2060"
 
 
 def plain(value: object) -> str:
@@ -22,8 +24,14 @@ def plain(value: object) -> str:
 
 
 def esc(value: object) -> str:
-    """``value`` escaped for Markdown: it renders as the same characters, with no link, image, emphasis or HTML."""
-    return _SPECIAL.sub(r"\\\1", plain(value))
+    """``value`` escaped for Markdown: it renders as the same characters, with no link, image, emphasis or HTML.
+
+    Backslash escapes stop Markdown syntax, but the page also turns bare ``https://...``, ``www.`` and
+    ``name@host`` text into links after parsing, so a WORD JOINER (U+2060, invisible, no width) goes inside each
+    of those patterns too.
+    """
+    text = _AUTOLINK.sub(lambda m: m.group(0)[0] + WORD_JOINER + m.group(0)[1:], plain(value))
+    return _SPECIAL.sub(r"\\\1", text)
 
 
 def code(value: object) -> str:

@@ -44,18 +44,20 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def streamlit_command(dataset: Path, annotator: str, port: int, *, flags: bool = True,
+def streamlit_command(dataset: Path, annotator: str | None, port: int, *, flags: bool = True,
                       app_args: Sequence[str] = ()) -> list[str]:
-    """``streamlit run labeling_app`` with the documented safe flags (``flags=False``: rely on the app's config)."""
+    """``streamlit run labeling_app`` with the documented safe flags (``flags=False``: rely on the app's config);
+    ``annotator`` None: the page asks for a name."""
     cmd = [sys.executable, "-m", "streamlit", "run", str(APP_DIR), "--server.port", str(port),
            "--server.fileWatcherType", "none"]
     if flags:
         cmd += ["--server.headless", "true", "--browser.gatherUsageStats", "false", "--server.address", "127.0.0.1"]
-    return [*cmd, "--", "--dataset", str(dataset), "--annotator", annotator, *app_args]
+    who = ["--annotator", annotator] if annotator is not None else []
+    return [*cmd, "--", "--dataset", str(dataset), *who, *app_args]
 
 
 @contextlib.contextmanager
-def streamlit_server(dataset: Path, annotator: str, *, log: Path, cwd: Path | None = None, flags: bool = True,
+def streamlit_server(dataset: Path, annotator: str | None, *, log: Path, cwd: Path | None = None, flags: bool = True,
                      app_args: Sequence[str] = ()) -> Iterator[str]:
     """Start the app, wait for ``/_stcore/health``, yield its URL; stop it (by its own pid) afterwards."""
     port = free_port()
@@ -89,15 +91,16 @@ def streamlit_server(dataset: Path, annotator: str, *, log: Path, cwd: Path | No
 
 
 @contextlib.contextmanager
-def chromium_page(width: int = 1400, height: int = 1100) -> Iterator[Any]:
-    """A Playwright page in the system chromium (fresh profile, no network chatter)."""
+def chromium_page(width: int = 1400, height: int = 1100, args: Sequence[str] = ()) -> Iterator[Any]:
+    """A Playwright page in the system chromium (fresh profile, no network chatter; ``args``: more flags)."""
     from playwright.sync_api import sync_playwright
 
     exe = chromium_path()
     if exe is None:
         raise RuntimeError("chromium not installed (apt-get install -y chromium)")
     with tempfile.TemporaryDirectory(prefix="gonogo-chromium-") as profile, sync_playwright() as p:
-        ctx = p.chromium.launch_persistent_context(profile, executable_path=exe, headless=True, args=CHROMIUM_ARGS,
+        ctx = p.chromium.launch_persistent_context(profile, executable_path=exe, headless=True,
+                                                   args=[*CHROMIUM_ARGS, *args],
                                                    viewport={"width": width, "height": height})
         try:
             page = ctx.pages[0] if ctx.pages else ctx.new_page()
@@ -141,3 +144,30 @@ def press_and_wait(page: Any, key: str, before: str, timeout_ms: int = 30_000,
     dt = time.perf_counter() - t0
     wait_settled(page, timeout_ms)
     return str(handle.json_value()), dt
+
+
+# the grid view's cells: their images' alt texts (the frame ids) once every image of the page is in
+GRID_JS = """() => {
+  const imgs = [...document.querySelectorAll('[class*="st-key-gcell_"] img')];
+  if (!imgs.length || imgs.some(i => !i.complete || i.naturalWidth === 0)) return null;
+  return imgs.map(i => i.getAttribute('alt')).join(' ');
+}"""
+
+
+def wait_grid(page: Any, timeout_ms: int = 60_000) -> list[str]:
+    """Wait until a grid page is fully shown; returns its frame ids in cell order."""
+    page.wait_for_function(GRID_JS, timeout=timeout_ms)
+    wait_settled(page, timeout_ms)
+    return str(page.wait_for_function(GRID_JS, timeout=timeout_ms).json_value()).split(" ")
+
+
+def commit_and_wait(page: Any, key: str, before: list[str], timeout_ms: int = 30_000) -> tuple[list[str], float]:
+    """Press the commit key and wait for the next page's images; returns (its frame ids, seconds)."""
+    t0 = time.perf_counter()
+    page.keyboard.press(key)
+    handle = page.wait_for_function(
+        f"() => {{ const f = ({GRID_JS})(); return f && f !== {' '.join(before)!r} ? f : null; }}",
+        timeout=timeout_ms)
+    dt = time.perf_counter() - t0
+    wait_settled(page, timeout_ms)
+    return str(handle.json_value()).split(" "), dt

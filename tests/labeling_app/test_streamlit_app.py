@@ -28,8 +28,8 @@ def page_source(at: AppTest) -> str:
 
 
 def page_text(at: AppTest) -> str:
-    """The page's texts with Markdown's backslash escapes resolved (as they read on screen)."""
-    return re.sub(r"\\([!-/:-@\[-`{-~])", r"\1", page_source(at))
+    """The page's texts with Markdown's backslash escapes resolved and word joiners dropped (as they read)."""
+    return re.sub(r"\\([!-/:-@\[-`{-~])", r"\1", page_source(at)).replace("\u2060", "")
 
 
 def args(ds: FactoryDataset, annotator: str = "ann", *extra: str) -> list[str]:
