@@ -47,7 +47,8 @@ def test_grid_marks_commit_and_undo_a_page(dataset: FactoryDataset, app: AppFact
     events = store_of(dataset).events()
     assert [(e.frame_id, e.label) for e in events] == [
         (f, {1: "no_go", 4: "unsure"}.get(i, "go")) for i, f in enumerate(q[:9])]
-    assert {e.queue for e in events} == {"train/candidates"} and {e.labeled_at for e in events} == {events[0].labeled_at}
+    assert {e.queue for e in events} == {"train/candidates"}
+    assert {e.labeled_at for e in events} == {events[0].labeled_at}  # one transaction
     assert "Saved the page: 7 GO, 1 NO GO, 1 unsure." in page_text(at)
     assert "You have labelled every frame of this queue (9)" in page_text(at)
     press(at, "grid_undo")  # the whole page comes back, with its marks

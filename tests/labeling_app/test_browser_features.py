@@ -15,7 +15,6 @@ from pipeline.sets import read_queue
 from tests.factories import FactoryDataset
 from tests.labeling_app.browser import (
     chromium_page,
-    commit_and_wait,
     press_and_wait,
     streamlit_server,
     wait_grid,
