@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,7 +58,7 @@ def queue_name(split: str, kind: str) -> str:
     return f"{split}/{kind}"
 
 
-def queue_ids(ctx: Ctx, split: str, kind: str, mine: dict[str, Any]) -> list[str]:
+def queue_ids(ctx: Ctx, split: str, kind: str, mine: dict[str, Any]) -> Sequence[str]:
     """The frames of a queue for this annotator, in labelling order."""
     if kind == "overlap":
         # the library's queue drops frames as this annotator labels them; keep them on screen (for Left and undo)
@@ -73,10 +74,10 @@ def queue_ids(ctx: Ctx, split: str, kind: str, mine: dict[str, Any]) -> list[str
     order = data.load_queue(ctx.root, split, kind, data.file_signature(data.queue_file(ctx.layout, split, kind)))
     if kind == "positives":
         return data.positives_review_queue(order, ctx.split.target_positives, mine)
-    return list(order)
+    return order  # the cached tuple itself: a ranked queue holds every unlabelled frame of the split
 
 
-def next_unlabelled(queue: list[str], mine: dict[str, Any], start: int) -> int:
+def next_unlabelled(queue: Sequence[str], mine: dict[str, Any], start: int) -> int:
     """First index at or after ``start`` this annotator has not labelled, wrapping round; ``len(queue)`` if none."""
     for i in range(max(start, 0), len(queue)):
         if queue[i] not in mine:
@@ -115,3 +116,9 @@ def too_soon(ctx: Ctx, frame_id: str) -> bool:
 
 def queue_order(ctx: Ctx, split: str, kind: str) -> tuple[str, ...]:
     return data.load_queue(ctx.root, split, kind, data.file_signature(data.queue_file(ctx.layout, split, kind)))
+
+
+def labelled_in(queue: Sequence[str], mine: dict[str, Any]) -> int:
+    """How many frames of ``queue`` this annotator has labelled (walks the labels, not the queue)."""
+    inside = data.frozen(tuple(queue))
+    return sum(1 for f in mine if f in inside)

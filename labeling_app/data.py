@@ -9,6 +9,7 @@ refuses any manifest path that leaves the dataset directory.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import threading
 from collections import OrderedDict
@@ -362,22 +363,34 @@ class SplitProgress:
     overlap: int
 
 
+@functools.lru_cache(maxsize=32)
+def frozen(order: tuple[str, ...], within: frozenset[str] | None = None) -> frozenset[str]:
+    """The ids of a queue as a set (restricted to ``within``), computed once per queue version: queues come from
+    :func:`load_queue` as cached tuples, so the per-key work is a hash of the tuple, not a set of it."""
+    return frozenset(order) if within is None else frozenset(f for f in order if f in within)
+
+
 def split_progress(index: SplitIndex, split: SplitView, split_name: str, events: Sequence[LabelEvent],
                    current: Sequence[LabelEvent], positives_order: Sequence[str],
                    candidates: Sequence[str]) -> SplitProgress:
-    """Progress of one split from the label log, fast enough to recompute on every key press."""
+    """Progress of one split from the label log, fast enough to recompute on every key press.
+
+    The work grows with the labels, not with the dataset: the split's frame set and the queues' sets are built
+    once per version (:func:`frozen`), and only the labels are walked.
+    """
     from pipeline.agreement import agreement
     from pipeline.sets import primary_from_events
 
     ids = index.frames[split_name]
-    who = primary_from_events(list(events), set(ids))
+    who = primary_from_events(list(events), ids)
     by: dict[str, dict[str, str]] = {}
     for e in current:
         if e.frame_id in ids:
             by.setdefault(e.annotator, {})[e.frame_id] = e.label
     labels = by.get(who, {}) if who else {}
-    rejected = sum(labels.get(f) in ("no_go", "unsure") for f in positives_order if f in ids)
-    in_split = sum(1 for f in positives_order if f in ids)
+    positives = frozen(tuple(positives_order), ids)
+    rejected = sum(1 for f, lab in labels.items() if lab in ("no_go", "unsure") and f in positives)
+    queued = frozen(tuple(candidates))
     unl = index.unlabeled[split_name]
     kappa, kappa_with, overlap = None, None, 0
     if who is not None:
@@ -390,7 +403,8 @@ def split_progress(index: SplitIndex, split: SplitView, split_name: str, events:
     return SplitProgress(
         who, values.count("go"), values.count("no_go"), values.count("unsure"),
         sum(1 for f, lab in labels.items() if lab == "no_go" and f in unl),
-        min(split.target_positives, in_split - rejected), rejected, sum(f not in labels for f in candidates),
+        min(split.target_positives, len(positives) - rejected), rejected,
+        len(queued) - sum(1 for f in labels if f in queued),
         split.target_positives, split.target_negatives, kappa, kappa_with, overlap)
 
 

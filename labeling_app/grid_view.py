@@ -8,7 +8,7 @@ its marks). Marks not committed are only marks: closing the tab before the commi
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import streamlit as st
 
@@ -18,6 +18,7 @@ from labeling_app.context import (
     QUEUE_TITLES,
     Ctx,
     flash,
+    labelled_in,
     mark_shown,
     queue_ids,
     queue_name,
@@ -34,7 +35,7 @@ THUMB_SCALE = 2  # 128 px thumbnails shown at 256 px (or the cell's width), near
 NEXT_MARK = {None: "no_go", "no_go": "unsure", "unsure": None}
 
 
-def page_of(queue: list[str], mine: Mapping[str, object], size: int) -> list[str]:
+def page_of(queue: Sequence[str], mine: Mapping[str, object], size: int) -> list[str]:
     """The next page: the first ``size`` frames of the queue this annotator has not labelled."""
     out: list[str] = []
     for fid in queue:
@@ -127,7 +128,7 @@ def grid_ui(ctx: Ctx) -> None:
         return
     cells = keys.cells
     page = page_of(queue, mine, len(cells))
-    done = sum(1 for f in queue if f in mine)
+    done = labelled_in(queue, mine)
     st.markdown(f"#### Grid · {QUEUE_TITLES[kind]} · {split} · you ({esc(ctx.annotator)}) labelled {done} of "
                 f"{len(queue)}")
     if kind == "candidates":
@@ -156,5 +157,6 @@ def grid_ui(ctx: Ctx) -> None:
               args=(ctx, split, kind))
     if page:
         mark_shown(page_key(page))
-        nxt = page_of([f for f in queue if f not in set(page)], mine, len(cells))
+        on_page = set(page)
+        nxt = page_of(queue, {**dict.fromkeys(on_page), **mine}, len(cells))
         prefetch(ctx, [page[-1], *nxt], 0, ahead=len(nxt))

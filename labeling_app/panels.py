@@ -5,7 +5,7 @@ Every data string reaches Markdown through :func:`labeling_app.text.esc` or :fun
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import streamlit as st
 
@@ -159,7 +159,7 @@ def score_note(ctx: Ctx, split: str, frame_id: str) -> str:
     return f" · {'A' if rk.order == 'anomaly' else 'P(NO GO)'} = {value:.3g}"
 
 
-def prefetch(ctx: Ctx, queue: list[str], pos: int, ahead: int = data.PREFETCH_AHEAD) -> None:
+def prefetch(ctx: Ctx, queue: Sequence[str], pos: int, ahead: int = data.PREFETCH_AHEAD) -> None:
     """Warm the image cache with the next frames of the queue, their neighbours and their speed traces."""
     paths: list[str] = []
     infos: list[data.FrameInfo] = []

@@ -13,6 +13,7 @@ from labeling_app.context import (
     QUEUE_TITLES,
     Ctx,
     flash,
+    labelled_in,
     mark_shown,
     next_unlabelled,
     queue_ids,
@@ -99,7 +100,7 @@ def labeller_ui(ctx: Ctx) -> None:
     if qname not in positions:  # resume: first frame of the queue this annotator has not labelled
         positions[qname] = next_unlabelled(queue, mine, 0)
     pos = min(positions[qname], len(queue))
-    done = sum(1 for f in queue if f in mine)
+    done = labelled_in(queue, mine)
     st.markdown(f"#### {QUEUE_TITLES[kind]} · {split} · you ({esc(ctx.annotator)}) labelled {done} of {len(queue)}")
     if kind == "candidates":
         st.caption(order_note(ctx, split))

@@ -23,6 +23,7 @@ from the split and the frame manifest and never opens ``labels.sqlite``.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from typing import TypedDict
 
@@ -173,7 +174,7 @@ def _store(layout: DatasetLayout) -> LabelStore | None:
     return LabelStore(layout.labels_db) if layout.labels_db.exists() else None
 
 
-def primary_from_events(events: list[LabelEvent], frame_ids: set[str]) -> str | None:
+def primary_from_events(events: list[LabelEvent], frame_ids: AbstractSet[str]) -> str | None:
     """The annotator of the earliest (non-retract) event on one of ``frame_ids``."""
     for e in events:
         if e.label != "retract" and e.frame_id in frame_ids:
