@@ -19,6 +19,7 @@ QUICK = [
     ["benchmarks.bench_labels"],
     ["benchmarks.bench_training"],
     ["benchmarks.bench_app_latency", "--frames", "100000", "--presses", "20"],
+    ["benchmarks.bench_labelling", "--ui-frames", "30"],
 ]
 FULL = [
     ["benchmarks.bench_ingest"],
@@ -28,6 +29,7 @@ FULL = [
     ["benchmarks.bench_labels"],
     ["benchmarks.bench_training"],
     ["benchmarks.bench_app_latency"],
+    ["benchmarks.bench_labelling", "--model-effect"],
     ["benchmarks.bench_ablation"],
 ]
 

@@ -57,7 +57,7 @@ def host_refusal(headers: Mapping[str, str], allow_remote: bool) -> str | None:
     if not is_loopback(host_name(host)):
         return f"the page was requested as {code(host)}, which is not a loopback name"
     origin = lower.get("origin")
-    if origin and origin != "null" and not is_loopback(host_name(origin)):
+    if origin is not None and not is_loopback(host_name(origin)):  # "null" too: a sandboxed frame of any site
         return f"the page was opened from {code(origin)}, which is not a loopback origin"
     return None
 

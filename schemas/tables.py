@@ -113,7 +113,8 @@ CANDIDATES = TableSchema(
     "calibration part), in labelling order: a prefix of the seeded order, or (train only, `gonogo-data sets "
     "--order anomaly|model`) every unlabelled frame ranked by a model's score, highest first.",
     columns=(
-        *POSITIVES.columns,
+        Column("rank", pa.int32(), "position in the queue (the labelling order)"),
+        *POSITIVES.columns[1:],
         Column("score", pa.float64(), "the ranking model's score (anomaly score A, or P(NO GO)); null in the "
                "seeded order (version 1 files have no such column and read as null)", nullable=True),
     ),

@@ -146,6 +146,7 @@ def test_typed_annotator_name_is_validated(dataset: FactoryDataset, app: AppFact
     ({"Host": "127.0.0.1:8501", "Origin": "http://attacker.example"}, True),
     ({"Host": "192.168.1.20:8501"}, True),
     ({"Origin": "http://127.0.0.1:8501"}, True),  # headers, but no Host
+    ({"Host": "127.0.0.1:8501", "Origin": "null"}, True),  # a sandboxed frame of another site
 ])
 def test_host_refusal(headers: dict[str, str], refused: bool) -> None:
     assert (host_refusal(headers, allow_remote=False) is not None) is refused
@@ -195,3 +196,22 @@ def test_ranking_note_and_test_split_stays_random(dataset: FactoryDataset, app: 
     assert "The test candidates keep their seeded random order: a ranked test set would be a biased" in \
         page_text(at)
     shutil.rmtree(tmp_path / "runs", ignore_errors=True)
+
+
+def test_generated_token_is_printed_with_the_url(dataset: FactoryDataset, monkeypatch: pytest.MonkeyPatch,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    from labeling_app import gate
+
+    monkeypatch.setattr(gate, "_generated", None)
+    monkeypatch.delenv(gate.TOKEN_ENV, raising=False)
+    monkeypatch.setattr(sys, "argv", [str(APP), "--dataset", str(dataset.layout.root), "--allow-remote"])
+    at = AppTest.from_file(str(APP), default_timeout=TIMEOUT_S).run()
+    assert "needs its access token" in page_text(at) and not at.image
+    printed = re.search(r"http://\S+/\?token=(\S+)", capsys.readouterr().err)
+    assert printed is not None and len(printed.group(1)) >= 24
+    at = AppTest.from_file(str(APP), default_timeout=TIMEOUT_S)
+    at.query_params["token"] = printed.group(1)
+    at.run()
+    assert "needs its access token" not in page_text(at) and "Your name" in " ".join(
+        w.label for w in at.text_input)
+    assert capsys.readouterr().err.count("token=") == 0  # generated once per server process
