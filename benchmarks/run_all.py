@@ -23,6 +23,7 @@ QUICK = [
     ["benchmarks.bench_app_latency", "--frames", "100000", "--presses", "20"],
     ["benchmarks.bench_model_export", "--seconds", "2"],
     ["benchmarks.bench_live", "--minutes", "0.5"],
+    ["benchmarks.bench_labelling", "--ui-frames", "30"],
 ]
 FULL = [
     ["benchmarks.bench_ingest"],
@@ -34,6 +35,7 @@ FULL = [
     ["benchmarks.bench_export"],
     ["benchmarks.bench_training"],
     ["benchmarks.bench_app_latency"],
+    ["benchmarks.bench_labelling", "--model-effect"],
     ["benchmarks.bench_ablation"],
     ["benchmarks.bench_model_export"],
     ["benchmarks.bench_live", "--minutes", "2"],
