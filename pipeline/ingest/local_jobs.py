@@ -1,9 +1,10 @@
 """``--jobs N``: N sources at once on this machine, in N worker processes.
 
 The workers are forked from a ``forkserver`` that has the ingest imported once (it starts in about a second;
-each worker then in milliseconds, without the driver's threads) and live for the whole call: each takes one source at a time from the
-driver through a pipe of its own, runs :func:`pipeline.ingest.jobs.run_task` on it and sends back its progress
-events and then its outcome (the readers' one-time set-up is paid once per worker, not per source).
+each worker then in milliseconds, without the driver's threads) and live for the whole call: each takes one
+source at a time from the driver through a pipe of its own, runs :func:`pipeline.ingest.jobs.run_task` on it and
+sends back its progress events and then its outcome
+(the readers' one-time set-up is paid once per worker, not per source).
 
 Killed, a worker takes only the source it was ingesting with it: the driver sees the process end before the
 outcome came, reports that source as failed (re-running resumes it), starts another worker if sources are left
