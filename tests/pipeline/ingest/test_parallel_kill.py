@@ -43,6 +43,14 @@ if pattern:
             os.kill(os.getpid(), signal.SIGKILL)
         return real(src, dst)
     os.replace = replace
+pace = os.environ.get("GONOGO_TEST_SLOW_RENAME")
+if pace:  # a slow disk: every file's final rename takes this long, so the workers work for seconds
+    import time
+    slow = os.replace
+    def paced(src, dst):
+        time.sleep(float(pace))
+        return slow(src, dst)
+    os.replace = paced
 """
 
 
@@ -55,17 +63,20 @@ def _env(**extra: str) -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(REPO), **extra}
 
 
-@pytest.fixture(scope="module")
-def logs(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Path], Path]:
+def _three_logs(root: Path, n_frames: int) -> tuple[list[Path], Path]:
     """Three logs in two buildings, and their dataset ingested one after another (the reference)."""
-    root = tmp_path_factory.mktemp("jobs_kill")
-    sources = [write_log(root / "logs" / ("alpha", "beta")[i % 2] / f"k{i}.bag", "rosbag1", n_frames=100,
+    sources = [write_log(root / "logs" / ("alpha", "beta")[i % 2] / f"k{i}.bag", "rosbag1", n_frames=n_frames,
                          width=320, height=240, seed=i, t0_ns=1_700_000_000_000_000_000 + i * 10**12).path
                for i in range(3)]
     done = subprocess.run(_cmd(sources, root / "ref", "--jobs", "1"), cwd=REPO, env=_env(), capture_output=True,
                           text=True, check=False)
     assert done.returncode == 0, done.stderr
     return sources, root / "ref"
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Path], Path]:
+    return _three_logs(tmp_path_factory.mktemp("jobs_kill"), 100)
 
 
 def _assert_resumes_to_reference(sources: list[Path], ds: Path, ref: Path) -> None:
@@ -183,25 +194,36 @@ def test_jobs_sigkill_workers_and_driver_at_random_moments_then_resume(logs: tup
                                                                        tmp_path: Path) -> None:
     sources, ref = logs
     ds = tmp_path / "ds"
+    # the workers of these small logs would be done in about half a second, less than a kill's random delay: each
+    # rename is paced (a slow disk) so that they work for seconds and a kill lands at a random moment of the work
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(_SITECUSTOMIZE)
+    env = {**_env(GONOGO_TEST_SLOW_RENAME="0.05"), "PYTHONPATH": f"{hook}{os.pathsep}{REPO}"}
     start = time.monotonic()
-    first = subprocess.run(_cmd(sources, tmp_path / "timing", "--jobs", "2"), cwd=REPO, env=_env(),
+    first = subprocess.run(_cmd(sources, tmp_path / "timing", "--jobs", "2"), cwd=REPO, env=env,
                            capture_output=True, text=True, check=False)
     full = time.monotonic() - start
     assert first.returncode == 0, first.stderr
     rng = random.Random(11)
     kills = {"driver": 0, "worker": 0}
-    for attempt in range(6):
-        extra = ("--image-size", "96") if attempt % 2 else ()  # a whole ingest to do every time
-        proc = subprocess.Popen(_cmd(sources, ds, "--jobs", "2", *extra), cwd=REPO, env=_env(),
+    for attempt, size in enumerate((96, 112, 80, 120, 88, 104)):
+        # another image size every time: every attempt has the whole ingest to do (a size seen before would find
+        # some of its recordings already done and could finish before the kill)
+        proc = subprocess.Popen(_cmd(sources, ds, "--jobs", "2", "--image-size", str(size)), cwd=REPO, env=env,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        workers: list[int] = []
         if attempt % 2 == 0:  # a worker, at a random moment of its work
-            deadline = time.monotonic() + full
+            deadline = time.monotonic() + 2 * full
             while not _workers(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.01)
-            time.sleep(rng.uniform(0.0, 1.0))
+            time.sleep(rng.uniform(0.0, min(1.0, full * 0.3)))
+            while not workers and proc.poll() is None and time.monotonic() < deadline:
+                workers = _workers(proc.pid)  # between two sources a worker is still there; look again if not
+                time.sleep(0.01)
         else:  # the driver, at a random moment of the whole ingest
             time.sleep(rng.uniform(0.25, full * 0.9))
-        workers = _workers(proc.pid)
+            workers = _workers(proc.pid)
         victim = rng.choice(workers) if workers and attempt % 2 == 0 else proc.pid
         if proc.poll() is None:
             os.kill(victim, signal.SIGKILL)
