@@ -22,6 +22,7 @@ import yaml
 from schemas.io import atomic_write_text
 from schemas.layout import DatasetLayout, RunLayout
 from training.config import PROFILE_PROVENANCE, setting_choices
+from training.loop import budget_cut
 from training.run import read_run_info
 
 if TYPE_CHECKING:
@@ -148,9 +149,18 @@ def backbone_stages(backbone: Backbone) -> str:
     """Card lines on how the run's DCGAN and Gen^-1 were trained."""
     g, i = backbone.gan, backbone.invgen
     note = f"; {g.extra['pool_note']}" if g.extra.get("pool_note") else ""
+    gc, ic = g.train_config.gan, i.train_config.invgen
     return (f"- DCGAN: {g.step} steps of batch {g.extra.get('batch_size')} on {g.extra.get('pool_size')} pool "
-            f"images{note}, {g.elapsed_s:.0f} s ({g.extra.get('runtime', '')})\n"
-            f"- Gen^-1: {i.step} steps, {i.elapsed_s:.0f} s, lambda {i.train_config.invgen.lam}")
+            f"images{note}, {g.elapsed_s:.0f} s ({g.extra.get('runtime', '')}){_cut(g, gc.steps, gc.budget_s)}\n"
+            f"- Gen^-1: {i.step} steps, {i.elapsed_s:.0f} s, lambda {ic.lam}{_cut(i, ic.steps, ic.budget_s)}")
+
+
+def _cut(ckpt: Checkpoint, steps: int, budget_s: float) -> str:
+    """A card's note that a stage's budget ended it short of its configured steps ('' when it did not)."""
+    if not budget_cut(ckpt.step, steps, ckpt.elapsed_s, budget_s):
+        return ""
+    return (f"; **stopped by its {budget_s:g} s budget at {ckpt.step:,} of {steps:,} steps** (a slower machine "
+            "than the profile's budget assumes: not the profile's full schedule)")
 
 
 def gonet_summary(ckpt: Checkpoint) -> str:

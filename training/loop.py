@@ -31,13 +31,37 @@ class StageResult:
     done: bool
     skipped: bool  # already complete, nothing trained
     last: dict[str, float]  # the last values of the logged series
+    planned_steps: int = 0  # the configured step count (0: not known)
+    budget_s: float = 0.0  # the configured wall-clock budget (0: none)
+
+    @property
+    def cut_by_budget(self) -> bool:
+        """Whether the wall-clock budget ended the stage before its configured steps."""
+        return budget_cut(self.step, self.planned_steps, self.elapsed_s, self.budget_s)
 
     def summary(self) -> str:
         if self.skipped:
-            return f"{self.stage}: already trained ({self.step} steps); --restart trains it again"
-        losses = ", ".join(f"{k} {v:.4f}" for k, v in self.last.items())
-        return (f"{self.stage}: {self.step} steps, {self.elapsed_s:.0f} s in total, {self.images_per_s:.1f} images/s"
-                f"{'; ' + losses if losses else ''} -> {self.checkpoint}")
+            line = f"{self.stage}: already trained ({self.step} steps); --restart trains it again"
+        else:
+            losses = ", ".join(f"{k} {v:.4f}" for k, v in self.last.items())
+            line = (f"{self.stage}: {self.step} steps, {self.elapsed_s:.0f} s in total, {self.images_per_s:.1f} "
+                    f"images/s{'; ' + losses if losses else ''} -> {self.checkpoint}")
+        if self.cut_by_budget:
+            line += "\n" + budget_warning(self.stage, self.step, self.planned_steps, self.budget_s)
+        return line
+
+
+def budget_cut(step: int, planned_steps: int, elapsed_s: float, budget_s: float) -> bool:
+    """Whether a stage at ``step`` after ``elapsed_s`` was stopped by its budget short of ``planned_steps``."""
+    return budget_s > 0 and planned_steps > 0 and step < planned_steps and elapsed_s >= budget_s
+
+
+def budget_warning(stage: str, step: int, planned_steps: int, budget_s: float) -> str:
+    """The line that says a budget cut a stage's schedule (results then depend on the machine's speed)."""
+    return (f"WARNING: {stage}: its {budget_s:g} s budget stopped it at {step:,} of {planned_steps:,} steps "
+            f"({step / planned_steps:.0%} of the schedule; this machine trains slower than the profile's budget "
+            f"assumes): the model is not the profile's; for the full schedule re-run with "
+            f"`--set {stage}.budget_s=0` (no ceiling) or a larger budget (the stage resumes from its checkpoint)")
 
 
 def stage_complete(ckpt: Checkpoint, steps: int, budget_s: float) -> bool:
@@ -93,6 +117,6 @@ def run_steps(ckpt: Checkpoint, path: Path, *, stage: str, steps: int, budget_s:
     save_checkpoint(path, ckpt)
     result = StageResult(stage=stage, checkpoint=path, step=ckpt.step, elapsed_s=ckpt.elapsed_s,
                          images_per_s=trained * batch_size / dt if trained else 0.0, done=ckpt.done,
-                         skipped=False, last=last)
+                         skipped=False, last=last, planned_steps=steps, budget_s=budget_s)
     log(result.summary())
     return result

@@ -32,9 +32,10 @@ from pipeline.dataset import open_dataset
 from schemas.io import atomic_write_json, atomic_write_text, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import SWEEP_METRICS, TABLE4_SWEEP
+from training.checkpoint import load_checkpoint
 from training.config import TrainConfig, resolve_config
 from training.errors import ConfigError, RunError
-from training.loop import Log, default_log
+from training.loop import Log, budget_cut, default_log
 from training.pipeline import train_all
 from training.run import open_run, summarise_sets
 from training.table4 import PAPER_NOTE, PAPER_ROW_OF, PAPER_SOURCE, PaperRow, Table4Row, collect_rows
@@ -331,7 +332,11 @@ def run_sweep(options: SweepOptions, log: Log = default_log) -> SweepReport:
     if not variants:
         raise RunError(layout.root, "no seed-K/<variant>/metrics.json found",
                        "run the sweep again: each seed's `all` writes them")
-    md = render_sweep_markdown(variants, options, str(dataset))
+    schedules = schedule_lines([(seed, layout.seed_run(seed)) for seed in options.seeds])
+    for line in schedules:
+        if "stopped by" in line:
+            log(f"WARNING: sweep: {line.removeprefix('- ')}")
+    md = render_sweep_markdown(variants, options, str(dataset), schedules)
     atomic_write_text(layout.table4_md, md)
     write_parquet(TABLE4_SWEEP, TABLE4_SWEEP.from_rows(sweep_rows(variants), layout.table4_parquet),
                   layout.table4_parquet)
@@ -395,8 +400,29 @@ def _cell(m: MetricSummary | None) -> str:
     return f"{m.mean:.{d}f} ± {m.std:.{d}f} [{m.min:.{d}f}, {m.max:.{d}f}]"
 
 
-def render_sweep_markdown(variants: Sequence[VariantSummary], options: SweepOptions, dataset: str) -> str:
-    """``RUN_DIR/table4.md`` of a sweep: mean ± sd [min, max] per variant and metric, the paper's beside."""
+def schedule_lines(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[str]:
+    """One markdown bullet per seed: the steps its GAN and Gen^-1 trained of their configured steps, saying where a
+    wall-clock budget cut the schedule (the seeds then differ in more than the seed)."""
+    lines = []
+    for seed, run in seed_runs:
+        parts = []
+        for stage, path in (("GAN", run.gan_checkpoint), ("Gen^-1", run.invgen_checkpoint)):
+            if not path.is_file():
+                continue
+            ckpt = load_checkpoint(path)
+            cfg = ckpt.train_config.gan if stage == "GAN" else ckpt.train_config.invgen
+            cut = budget_cut(ckpt.step, cfg.steps, ckpt.elapsed_s, cfg.budget_s)
+            parts.append(f"{stage} {ckpt.step:,} of {cfg.steps:,} steps"
+                         + (f" (**stopped by its {cfg.budget_s:g} s budget**)" if cut else ""))
+        if parts:
+            lines.append(f"- seed {seed}: " + ", ".join(parts))
+    return lines
+
+
+def render_sweep_markdown(variants: Sequence[VariantSummary], options: SweepOptions, dataset: str,
+                          schedules: Sequence[str] = ()) -> str:
+    """``RUN_DIR/table4.md`` of a sweep: mean ± sd [min, max] per variant and metric, the paper's beside, and
+    each seed's schedule (``schedules``, from :func:`schedule_lines`)."""
     seeds = _seed_list(options.seeds)
     overrides = ", ".join(f"`{o}`" for o in options.overrides) or "none"
     lines = [
@@ -438,6 +464,15 @@ def render_sweep_markdown(variants: Sequence[VariantSummary], options: SweepOpti
         "`table4.parquet` holds every metric (batched Hz too) with n, the seeds, mean, standard deviation "
         "(ddof = 1), min, max and the paper's figure, one row per variant and metric.",
         "",
+    ]
+    if schedules:
+        cut = any("stopped by" in line for line in schedules)
+        lines += ["## Schedule per seed", "", *schedules, ""]
+        if cut:
+            lines += ["A wall-clock budget ended a stage before its steps on this machine, so those seeds trained "
+                      "less than the profile's schedule and the spread above is partly the machine's: re-run with "
+                      "`--set gan.budget_s=0 --set invgen.budget_s=0` for the full schedule.", ""]
+    lines += [
         "## The paper's figures",
         "",
         f"Source: {PAPER_SOURCE}. Rates are fractions here (94.25 % is 0.9425). Its Hz is per image (beside our "

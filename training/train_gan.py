@@ -36,7 +36,8 @@ def train_gan(ctx: RunContext, *, restart: bool = False, log: Log = default_log)
         ckpt = load_checkpoint(path, "gan")
         if stage_complete(ckpt, cfg.gan.steps, cfg.gan.budget_s):
             result = StageResult("gan", path, ckpt.step, ckpt.elapsed_s, 0.0, True, True,
-                                 {k: v[-1] for k, v in ckpt.history.items() if v})
+                                 {k: v[-1] for k, v in ckpt.history.items() if v},
+                                 planned_steps=cfg.gan.steps, budget_s=cfg.gan.budget_s)
             log(result.summary())
             return result
         log(f"gan: resuming at step {ckpt.step} ({ckpt.elapsed_s:.0f} s trained)")

@@ -36,7 +36,8 @@ def train_invgen(ctx: RunContext, *, restart: bool = False, log: Log = default_l
                                   "run `gonogo-train invgen --restart`")
         if stage_complete(ckpt, cfg.invgen.steps, cfg.invgen.budget_s):
             result = StageResult("invgen", path, ckpt.step, ckpt.elapsed_s, 0.0, True, True,
-                                 {k: v[-1] for k, v in ckpt.history.items() if v})
+                                 {k: v[-1] for k, v in ckpt.history.items() if v},
+                                 planned_steps=cfg.invgen.steps, budget_s=cfg.invgen.budget_s)
             log(result.summary())
             return result
         log(f"invgen: resuming at step {ckpt.step} ({ckpt.elapsed_s:.0f} s trained)")

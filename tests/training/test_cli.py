@@ -93,6 +93,12 @@ def test_gan_budget_stops_training(gonet_dataset: FactoryDataset, tmp_path: Path
     assert result.exit_code == 0, result.output
     ckpt = load_checkpoint(RunLayout(out).gan_checkpoint, "gan")
     assert ckpt.done and 0 < ckpt.step < 100000 and ckpt.elapsed_s >= 0.5
+    # a schedule cut by the budget is said, with the way to the full one, now and whenever the stage is reused
+    said = f"WARNING: gan: its 0.5 s budget stopped it at {ckpt.step:,} of 100,000 steps"
+    assert said in " ".join(result.output.split()) and "gan.budget_s=0" in result.output
+    again = CliRunner().invoke(app, ["gan", "--dataset", str(gonet_dataset.layout.root), "--out", str(out),
+                                     *_tiny_args(), "--set", "gan.steps=100000", "--set", "gan.budget_s=0.5"])
+    assert again.exit_code == 0 and "already trained" in again.output and said in " ".join(again.output.split())
 
 
 def test_invgen_without_gan_is_one_error_line(gonet_dataset: FactoryDataset, tmp_path: Path) -> None:

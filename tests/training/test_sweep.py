@@ -16,10 +16,10 @@ from schemas.layout import RunLayout
 from schemas.tables import SWEEP_METRICS, TABLE4_SWEEP
 from tests.factories import FactoryDataset
 from tests.training.gonet_fixtures import TINY
-from training.checkpoint import load_checkpoint
+from training.checkpoint import load_checkpoint, save_checkpoint
 from training.cli import app
 from training.errors import ConfigError
-from training.sweep import aggregate, parse_seeds, seed_config
+from training.sweep import aggregate, parse_seeds, schedule_lines, seed_config
 
 # the tiny trainer settings plus fewer variants: two FC subsets and one unsupervised one
 SWEEP_SETS = [*TINY, "fc.subsets=R,RDF", "eval.unsup_subsets=RD"]
@@ -105,6 +105,23 @@ def test_sweep_table_matches_the_seeds_metrics(sweep_run: tuple[Path, str]) -> N
     acc = by[("fc-RDF", "accuracy")]
     rdf_line = next(line for line in md.splitlines() if line.startswith("| `fc-RDF`"))
     assert f"{acc['mean']:.3f} ± {acc['std']:.3f} [{acc['min']:.3f}, {acc['max']:.3f}] | 0.9425" in rdf_line
+    # each seed's schedule is in the table; no budget cut these (the tiny settings have none)
+    for seed in (0, 1):
+        gan = load_checkpoint(layout.seed_run(seed).gan_checkpoint)
+        assert f"- seed {seed}: GAN {gan.step:,} of {gan.train_config.gan.steps:,} steps, Gen^-1 " in md
+    assert "## Schedule per seed" in md and "stopped by" not in md
+
+
+def test_schedule_lines_say_where_a_budget_cut_a_seed(sweep_run: tuple[Path, str], tmp_path: Path) -> None:
+    out, _ = sweep_run
+    run = RunLayout(tmp_path / "seed-7")
+    run.gan_checkpoint.parent.mkdir(parents=True)
+    ckpt = load_checkpoint(RunLayout(out).seed_run(0).gan_checkpoint)
+    ckpt.config["gan"].update(steps=ckpt.step + 1000, budget_s=1.5)
+    ckpt.elapsed_s = 1.6
+    save_checkpoint(run.gan_checkpoint, ckpt)
+    (line,) = schedule_lines([(7, run)])
+    assert line == f"- seed 7: GAN {ckpt.step:,} of {ckpt.step + 1000:,} steps (**stopped by its 1.5 s budget**)"
 
 
 def test_sweep_second_call_trains_nothing_and_a_half_seed_resumes(sweep_run: tuple[Path, str],
