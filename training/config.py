@@ -309,6 +309,16 @@ SETTING_CHOICES: tuple[SettingChoice, ...] = (
                   "the test building was not looked at for it"),
     SettingChoice("paper", "calibration", "none", "the paper's pipeline, which calibrates nothing per building; not "
                   "measured on a validation building in this profile"),
+    SettingChoice("cpu", "features.lam", "0.1",
+                  "the paper's lambda of A (eq. 5), kept as chosen on validation building building_d of the second "
+                  "world (simulate seed 1, three seeds): no lambda from 0 to 1, percentile (90, 95, 99) or a_th from "
+                  "the building's own auto-positives gave the unsupervised variant more than 0.500 there, the AUROC "
+                  "of -A being 0.01-0.06 (its NO GO frames reconstruct better than its GO frames), so nothing argued "
+                  "for another value (docs/unsupervised.md); the test building was not looked at for it"),
+    SettingChoice("cpu", "eval.unsup_percentile", "95.0",
+                  "the paper's rule (a_th at the 95th percentile of A on positives), kept as chosen on validation "
+                  "building building_d of the second world with features.lam (docs/unsupervised.md): no "
+                  "percentile did better there"),
 )
 #: How the settings of a profile without a SettingChoice entry came about.
 PROFILE_PROVENANCE: dict[str, str] = {

@@ -6,6 +6,7 @@ import json
 import shutil
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -262,7 +263,10 @@ def test_calibration_setting_is_checked() -> None:
 def test_every_setting_choice_is_its_profiles_default_and_the_card_says_how() -> None:
     for c in SETTING_CHOICES:
         cfg = resolve_config(c.profile).to_dict()
-        assert str(cfg[c.key]) == c.value, c
+        node: Any = cfg
+        for part in c.key.split("."):
+            node = node[part]
+        assert str(node) == c.value, c
         assert "chosen on validation building" in c.how or "not measured on a validation building" in c.how
         lines = setting_choices(cfg)
         assert any(f"`{c.key} = {c.value}`: the {c.profile} profile's default" in line for line in lines)

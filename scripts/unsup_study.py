@@ -1,0 +1,105 @@
+"""The unsupervised variant's settings, chosen on the validation building of finished runs (docs/unsupervised.md).
+
+    python scripts/unsup_study.py --dataset DS RUN_DIR [RUN_DIR ...]    # e.g. a sweep's seed-0 seed-1 seed-2
+
+For each run it scores the train positives kept out of the GAN pool, the validation and test labeled sets and
+each held-out building's calibration part (auto-positives, no label) with the run's backbone, then, for every
+lambda of A = (1 - lambda) R_s + lambda D_s, percentile and source of a_th (the train positives, or the
+building's own calibration part), prints the validation accuracy and AUROC of -A beside the test figures, mean
+over the runs. A setting is to be chosen on the validation columns alone; the test columns are for the report.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from schemas.layout import DatasetLayout, RunLayout
+from training.calibration import part_stats
+from training.checkpoint import load_backbone
+from training.config import TrainConfig
+from training.data import load_labeled
+from training.features import anomaly_score, extract_features
+from training.metrics import auroc, binary_metrics, percentile_threshold
+from training.run import read_run_info
+from training.runtime import make_runtime
+from training.train_fc import unseen_positives
+
+LAMBDAS = (0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0)
+PERCENTILES = (90.0, 95.0, 99.0)
+SOURCES = ("train", "building")
+Scalars = tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]
+
+
+def score_run(run_dir: Path, dataset: Path) -> dict[str, dict[str, object]]:
+    """R_s and D_s of the run's a_th positives and, per held-out split, of its labeled set and calibration part."""
+    run, ds = RunLayout(run_dir), DatasetLayout(dataset)
+    cfg = TrainConfig.from_dict(read_run_info(run)["config"])
+    rt = make_runtime(cfg.device, cfg.precision, cfg.threads)
+    backbone = load_backbone(run, cfg.features)
+    rt.prepare(backbone.module)
+    size = cfg.model.image_size
+    train = load_labeled(ds, "train", size)
+    feats = extract_features(backbone.module, train.images, rt, keep="")
+    pos = unseen_positives(run, backbone, train)
+    out: dict[str, dict[str, object]] = {"train": {"rd": (feats.r_s[pos], feats.d_s[pos])}}
+    for split in ("val", "test"):
+        data = load_labeled(ds, split, size)
+        f = extract_features(backbone.module, data.images, rt, keep="")
+        stats = part_stats(ds, backbone, rt, data.buildings[0], size, "shift")
+        out[split] = {"building": data.buildings[0], "go": data.go.numpy(), "rd": (f.r_s, f.d_s),
+                      "cal": (stats.r_s, stats.d_s)}
+    return out
+
+
+def evaluate(runs: list[dict[str, dict[str, object]]], lam: float, pct: float, source: str,
+             split: str) -> tuple[float, float, float, float]:
+    """Mean accuracy, min accuracy, mean AUROC of -A and mean recall of GO over the runs."""
+    acc, aur, rec = [], [], []
+    for r in runs:
+        block = r[split]
+        go = np.asarray(block["go"], dtype=bool)
+        rd: Scalars = block["rd"]  # type: ignore[assignment]
+        ref: Scalars = r["train"]["rd"] if source == "train" else block["cal"]  # type: ignore[assignment]
+        a = anomaly_score(rd[0], rd[1], lam)
+        th = percentile_threshold(anomaly_score(ref[0], ref[1], lam), pct)
+        m = binary_metrics(go, a < th)
+        acc.append(m.accuracy)
+        aur.append(auroc(go, -a) or float("nan"))
+        rec.append(m.recall_go)
+    return float(np.mean(acc)), float(np.min(acc)), float(np.mean(aur)), float(np.mean(rec))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", type=Path, nargs="+", help="finished run directories (e.g. a sweep's seed-K)")
+    ap.add_argument("--dataset", type=Path, required=True)
+    args = ap.parse_args()
+    runs = [score_run(run, args.dataset) for run in args.runs]
+    for split in ("val", "test"):
+        b = runs[0][split]
+        go = np.asarray(b["go"], dtype=bool)
+        rd: Scalars = b["rd"]  # type: ignore[assignment]
+        cal: Scalars = b["cal"]  # type: ignore[assignment]
+        print(f"{split} {b['building']}: R_s GO {rd[0][go].mean():.3f} / NO GO {rd[0][~go].mean():.3f}, D_s GO "
+              f"{rd[1][go].mean():.3f} / NO GO {rd[1][~go].mean():.3f}; calibration part R_s {cal[0].mean():.3f} "
+              f"D_s {cal[1].mean():.3f} (run 1)")
+    train_rd: Scalars = runs[0]["train"]["rd"]  # type: ignore[assignment]
+    print(f"train positives kept out of the pool: R_s {train_rd[0].mean():.3f}, D_s {train_rd[1].mean():.3f} (run 1)")
+    print("| lambda | pct | a_th from | val accuracy (mean, min) | val AUROC | test accuracy (mean, min) | test AUROC "
+          "| test recall GO |")
+    print("|---:|---:|---|---:|---:|---:|---:|---:|")
+    for lam in LAMBDAS:
+        for pct in PERCENTILES:
+            for source in SOURCES:
+                v = evaluate(runs, lam, pct, source, "val")
+                t = evaluate(runs, lam, pct, source, "test")
+                print(f"| {lam:.1f} | {pct:g} | {source} | {v[0]:.3f}, {v[1]:.3f} | {v[2]:.3f} | {t[0]:.3f}, "
+                      f"{t[1]:.3f} | {t[2]:.3f} | {t[3]:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
