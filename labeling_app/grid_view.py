@@ -20,13 +20,12 @@ from labeling_app.context import (
     flash,
     labelled_in,
     mark_shown,
-    queue_ids,
     queue_name,
     too_soon,
 )
 from labeling_app.keys import shown
 from labeling_app.panels import flash_ui, order_note, prefetch
-from labeling_app.single_view import empty_queue_text, extend_ui, primary_note
+from labeling_app.single_view import empty_queue_text, extend_ui, open_queue
 from labeling_app.text import code, esc
 from schemas.errors import GoNoGoError
 
@@ -119,13 +118,10 @@ def grid_ui(ctx: Ctx) -> None:
     """The grid loop: only this fragment reruns on a click or key."""
     split, kind = st.session_state.split, st.session_state.queue_kind
     keys = ctx.opts.keys
-    primary_note(ctx, split, kind)
-    try:
-        mine = ctx.store.current_for(ctx.annotator)
-        queue = queue_ids(ctx, split, kind, mine)
-    except GoNoGoError as err:
-        st.error(f"**Cannot open the {QUEUE_TITLES[kind].lower()} queue of {split}.** {esc(err)}")
+    opened = open_queue(ctx, split, kind)
+    if opened is None:
         return
+    mine, queue = opened
     cells = keys.cells
     page = page_of(queue, mine, len(cells))
     done = labelled_in(queue, mine)

@@ -5,6 +5,9 @@ Every label is one committed event in ``labels.sqlite`` before the next frame is
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import streamlit as st
 
 from labeling_app import data
@@ -84,18 +87,27 @@ def primary_note(ctx: Ctx, split: str, kind: str) -> None:
                    "here count for agreement. **Double annotation** shows you a seeded subset of their frames.")
 
 
+def open_queue(ctx: Ctx, split: str, kind: str) -> tuple[dict[str, Any], Sequence[str]] | None:
+    """The primary annotator's note, then this annotator's current labels and the queue's frame ids; ``None``
+    (with the error shown) when the queue cannot be read."""
+    primary_note(ctx, split, kind)
+    try:
+        mine = ctx.store.current_for(ctx.annotator)
+        return mine, queue_ids(ctx, split, kind, mine)
+    except GoNoGoError as err:
+        st.error(f"**Cannot open the {QUEUE_TITLES[kind].lower()} queue of {split}.** {esc(err)}")
+        return None
+
+
 @st.fragment
 def labeller_ui(ctx: Ctx) -> None:
     """The labelling loop: only this fragment reruns on a key press."""
     split, kind = st.session_state.split, st.session_state.queue_kind
     qname = queue_name(split, kind)
-    primary_note(ctx, split, kind)
-    try:
-        mine = ctx.store.current_for(ctx.annotator)
-        queue = queue_ids(ctx, split, kind, mine)
-    except GoNoGoError as err:
-        st.error(f"**Cannot open the {QUEUE_TITLES[kind].lower()} queue of {split}.** {esc(err)}")
+    opened = open_queue(ctx, split, kind)
+    if opened is None:
         return
+    mine, queue = opened
     positions = st.session_state.positions
     if qname not in positions:  # resume: first frame of the queue this annotator has not labelled
         positions[qname] = next_unlabelled(queue, mine, 0)

@@ -119,27 +119,6 @@ class MapFolderSink:
                                                   "tool_version": __version__})
 
 
-def _descriptor_set(descriptor: Any) -> bytes:
-    """The FileDescriptorSet of a protobuf message type and its dependencies (an MCAP ``protobuf`` schema)."""
-    from google.protobuf import descriptor_pb2
-
-    fds = descriptor_pb2.FileDescriptorSet()
-    seen: set[str] = set()
-
-    def add(fd: Any) -> None:
-        if fd.name in seen:
-            return
-        seen.add(fd.name)
-        for dep in fd.dependencies:
-            add(dep)
-        proto = descriptor_pb2.FileDescriptorProto()
-        fd.CopyToProto(proto)
-        fds.file.append(proto)
-
-    add(descriptor.file)
-    return bytes(fds.SerializeToString())
-
-
 def _timestamp(msg: Any, stamp_ns: int) -> None:
     msg.timestamp.seconds, msg.timestamp.nanos = divmod(int(stamp_ns), 1_000_000_000)
 
@@ -152,6 +131,8 @@ class FoxgloveSink:
         from foxglove_schemas_protobuf.Grid_pb2 import Grid
         from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
         from mcap.writer import CompressionType, Writer
+
+        from pipeline.export.foxglove import file_descriptor_set
 
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -168,7 +149,7 @@ class FoxgloveSink:
         for topic, cls in (("/gonogo/image", CompressedImage), ("/gonogo/pose", PoseInFrame),
                            ("/gonogo/costmap", Grid)):
             sid = self.writer.register_schema(name=cls.DESCRIPTOR.full_name, encoding="protobuf",
-                                              data=_descriptor_set(cls.DESCRIPTOR))
+                                              data=file_descriptor_set(cls))
             self._channels[topic] = self.writer.register_channel(topic, "protobuf", sid)
         self.counts = dict.fromkeys(self._channels, 0)
 
