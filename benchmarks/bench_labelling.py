@@ -179,7 +179,9 @@ def main() -> None:
         k_walked, k_neg, _ = walk(ranked_ds, truth_csv)
         print(f"frames looked at to find {target} NO GO in train ({pool} unlabelled frames): random order "
               f"{r_walked} ({r_neg} found), ranked by anomaly {k_walked} ({k_neg} found): "
-              f"ratio {r_walked / max(k_walked, 1):.2f}x fewer with ranking", flush=True)
+              f"ratio random / ranked {r_walked / max(k_walked, 1):.2f}x "
+              f"({'the ranking saves looking' if k_walked < r_walked else 'the ranking does not help here'})",
+              flush=True)
         if a.ui_frames:
             rates = labels_per_minute(base, truth_of(base, truth_csv), a.ui_frames, work)
             print(f"labels per minute (interface ceiling, a script at --min-view-ms 0, not a person): one-by-one "
