@@ -12,6 +12,7 @@ over the runs. A setting is to be chosen on the validation columns alone; the te
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,10 +32,26 @@ from training.train_fc import unseen_positives
 LAMBDAS = (0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0)
 PERCENTILES = (90.0, 95.0, 99.0)
 SOURCES = ("train", "building")
-Scalars = tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]
+Scalars = tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]  # R_s, D_s
 
 
-def score_run(run_dir: Path, dataset: Path) -> dict[str, dict[str, object]]:
+@dataclass(frozen=True)
+class HeldOut:
+    """A validation or test building's labeled set and calibration part, scored."""
+
+    building: str
+    go: npt.NDArray[np.bool_]
+    rd: Scalars  # of the labeled set
+    cal: Scalars  # of the calibration part's auto-positives
+
+
+@dataclass(frozen=True)
+class ScoredRun:
+    train: Scalars  # the train positives the run's a_th comes from
+    held_out: dict[str, HeldOut]  # val, test
+
+
+def score_run(run_dir: Path, dataset: Path) -> ScoredRun:
     """R_s and D_s of the run's a_th positives and, per held-out split, of its labeled set and calibration part."""
     run, ds = RunLayout(run_dir), DatasetLayout(dataset)
     cfg = TrainConfig.from_dict(read_run_info(run)["config"])
@@ -45,30 +62,28 @@ def score_run(run_dir: Path, dataset: Path) -> dict[str, dict[str, object]]:
     train = load_labeled(ds, "train", size)
     feats = extract_features(backbone.module, train.images, rt, keep="")
     pos = unseen_positives(run, backbone, train)
-    out: dict[str, dict[str, object]] = {"train": {"rd": (feats.r_s[pos], feats.d_s[pos])}}
+    held_out = {}
     for split in ("val", "test"):
         data = load_labeled(ds, split, size)
         f = extract_features(backbone.module, data.images, rt, keep="")
         stats = part_stats(ds, backbone, rt, data.buildings[0], size, "shift")
-        out[split] = {"building": data.buildings[0], "go": data.go.numpy(), "rd": (f.r_s, f.d_s),
-                      "cal": (stats.r_s, stats.d_s)}
-    return out
+        held_out[split] = HeldOut(data.buildings[0], data.go.numpy(), (f.r_s, f.d_s), (stats.r_s, stats.d_s))
+    return ScoredRun((feats.r_s[pos], feats.d_s[pos]), held_out)
 
 
-def evaluate(runs: list[dict[str, dict[str, object]]], lam: float, pct: float, source: str,
+def evaluate(runs: list[ScoredRun], lam: float, pct: float, source: str,
              split: str) -> tuple[float, float, float, float]:
     """Mean accuracy, min accuracy, mean AUROC of -A and mean recall of GO over the runs."""
     acc, aur, rec = [], [], []
     for r in runs:
-        block = r[split]
-        go = np.asarray(block["go"], dtype=bool)
-        rd: Scalars = block["rd"]  # type: ignore[assignment]
-        ref: Scalars = r["train"]["rd"] if source == "train" else block["cal"]  # type: ignore[assignment]
-        a = anomaly_score(rd[0], rd[1], lam)
+        block = r.held_out[split]
+        ref = r.train if source == "train" else block.cal
+        a = anomaly_score(block.rd[0], block.rd[1], lam)
         th = percentile_threshold(anomaly_score(ref[0], ref[1], lam), pct)
-        m = binary_metrics(go, a < th)
+        m = binary_metrics(block.go, a < th)
+        area = auroc(block.go, -a)
         acc.append(m.accuracy)
-        aur.append(auroc(go, -a) or float("nan"))
+        aur.append(float("nan") if area is None else area)
         rec.append(m.recall_go)
     return float(np.mean(acc)), float(np.min(acc)), float(np.mean(aur)), float(np.mean(rec))
 
@@ -80,14 +95,12 @@ def main() -> None:
     args = ap.parse_args()
     runs = [score_run(run, args.dataset) for run in args.runs]
     for split in ("val", "test"):
-        b = runs[0][split]
-        go = np.asarray(b["go"], dtype=bool)
-        rd: Scalars = b["rd"]  # type: ignore[assignment]
-        cal: Scalars = b["cal"]  # type: ignore[assignment]
-        print(f"{split} {b['building']}: R_s GO {rd[0][go].mean():.3f} / NO GO {rd[0][~go].mean():.3f}, D_s GO "
+        b = runs[0].held_out[split]
+        go, rd, cal = b.go, b.rd, b.cal
+        print(f"{split} {b.building}: R_s GO {rd[0][go].mean():.3f} / NO GO {rd[0][~go].mean():.3f}, D_s GO "
               f"{rd[1][go].mean():.3f} / NO GO {rd[1][~go].mean():.3f}; calibration part R_s {cal[0].mean():.3f} "
               f"D_s {cal[1].mean():.3f} (run 1)")
-    train_rd: Scalars = runs[0]["train"]["rd"]  # type: ignore[assignment]
+    train_rd = runs[0].train
     print(f"train positives kept out of the pool: R_s {train_rd[0].mean():.3f}, D_s {train_rd[1].mean():.3f} (run 1)")
     print("| lambda | pct | a_th from | val accuracy (mean, min) | val AUROC | test accuracy (mean, min) | test AUROC "
           "| test recall GO |")

@@ -332,11 +332,12 @@ def run_sweep(options: SweepOptions, log: Log = default_log) -> SweepReport:
     if not variants:
         raise RunError(layout.root, "no seed-K/<variant>/metrics.json found",
                        "run the sweep again: each seed's `all` writes them")
-    schedules = schedule_lines([(seed, layout.seed_run(seed)) for seed in options.seeds])
-    for line in schedules:
-        if "stopped by" in line:
+    schedules = _seed_schedules([(seed, layout.seed_run(seed)) for seed in options.seeds])
+    for line, cut in schedules:
+        if cut:
             log(f"WARNING: sweep: {line.removeprefix('- ')}")
-    md = render_sweep_markdown(variants, options, str(dataset), schedules)
+    md = render_sweep_markdown(variants, options, str(dataset), [line for line, _ in schedules],
+                               cut=any(cut for _, cut in schedules))
     atomic_write_text(layout.table4_md, md)
     write_parquet(TABLE4_SWEEP, TABLE4_SWEEP.from_rows(sweep_rows(variants), layout.table4_parquet),
                   layout.table4_parquet)
@@ -400,29 +401,35 @@ def _cell(m: MetricSummary | None) -> str:
     return f"{m.mean:.{d}f} ± {m.std:.{d}f} [{m.min:.{d}f}, {m.max:.{d}f}]"
 
 
-def schedule_lines(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[str]:
-    """One markdown bullet per seed: the steps its GAN and Gen^-1 trained of their configured steps, saying where a
-    wall-clock budget cut the schedule (the seeds then differ in more than the seed)."""
-    lines = []
+def _seed_schedules(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[tuple[str, bool]]:
+    """Per seed with a GAN or Gen^-1 checkpoint: its markdown bullet and whether a budget cut one of its stages."""
+    out = []
     for seed, run in seed_runs:
-        parts = []
+        parts, any_cut = [], False
         for stage, path in (("GAN", run.gan_checkpoint), ("Gen^-1", run.invgen_checkpoint)):
             if not path.is_file():
                 continue
             ckpt = load_checkpoint(path)
             cfg = ckpt.train_config.gan if stage == "GAN" else ckpt.train_config.invgen
             cut = budget_cut(ckpt.step, cfg.steps, ckpt.elapsed_s, cfg.budget_s)
+            any_cut = any_cut or cut
             parts.append(f"{stage} {ckpt.step:,} of {cfg.steps:,} steps"
                          + (f" (**stopped by its {cfg.budget_s:g} s budget**)" if cut else ""))
         if parts:
-            lines.append(f"- seed {seed}: " + ", ".join(parts))
-    return lines
+            out.append((f"- seed {seed}: " + ", ".join(parts), any_cut))
+    return out
+
+
+def schedule_lines(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[str]:
+    """One markdown bullet per seed: the steps its GAN and Gen^-1 trained of their configured steps, saying where a
+    wall-clock budget cut the schedule (the seeds then differ in more than the seed)."""
+    return [line for line, _ in _seed_schedules(seed_runs)]
 
 
 def render_sweep_markdown(variants: Sequence[VariantSummary], options: SweepOptions, dataset: str,
-                          schedules: Sequence[str] = ()) -> str:
+                          schedules: Sequence[str] = (), cut: bool = False) -> str:
     """``RUN_DIR/table4.md`` of a sweep: mean ± sd [min, max] per variant and metric, the paper's beside, and
-    each seed's schedule (``schedules``, from :func:`schedule_lines`)."""
+    each seed's schedule (``schedules``, from :func:`schedule_lines`; ``cut``: a budget cut one of them)."""
     seeds = _seed_list(options.seeds)
     overrides = ", ".join(f"`{o}`" for o in options.overrides) or "none"
     lines = [
@@ -466,7 +473,6 @@ def render_sweep_markdown(variants: Sequence[VariantSummary], options: SweepOpti
         "",
     ]
     if schedules:
-        cut = any("stopped by" in line for line in schedules)
         lines += ["## Schedule per seed", "", *schedules, ""]
         if cut:
             lines += ["A wall-clock budget ended a stage before its steps on this machine, so those seeds trained "
