@@ -1,12 +1,15 @@
 """The unsupervised variant's settings, chosen on the validation building of finished runs (docs/unsupervised.md).
 
     python scripts/unsup_study.py --dataset DS RUN_DIR [RUN_DIR ...]    # e.g. a sweep's seed-0 seed-1 seed-2
+    python scripts/unsup_study.py --dataset DS RUN_DIR --figures DIR    # and X / X' grids of the first run
 
 For each run it scores the train positives kept out of the GAN pool, the validation and test labeled sets and
 each held-out building's calibration part (auto-positives, no label) with the run's backbone, then, for every
 lambda of A = (1 - lambda) R_s + lambda D_s, percentile and source of a_th (the train positives, or the
 building's own calibration part), prints the validation accuracy and AUROC of -A beside the test figures, mean
 over the runs. A setting is to be chosen on the validation columns alone; the test columns are for the report.
+With ``--figures DIR`` it also draws, for the first run, X above X' = Gen(Gen^-1(X)) for the first GO and NO GO
+frames of each held-out labeled set (``DIR/reconstruction_<split>_<go|no_go>.png``), titled with R_s.
 """
 
 from __future__ import annotations
@@ -17,13 +20,15 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+import torch
 
 from schemas.layout import DatasetLayout, RunLayout
 from training.calibration import part_stats
 from training.checkpoint import load_backbone
 from training.config import TrainConfig
 from training.data import load_labeled
-from training.features import anomaly_score, extract_features
+from training.features import anomaly_score, extract_features, reconstruct
+from training.figures import reconstruction_grid
 from training.metrics import auroc, binary_metrics, percentile_threshold
 from training.run import read_run_info
 from training.runtime import make_runtime
@@ -71,6 +76,29 @@ def score_run(run_dir: Path, dataset: Path) -> ScoredRun:
     return ScoredRun((feats.r_s[pos], feats.d_s[pos]), held_out)
 
 
+def draw_reconstructions(run_dir: Path, dataset: Path, out: Path, n: int = 8) -> list[Path]:
+    """X above X' for the first ``n`` GO and NO GO frames of each held-out labeled set, titled with R_s."""
+    run, ds = RunLayout(run_dir), DatasetLayout(dataset)
+    cfg = TrainConfig.from_dict(read_run_info(run)["config"])
+    rt = make_runtime(cfg.device, cfg.precision, cfg.threads)
+    backbone = load_backbone(run, cfg.features)
+    rt.prepare(backbone.module)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for split in ("val", "test"):
+        data = load_labeled(ds, split, cfg.model.image_size)
+        go = data.go.numpy()
+        for label, mask in (("go", go), ("no_go", ~go)):
+            idx = torch.as_tensor(np.flatnonzero(mask)[:n])
+            sel = data.images[idx]
+            rec = reconstruct(backbone.module, sel, rt)
+            r_s = extract_features(backbone.module, sel, rt, keep="").r_s
+            title = f"{split} {data.buildings[0]} {'GO' if label == 'go' else 'NO GO'}: X (top) and X' (bottom)"
+            written.append(reconstruction_grid(out / f"reconstruction_{split}_{label}.png", sel, rec,
+                                               r_s.tolist(), title))
+    return written
+
+
 def evaluate(runs: list[ScoredRun], lam: float, pct: float, source: str,
              split: str) -> tuple[float, float, float, float]:
     """Mean accuracy, min accuracy, mean AUROC of -A and mean recall of GO over the runs."""
@@ -92,7 +120,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", type=Path, nargs="+", help="finished run directories (e.g. a sweep's seed-K)")
     ap.add_argument("--dataset", type=Path, required=True)
+    ap.add_argument("--figures", type=Path, help="also write X / X' grids of the first run here")
     args = ap.parse_args()
+    if args.figures is not None:
+        for path in draw_reconstructions(args.runs[0], args.dataset, args.figures):
+            print(f"wrote {path}")
     runs = [score_run(run, args.dataset) for run in args.runs]
     for split in ("val", "test"):
         b = runs[0].held_out[split]

@@ -38,13 +38,14 @@ from training.calibration import (
 from training.card import backbone_stages, gonet_summary, gonet_variant_stage, write_model_card
 from training.checkpoint import Backbone, Checkpoint, build_module, load_backbone, load_checkpoint
 from training.data import LabeledSet, labeled_frame_ids, load_labeled
-from training.errors import CheckpointError
+from training.errors import CheckpointError, TrainingDataError
 from training.features import ExtractedFeatures, anomaly_score, extract_features
 from training.figures import draw_run_figures
 from training.inference import classifier_from_checkpoint, is_calibrated, unsup_threshold, variant_calibration
 from training.loop import Log, default_log
 from training.metrics import auroc, binary_metrics, features_label, metrics_row, write_metrics
 from training.model import FCHead
+from training.reconstruction import ReconstructionCheck, check_reconstruction
 from training.run import RunContext
 from training.runtime import Runtime, busy_warning, make_runtime
 from training.speed import TIMING_METHOD, Throughput, measure_classifier
@@ -125,6 +126,26 @@ def load_eval_sets(ctx: RunContext, backbone: Backbone, rt: Runtime, log: Log = 
     return out
 
 
+def reconstruction_check(ctx: RunContext, backbone: Backbone, rt: Runtime,
+                         log: Log = default_log) -> ReconstructionCheck | None:
+    """The backbone's reconstruction check (:mod:`training.reconstruction`) on the train positives kept out of the
+    GAN and Gen^-1 pool, logged (as a WARNING when X' is no better than the mean image); None, with a note, where
+    the run records no such positives."""
+    from training.train_fc import unseen_positives
+
+    train = load_labeled(ctx.dataset, "train", ctx.config.model.image_size)
+    try:
+        pos = unseen_positives(ctx.run, backbone, train)
+    except (CheckpointError, TrainingDataError) as exc:
+        log(f"evaluate: no reconstruction check ({exc})")
+        return None
+    images = train.images[torch.as_tensor(np.flatnonzero(pos))]
+    check = check_reconstruction(images, extract_features(backbone.module, images, rt, keep="").r_s,
+                                 ctx.config.features)
+    log(f"{'WARNING: ' if check.poor else 'evaluate: '}{check.line()}")
+    return check
+
+
 def calibrate_eval_sets(ctx: RunContext, backbone: Backbone, rt: Runtime, sets: dict[str, EvalSet],
                         log: Log = default_log) -> tuple[RunCalibration, dict[str, EvalSet]]:
     """Calibrate every validation and test building from its calibration part alone (recomputed each time, written
@@ -175,6 +196,7 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     test = sets["test"]
     res = residual_summary(test.feats, test.go, cfg.features.lam)
     log(f"evaluate: {res.line()}")
+    recon = reconstruction_check(ctx, backbone, rt, log)
     stages = backbone_stages(backbone)
     configured = [f"fc-{s}" for s in cfg.fc.subsets] + [f"unsup-{s}" for s in cfg.eval.unsup_subsets]
     names = variants or [v for v in configured if ctx.run.checkpoint(v).exists()]
@@ -207,6 +229,11 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         else:
             row, extra_md = _unsup_row(variant, ckpt, test, scores["test"], speed, common)
         row["calibration"] = calibration_block(ckpt, cal if calibrated else None, sets)
+        if recon is not None:
+            row["reconstruction"] = recon.to_dict()
+            if set(str(ckpt.extra.get("subset"))) & {"R", "D"}:
+                bold = "**" if recon.poor else ""
+                extra_md += f"\n\n{bold}The backbone's {recon.line()}.{bold}"
         if "val" in sets:
             row["val"] = split_block(sets["val"], scores["val"])
         write_metrics(ctx.run, variant, row)

@@ -416,8 +416,20 @@ def _seed_schedules(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[tuple[st
             parts.append(f"{stage} {ckpt.step:,} of {cfg.steps:,} steps"
                          + (f" (**stopped by its {cfg.budget_s:g} s budget**)" if cut else ""))
         if parts:
-            out.append((f"- seed {seed}: " + ", ".join(parts), any_cut))
+            out.append((f"- seed {seed}: " + ", ".join(parts) + _reconstruction_note(run), any_cut))
     return out
+
+
+def _reconstruction_note(run: RunLayout) -> str:
+    """``; reconstruction ratio 1.05 (...)`` from the run's unsup-RD (or any R/D variant's) metrics, '' if none."""
+    for variant in ("unsup-RD", "fc-RDF", "fc-R", "fc-D"):
+        path = run.metrics(variant)
+        if path.is_file():
+            rec = json.loads(path.read_text(encoding="utf-8")).get("reconstruction")
+            if rec:
+                poor = " (**X' no closer to X than the mean image**)" if rec.get("poor") else ""
+                return f"; reconstruction ratio {float(rec['ratio']):.2f}{poor}"
+    return ""
 
 
 def schedule_lines(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[str]:
@@ -474,6 +486,11 @@ def render_sweep_markdown(variants: Sequence[VariantSummary], options: SweepOpti
     ]
     if schedules:
         lines += ["## Schedule per seed", "", *schedules, ""]
+        if any("reconstruction ratio" in line for line in schedules):
+            lines += ["The reconstruction ratio is R_s of X - Gen(Gen^-1(X)) over R_s of X less the mean image, on the "
+                      "train positives no stage trained on (`training/reconstruction.py`): at 1 or more the "
+                      "reconstruction carries nothing beyond the average view, and the unsupervised rows cannot "
+                      "mean what the paper's do.", ""]
         if cut:
             lines += ["A wall-clock budget ended a stage before its steps on this machine, so those seeds trained "
                       "less than the profile's schedule and the spread above is partly the machine's: re-run with "

@@ -1,0 +1,86 @@
+"""Does the backbone reconstruct? X' = Gen(Gen^-1(X)) against the plainest prediction, the mean image.
+
+The unsupervised variants (and the R and D features) rest on X' being close to X for frames like the ones the
+GAN trained on. A GAN and Gen^-1 trained too briefly (a budget cut on a slow machine, a short schedule) give an
+X' that is a noisy average view: its residual R_s then measures how far a frame is from the average view, not
+how novel it is, and an obstacle filling the lens in the building's colour can score lower than a corridor.
+
+The check: on the train positives that neither the GAN nor Gen^-1 trained on (the ones a_th comes from), the
+mean R_s of X - X' beside the mean R_s of X - M, where M is those positives' own per-pixel mean image, with
+the same saliency weights (eq. 7). A ratio of 1 or more means X' carries nothing about a frame beyond the
+average view: every run's log says so as a WARNING and the cards of the variants that use R or D say so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import torch
+from torch import Tensor
+
+from training.config import FeatureConfig
+from training.features import saliency_rows
+from training.model import to_model_input
+
+# R_s / R_s(mean image) at or above this: the reconstruction is no better than the average view
+POOR_RATIO = 1.0
+
+
+def mean_image_residuals(images_u8: Tensor, cfg: FeatureConfig) -> npt.NDArray[np.float64]:
+    """Per image, the saliency-weighted mean |X - M| (as R_s is computed), M the images' per-pixel mean."""
+    x = to_model_input(images_u8)
+    m = x.mean(0, keepdim=True)
+    w = saliency_rows(x.shape[2], cfg).view(1, 1, -1, 1)
+    r = ((x - m).abs() * w).flatten(1).sum(1) / (w.sum() * x.shape[1] * x.shape[3])
+    out: npt.NDArray[np.float64] = r.double().numpy()
+    return out
+
+
+@dataclass(frozen=True)
+class ReconstructionCheck:
+    """Mean R_s of the reconstructions beside that of the mean image, on ``n`` unseen train positives."""
+
+    r_s: float
+    mean_image_r_s: float
+    n: int
+
+    @property
+    def ratio(self) -> float:
+        return self.r_s / self.mean_image_r_s if self.mean_image_r_s > 0 else float("inf")
+
+    @property
+    def poor(self) -> bool:
+        return self.ratio >= POOR_RATIO
+
+    def line(self) -> str:
+        """One sentence for a log line or a card."""
+        verdict = ("X' is no closer to X than the mean image is: it carries nothing about a frame beyond the "
+                   "average view, so R, D and the anomaly score A measure distance from that view, not novelty "
+                   "(train the GAN and Gen^-1 longer, e.g. without the budgets: --set gan.budget_s=0 "
+                   "--set invgen.budget_s=0)"
+                   if self.poor else "X' is closer to X than the mean image is")
+        return (f"reconstruction check: R_s {self.r_s:.4f} on {self.n} unseen train positives against "
+                f"{self.mean_image_r_s:.4f} for their mean image (ratio {self.ratio:.2f}): {verdict}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"r_s": self.r_s, "mean_image_r_s": self.mean_image_r_s, "n": self.n, "ratio": self.ratio,
+                "poor": self.poor}
+
+
+def check_reconstruction(images_u8: Tensor, r_s: npt.NDArray[np.float64] | Tensor,
+                         cfg: FeatureConfig) -> ReconstructionCheck:
+    """The check for positives ``images_u8`` whose reconstruction residuals R_s are ``r_s``.
+
+    Raises:
+        ValueError: no image, or ``r_s`` not one value per image.
+    """
+    r = np.asarray(r_s.detach().cpu() if isinstance(r_s, Tensor) else r_s, dtype=np.float64)
+    n = int(images_u8.shape[0])
+    if n == 0 or r.shape != (n,):
+        raise ValueError(f"need one R_s per image: {n} image(s), R_s of shape {r.shape}")
+    with torch.no_grad():
+        base = mean_image_residuals(images_u8, cfg)
+    return ReconstructionCheck(float(r.mean()), float(base.mean()), n)
