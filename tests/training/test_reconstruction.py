@@ -18,6 +18,7 @@ from training.features import extract_features
 from training.reconstruction import POOR_RATIO, ReconstructionCheck, check_reconstruction, mean_image_residuals
 from training.runtime import make_runtime
 from training.sweep import schedule_lines
+from training.table4 import write_table4
 from training.train_fc import unseen_positives
 
 
@@ -77,3 +78,20 @@ def test_evaluate_records_the_check_on_the_unseen_positives(tiny_run: Path, gone
     # a sweep's schedule bullet carries the ratio
     (line,) = schedule_lines([(0, run)])
     assert f"reconstruction ratio {rec['ratio']:.2f}" in line
+
+
+def test_table4_warns_when_the_backbone_does_not_reconstruct(run_copy: Path) -> None:
+    run = RunLayout(run_copy)
+    for poor in (True, False):
+        for path in sorted(run.root.glob("*/metrics.json")):
+            raw = json.loads(path.read_text())
+            if "reconstruction" not in raw:
+                continue
+            raw["reconstruction"] = {"r_s": 0.25, "mean_image_r_s": 0.125 if poor else 0.5, "n": 100,
+                                     "ratio": 2.0 if poor else 0.5, "poor": poor}
+            path.write_text(json.dumps(raw))
+        md = write_table4(run).markdown.read_text()
+        said = "WARNING: the GAN and Gen^-1 do not reconstruct:** R_s of X - X' is 0.2500 on 100"
+        assert (said in md) == poor
+        if poor:
+            assert "(ratio 2.00)" in md
