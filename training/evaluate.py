@@ -45,7 +45,7 @@ from training.inference import classifier_from_checkpoint, is_calibrated, unsup_
 from training.loop import Log, default_log
 from training.metrics import auroc, binary_metrics, features_label, metrics_row, write_metrics
 from training.model import FCHead
-from training.reconstruction import ReconstructionCheck, check_reconstruction
+from training.reconstruction import MIN_POSITIVES, ReconstructionCheck, check_reconstruction
 from training.run import RunContext
 from training.runtime import Runtime, busy_warning, make_runtime
 from training.speed import TIMING_METHOD, Throughput, measure_classifier
@@ -138,6 +138,10 @@ def reconstruction_check(ctx: RunContext, backbone: Backbone, rt: Runtime,
         pos = unseen_positives(ctx.run, backbone, train)
     except (CheckpointError, TrainingDataError) as exc:
         log(f"evaluate: no reconstruction check ({exc})")
+        return None
+    if int(pos.sum()) < MIN_POSITIVES:
+        log(f"evaluate: no reconstruction check (only {int(pos.sum())} train positive kept out of the pool; it "
+            f"needs {MIN_POSITIVES})")
         return None
     images = train.images[torch.as_tensor(np.flatnonzero(pos))]
     check = check_reconstruction(images, extract_features(backbone.module, images, rt, keep="").r_s,

@@ -13,6 +13,7 @@ average view: every run's log says so as a WARNING and the cards of the variants
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,6 +28,7 @@ from training.model import to_model_input
 
 # R_s / R_s(mean image) at or above this: the reconstruction is no better than the average view
 POOR_RATIO = 1.0
+MIN_POSITIVES = 2  # one image is its own mean image
 
 
 def mean_image_residuals(images_u8: Tensor, cfg: FeatureConfig) -> npt.NDArray[np.float64]:
@@ -66,7 +68,9 @@ class ReconstructionCheck:
                 f"{self.mean_image_r_s:.4f} for their mean image (ratio {self.ratio:.2f}): {verdict}")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"r_s": self.r_s, "mean_image_r_s": self.mean_image_r_s, "n": self.n, "ratio": self.ratio,
+        """For metrics.json: an infinite ratio (identical positives, so their mean image is exact) as None."""
+        ratio = self.ratio if math.isfinite(self.ratio) else None
+        return {"r_s": self.r_s, "mean_image_r_s": self.mean_image_r_s, "n": self.n, "ratio": ratio,
                 "poor": self.poor}
 
 
@@ -75,12 +79,13 @@ def check_reconstruction(images_u8: Tensor, r_s: npt.NDArray[np.float64] | Tenso
     """The check for positives ``images_u8`` whose reconstruction residuals R_s are ``r_s``.
 
     Raises:
-        ValueError: no image, or ``r_s`` not one value per image.
+        ValueError: fewer than 2 images (one image is its own mean), or ``r_s`` not one value per image.
     """
     r = np.asarray(r_s.detach().cpu() if isinstance(r_s, Tensor) else r_s, dtype=np.float64)
     n = int(images_u8.shape[0])
-    if n == 0 or r.shape != (n,):
-        raise ValueError(f"need one R_s per image: {n} image(s), R_s of shape {r.shape}")
+    if n < MIN_POSITIVES or r.shape != (n,):
+        raise ValueError(f"need one R_s per image and at least {MIN_POSITIVES} images: {n} image(s), R_s of "
+                         f"shape {r.shape}")
     with torch.no_grad():
         base = mean_image_residuals(images_u8, cfg)
     return ReconstructionCheck(float(r.mean()), float(base.mean()), n)

@@ -428,7 +428,8 @@ def _reconstruction_note(run: RunLayout) -> str:
             rec = json.loads(path.read_text(encoding="utf-8")).get("reconstruction")
             if rec:
                 poor = " (**X' no closer to X than the mean image**)" if rec.get("poor") else ""
-                return f"; reconstruction ratio {float(rec['ratio']):.2f}{poor}"
+                ratio = "inf" if rec.get("ratio") is None else f"{float(rec['ratio']):.2f}"
+                return f"; reconstruction ratio {ratio}{poor}"
     return ""
 
 

@@ -418,12 +418,13 @@ def render_markdown(rows: list[Table4Row], missing: list[str], hardware: str, ti
         lines += [f"> **WARNING: `{r.variant}` ran from RANDOM INITIALISATION, not ImageNet weights:** its row "
                   "is not the paper's ImageNet-feature baseline. Give `--resnet-weights-50/152 FILE` to fix.", ""]
     if reconstruction and reconstruction.get("poor"):
+        ratio = "inf" if reconstruction.get("ratio") is None else f"{float(reconstruction['ratio']):.2f}"
         lines += [f"> **WARNING: the GAN and Gen^-1 do not reconstruct:** R_s of X - X' is "
                   f"{float(reconstruction['r_s']):.4f} on {reconstruction['n']} unseen train positives against "
-                  f"{float(reconstruction['mean_image_r_s']):.4f} for their mean image (ratio "
-                  f"{float(reconstruction['ratio']):.2f}), so the unsupervised rows (and R and D) measure distance "
-                  "from the average view, not novelty. Train longer (`--set gan.budget_s=0 --set invgen.budget_s=0`, "
-                  "more steps, or the paper profile on a GPU).", ""]
+                  f"{float(reconstruction['mean_image_r_s']):.4f} for their mean image (ratio {ratio}), so the "
+                  "unsupervised rows (and R and D) measure distance from the average view, not novelty. Train "
+                  "longer (`--set gan.budget_s=0 --set invgen.budget_s=0`, more steps, or the paper profile on a "
+                  "GPU).", ""]
     if missing:
         lines += [f"Not run yet: {', '.join(f'`{m}`' for m in missing)}.", ""]
     lines += ["## Hardware", "", hardware, "", "## Timing method", ""]

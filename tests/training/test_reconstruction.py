@@ -50,9 +50,12 @@ def test_the_verdict_turns_at_the_mean_image() -> None:
     assert same.ratio == pytest.approx(POOR_RATIO) and same.poor
     assert "no closer to X than the mean image" in same.line() and "gan.budget_s=0" in same.line()
     assert same.to_dict() == {"r_s": same.r_s, "mean_image_r_s": base, "n": 2, "ratio": same.ratio, "poor": True}
-    assert ReconstructionCheck(0.1, 0.0, 3).poor  # identical positives: any residual is worse than their mean
+    same_images = ReconstructionCheck(0.1, 0.0, 3)  # identical positives: any residual is worse than their mean
+    assert same_images.poor and same_images.to_dict()["ratio"] is None  # metrics.json stays valid JSON
     with pytest.raises(ValueError, match="one R_s per image"):
         check_reconstruction(x, np.array([0.1]), FeatureConfig())
+    with pytest.raises(ValueError, match="at least 2 images"):
+        check_reconstruction(x[:1], np.array([0.1]), FeatureConfig())
 
 
 def test_evaluate_records_the_check_on_the_unseen_positives(tiny_run: Path, gonet_dataset: FactoryDataset) -> None:
