@@ -24,14 +24,14 @@ import torch
 
 from schemas.layout import DatasetLayout, RunLayout
 from training.calibration import part_stats
-from training.checkpoint import load_backbone
+from training.checkpoint import Backbone, load_backbone
 from training.config import TrainConfig
 from training.data import load_labeled
 from training.features import anomaly_score, extract_features, reconstruct
 from training.figures import reconstruction_grid
 from training.metrics import auroc, binary_metrics, percentile_threshold
 from training.run import read_run_info
-from training.runtime import make_runtime
+from training.runtime import Runtime, make_runtime
 from training.train_fc import unseen_positives
 
 LAMBDAS = (0.0, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0)
@@ -56,13 +56,19 @@ class ScoredRun:
     held_out: dict[str, HeldOut]  # val, test
 
 
-def score_run(run_dir: Path, dataset: Path) -> ScoredRun:
-    """R_s and D_s of the run's a_th positives and, per held-out split, of its labeled set and calibration part."""
-    run, ds = RunLayout(run_dir), DatasetLayout(dataset)
+def open_backbone(run: RunLayout) -> tuple[TrainConfig, Runtime, Backbone]:
+    """A finished run's config, a runtime for it and its GAN and Gen^-1, prepared on that runtime."""
     cfg = TrainConfig.from_dict(read_run_info(run)["config"])
     rt = make_runtime(cfg.device, cfg.precision, cfg.threads)
     backbone = load_backbone(run, cfg.features)
     rt.prepare(backbone.module)
+    return cfg, rt, backbone
+
+
+def score_run(run_dir: Path, dataset: Path) -> ScoredRun:
+    """R_s and D_s of the run's a_th positives and, per held-out split, of its labeled set and calibration part."""
+    run, ds = RunLayout(run_dir), DatasetLayout(dataset)
+    cfg, rt, backbone = open_backbone(run)
     size = cfg.model.image_size
     train = load_labeled(ds, "train", size)
     feats = extract_features(backbone.module, train.images, rt, keep="")
@@ -79,10 +85,7 @@ def score_run(run_dir: Path, dataset: Path) -> ScoredRun:
 def draw_reconstructions(run_dir: Path, dataset: Path, out: Path, n: int = 8) -> list[Path]:
     """X above X' for the first ``n`` GO and NO GO frames of each held-out labeled set, titled with R_s."""
     run, ds = RunLayout(run_dir), DatasetLayout(dataset)
-    cfg = TrainConfig.from_dict(read_run_info(run)["config"])
-    rt = make_runtime(cfg.device, cfg.precision, cfg.threads)
-    backbone = load_backbone(run, cfg.features)
-    rt.prepare(backbone.module)
+    cfg, rt, backbone = open_backbone(run)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for split in ("val", "test"):

@@ -50,6 +50,7 @@ from training.run import RunContext
 from training.runtime import Runtime, busy_warning, make_runtime
 from training.speed import TIMING_METHOD, Throughput, measure_classifier
 from training.table4 import write_table4
+from training.train_fc import unseen_positives
 
 
 @dataclass(frozen=True)
@@ -126,13 +127,11 @@ def load_eval_sets(ctx: RunContext, backbone: Backbone, rt: Runtime, log: Log = 
     return out
 
 
-def reconstruction_check(ctx: RunContext, backbone: Backbone, rt: Runtime,
+def run_reconstruction_check(ctx: RunContext, backbone: Backbone, rt: Runtime,
                          log: Log = default_log) -> ReconstructionCheck | None:
     """The backbone's reconstruction check (:mod:`training.reconstruction`) on the train positives kept out of the
     GAN and Gen^-1 pool, logged (as a WARNING when X' is no better than the mean image); None, with a note, where
     the run records no such positives."""
-    from training.train_fc import unseen_positives
-
     train = load_labeled(ctx.dataset, "train", ctx.config.model.image_size)
     try:
         pos = unseen_positives(ctx.run, backbone, train)
@@ -200,7 +199,7 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     test = sets["test"]
     res = residual_summary(test.feats, test.go, cfg.features.lam)
     log(f"evaluate: {res.line()}")
-    recon = reconstruction_check(ctx, backbone, rt, log)
+    recon = run_reconstruction_check(ctx, backbone, rt, log)
     stages = backbone_stages(backbone)
     configured = [f"fc-{s}" for s in cfg.fc.subsets] + [f"unsup-{s}" for s in cfg.eval.unsup_subsets]
     names = variants or [v for v in configured if ctx.run.checkpoint(v).exists()]

@@ -14,6 +14,7 @@ average view: every run's log says so as a WARNING and the cards of the variants
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -65,7 +66,16 @@ class ReconstructionCheck:
                    "--set invgen.budget_s=0)"
                    if self.poor else "X' is closer to X than the mean image is")
         return (f"reconstruction check: R_s {self.r_s:.4f} on {self.n} unseen train positives against "
-                f"{self.mean_image_r_s:.4f} for their mean image (ratio {self.ratio:.2f}): {verdict}")
+                f"{self.mean_image_r_s:.4f} for their mean image (ratio {self.ratio_text}): {verdict}")
+
+    @property
+    def ratio_text(self) -> str:
+        return f"{self.ratio:.2f}" if math.isfinite(self.ratio) else "inf"
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ReconstructionCheck:
+        """From a ``metrics.json`` ``reconstruction`` entry (:meth:`to_dict`)."""
+        return cls(float(d["r_s"]), float(d["mean_image_r_s"]), int(d["n"]))
 
     def to_dict(self) -> dict[str, Any]:
         """For metrics.json: an infinite ratio (identical positives, so their mean image is exact) as None."""
@@ -89,3 +99,13 @@ def check_reconstruction(images_u8: Tensor, r_s: npt.NDArray[np.float64] | Tenso
     with torch.no_grad():
         base = mean_image_residuals(images_u8, cfg)
     return ReconstructionCheck(float(r.mean()), float(base.mean()), n)
+
+
+def recorded_check(metrics: Iterable[Mapping[str, Any]]) -> ReconstructionCheck | None:
+    """The check recorded in a run's variants' ``metrics.json`` contents (the first that has one; all GONet
+    variants of one evaluation record the same), None where none does."""
+    for m in metrics:
+        rec = m.get("reconstruction")
+        if isinstance(rec, Mapping):
+            return ReconstructionCheck.from_dict(rec)
+    return None

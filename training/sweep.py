@@ -37,6 +37,7 @@ from training.config import TrainConfig, resolve_config
 from training.errors import ConfigError, RunError
 from training.loop import Log, budget_cut, default_log
 from training.pipeline import train_all
+from training.reconstruction import ReconstructionCheck, recorded_check
 from training.run import open_run, summarise_sets
 from training.table4 import PAPER_NOTE, PAPER_ROW_OF, PAPER_SOURCE, PaperRow, Table4Row, collect_rows
 
@@ -333,11 +334,10 @@ def run_sweep(options: SweepOptions, log: Log = default_log) -> SweepReport:
         raise RunError(layout.root, "no seed-K/<variant>/metrics.json found",
                        "run the sweep again: each seed's `all` writes them")
     schedules = _seed_schedules([(seed, layout.seed_run(seed)) for seed in options.seeds])
-    for line, cut in schedules:
-        if cut:
-            log(f"WARNING: sweep: {line.removeprefix('- ')}")
-    md = render_sweep_markdown(variants, options, str(dataset), [line for line, _ in schedules],
-                               cut=any(cut for _, cut in schedules))
+    for sc in schedules:
+        if sc.cut:
+            log(f"WARNING: sweep: {sc.line.removeprefix('- ')}")
+    md = render_sweep_markdown(variants, options, str(dataset), schedules)
     atomic_write_text(layout.table4_md, md)
     write_parquet(TABLE4_SWEEP, TABLE4_SWEEP.from_rows(sweep_rows(variants), layout.table4_parquet),
                   layout.table4_parquet)
@@ -401,8 +401,19 @@ def _cell(m: MetricSummary | None) -> str:
     return f"{m.mean:.{d}f} ± {m.std:.{d}f} [{m.min:.{d}f}, {m.max:.{d}f}]"
 
 
-def _seed_schedules(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[tuple[str, bool]]:
-    """Per seed with a GAN or Gen^-1 checkpoint: its markdown bullet and whether a budget cut one of its stages."""
+@dataclass(frozen=True)
+class SeedSchedule:
+    """One seed's schedule as a sweep reports it: its markdown bullet, whether a budget cut a stage, and its
+    backbone's reconstruction check (None where its metrics record none)."""
+
+    line: str
+    cut: bool
+    reconstruction: ReconstructionCheck | None
+
+
+def _seed_schedules(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[SeedSchedule]:
+    """Per seed with a GAN or Gen^-1 checkpoint: the steps its stages trained of their configured steps (saying where
+    a budget cut one) and its reconstruction ratio."""
     out = []
     for seed, run in seed_runs:
         parts, any_cut = [], False
@@ -415,34 +426,26 @@ def _seed_schedules(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[tuple[st
             any_cut = any_cut or cut
             parts.append(f"{stage} {ckpt.step:,} of {cfg.steps:,} steps"
                          + (f" (**stopped by its {cfg.budget_s:g} s budget**)" if cut else ""))
-        if parts:
-            out.append((f"- seed {seed}: " + ", ".join(parts) + _reconstruction_note(run), any_cut))
+        if not parts:
+            continue
+        rec = recorded_check(collect_rows(run)[2])
+        note = "" if rec is None else (f"; reconstruction ratio {rec.ratio_text}"
+                                       + (" (**X' no closer to X than the mean image**)" if rec.poor else ""))
+        out.append(SeedSchedule(f"- seed {seed}: " + ", ".join(parts) + note, any_cut, rec))
     return out
-
-
-def _reconstruction_note(run: RunLayout) -> str:
-    """``; reconstruction ratio 1.05 (...)`` from the run's unsup-RD (or any R/D variant's) metrics, '' if none."""
-    for variant in ("unsup-RD", "fc-RDF", "fc-R", "fc-D"):
-        path = run.metrics(variant)
-        if path.is_file():
-            rec = json.loads(path.read_text(encoding="utf-8")).get("reconstruction")
-            if rec:
-                poor = " (**X' no closer to X than the mean image**)" if rec.get("poor") else ""
-                ratio = "inf" if rec.get("ratio") is None else f"{float(rec['ratio']):.2f}"
-                return f"; reconstruction ratio {ratio}{poor}"
-    return ""
 
 
 def schedule_lines(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[str]:
     """One markdown bullet per seed: the steps its GAN and Gen^-1 trained of their configured steps, saying where a
-    wall-clock budget cut the schedule (the seeds then differ in more than the seed)."""
-    return [line for line, _ in _seed_schedules(seed_runs)]
+    wall-clock budget cut the schedule (the seeds then differ in more than the seed), and its reconstruction
+    ratio."""
+    return [s.line for s in _seed_schedules(seed_runs)]
 
 
 def render_sweep_markdown(variants: Sequence[VariantSummary], options: SweepOptions, dataset: str,
-                          schedules: Sequence[str] = (), cut: bool = False) -> str:
+                          schedules: Sequence[SeedSchedule] = ()) -> str:
     """``RUN_DIR/table4.md`` of a sweep: mean ± sd [min, max] per variant and metric, the paper's beside, and
-    each seed's schedule (``schedules``, from :func:`schedule_lines`; ``cut``: a budget cut one of them)."""
+    each seed's schedule (``schedules``)."""
     seeds = _seed_list(options.seeds)
     overrides = ", ".join(f"`{o}`" for o in options.overrides) or "none"
     lines = [
@@ -486,13 +489,13 @@ def render_sweep_markdown(variants: Sequence[VariantSummary], options: SweepOpti
         "",
     ]
     if schedules:
-        lines += ["## Schedule per seed", "", *schedules, ""]
-        if any("reconstruction ratio" in line for line in schedules):
+        lines += ["## Schedule per seed", "", *(sc.line for sc in schedules), ""]
+        if any(sc.reconstruction is not None for sc in schedules):
             lines += ["The reconstruction ratio is R_s of X - Gen(Gen^-1(X)) over R_s of X less the mean image, on the "
                       "train positives no stage trained on (`training/reconstruction.py`): at 1 or more the "
                       "reconstruction carries nothing beyond the average view, and the unsupervised rows cannot "
                       "mean what the paper's do.", ""]
-        if cut:
+        if any(sc.cut for sc in schedules):
             lines += ["A wall-clock budget ended a stage before its steps on this machine, so those seeds trained "
                       "less than the profile's schedule and the spread above is partly the machine's: re-run with "
                       "`--set gan.budget_s=0 --set invgen.budget_s=0` for the full schedule.", ""]

@@ -28,6 +28,7 @@ from schemas.io import atomic_write_text, temp_path, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import TABLE4
 from training.errors import RunError
+from training.reconstruction import ReconstructionCheck, recorded_check
 
 
 @dataclass(frozen=True)
@@ -387,9 +388,9 @@ def _cell(text: str) -> str:
 
 
 def render_markdown(rows: list[Table4Row], missing: list[str], hardware: str, timing: list[str],
-                    dataset: str | None, reconstruction: dict[str, Any] | None = None) -> str:
-    """The Table IV markdown: table, hardware, timing method, paper sources and footnotes; ``reconstruction`` (a
-    GONet variant's ``metrics.json`` entry) adds a warning when the backbone does not reconstruct."""
+                    dataset: str | None, reconstruction: ReconstructionCheck | None = None) -> str:
+    """The Table IV markdown: table, hardware, timing method, paper sources and footnotes; ``reconstruction`` (the
+    run's reconstruction check) adds a warning when the backbone does not reconstruct."""
     lines = ["# Table IV on this dataset", ""]
     if dataset:
         lines += [f"Dataset: `{dataset}`.", ""]
@@ -417,11 +418,11 @@ def render_markdown(rows: list[Table4Row], missing: list[str], hardware: str, ti
     for r in warnings:
         lines += [f"> **WARNING: `{r.variant}` ran from RANDOM INITIALISATION, not ImageNet weights:** its row "
                   "is not the paper's ImageNet-feature baseline. Give `--resnet-weights-50/152 FILE` to fix.", ""]
-    if reconstruction and reconstruction.get("poor"):
-        ratio = "inf" if reconstruction.get("ratio") is None else f"{float(reconstruction['ratio']):.2f}"
-        lines += [f"> **WARNING: the GAN and Gen^-1 do not reconstruct:** R_s of X - X' is "
-                  f"{float(reconstruction['r_s']):.4f} on {reconstruction['n']} unseen train positives against "
-                  f"{float(reconstruction['mean_image_r_s']):.4f} for their mean image (ratio {ratio}), so the "
+    if reconstruction is not None and reconstruction.poor:
+        rc = reconstruction
+        lines += [f"> **WARNING: the GAN and Gen^-1 do not reconstruct:** R_s of X - X' is {rc.r_s:.4f} on {rc.n} "
+                  f"unseen train positives against {rc.mean_image_r_s:.4f} for their mean image (ratio "
+                  f"{rc.ratio_text}), so the "
                   "unsupervised rows (and R and D) measure distance from the average view, not novelty. Train "
                   "longer (`--set gan.budget_s=0 --set invgen.budget_s=0`, more steps, or the paper profile on a "
                   "GPU).", ""]
@@ -520,8 +521,7 @@ def write_table4(run_layout: RunLayout, dataset: str | None = None) -> Table4Rep
         raise RunError(run_layout.root, "no RUN_DIR/<variant>/metrics.json found",
                        "train and evaluate at least one variant first (gonogo-train all / ablation)")
     hardware = _hardware(raws)
-    recon = next((r["reconstruction"] for r in raws if isinstance(r.get("reconstruction"), dict)), None)
-    md = render_markdown(rows, missing, hardware, _timing_lines(raws), dataset, recon)
+    md = render_markdown(rows, missing, hardware, _timing_lines(raws), dataset, recorded_check(raws))
     atomic_write_text(run_layout.table4_md, md)
     table = TABLE4.from_rows([asdict(r) for r in rows], run_layout.table4_parquet)
     write_parquet(TABLE4, table, run_layout.table4_parquet)

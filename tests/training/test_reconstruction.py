@@ -15,7 +15,13 @@ from training.checkpoint import load_backbone, load_checkpoint
 from training.config import FeatureConfig
 from training.data import load_labeled
 from training.features import extract_features
-from training.reconstruction import POOR_RATIO, ReconstructionCheck, check_reconstruction, mean_image_residuals
+from training.reconstruction import (
+    POOR_RATIO,
+    ReconstructionCheck,
+    check_reconstruction,
+    mean_image_residuals,
+    recorded_check,
+)
 from training.runtime import make_runtime
 from training.sweep import schedule_lines
 from training.table4 import write_table4
@@ -50,8 +56,12 @@ def test_the_verdict_turns_at_the_mean_image() -> None:
     assert same.ratio == pytest.approx(POOR_RATIO) and same.poor
     assert "no closer to X than the mean image" in same.line() and "gan.budget_s=0" in same.line()
     assert same.to_dict() == {"r_s": same.r_s, "mean_image_r_s": base, "n": 2, "ratio": same.ratio, "poor": True}
+    assert ReconstructionCheck.from_dict(same.to_dict()) == same  # what Table IV and a sweep read back
+    assert recorded_check([{}, {"reconstruction": good.to_dict()}, {"reconstruction": same.to_dict()}]) == good
+    assert recorded_check([{"accuracy": 0.5}]) is None
     same_images = ReconstructionCheck(0.1, 0.0, 3)  # identical positives: any residual is worse than their mean
     assert same_images.poor and same_images.to_dict()["ratio"] is None  # metrics.json stays valid JSON
+    assert same_images.ratio_text == "inf"
     with pytest.raises(ValueError, match="one R_s per image"):
         check_reconstruction(x, np.array([0.1]), FeatureConfig())
     with pytest.raises(ValueError, match="at least 2 images"):
