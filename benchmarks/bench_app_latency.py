@@ -21,10 +21,10 @@ import numpy as np
 import pyarrow as pa
 
 from pipeline import __version__
-from pipeline.dataset import open_dataset
-from pipeline.images import write_png
-from pipeline.manifest import write_frames_part, write_recordings
-from pipeline.split import make_split
+from pipeline.curation.split import make_split
+from pipeline.dataset.directory import open_dataset
+from pipeline.dataset.images import write_png
+from pipeline.dataset.manifest import write_frames_part, write_recordings
 from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES, RECORDINGS
 from tests.factories import synthetic_view

@@ -22,9 +22,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from pipeline.labels import LabelStore
-from pipeline.manifest import read_frames, read_recordings
-from pipeline.split import make_split
+from pipeline.curation.split import make_split
+from pipeline.dataset.manifest import read_frames, read_recordings
+from pipeline.labels.store import LabelStore
 from schemas.layout import DatasetLayout
 from tests.factories import make_dataset
 
@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parents[1]
 CHILD = """
 import json, resource, sys, time
 from pathlib import Path
-from pipeline.dataset import open_dataset
+from pipeline.dataset.directory import open_dataset
 from pipeline.export.run import FormatOptions, export_dataset
 from pipeline.export.select import ExportOptions
 root, fmt, out, include, flipped, recording = sys.argv[1:7]

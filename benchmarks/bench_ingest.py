@@ -24,7 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pipeline.images import write_png
+from pipeline.dataset.images import write_png
 from pipeline.ingest.crop import resolve_crop, theta_geometry
 from pipeline.ingest.engine import IngestParams, ingest_paths
 from pipeline.readers.decode import decode_frame

@@ -22,10 +22,10 @@ import time
 from pathlib import Path
 
 from benchmarks.bench_ingest import write_jpeg_log
+from pipeline.dataset.manifest import read_frames, read_recordings, write_recordings
 from pipeline.ingest.engine import IngestParams, ingest_paths
 from pipeline.ingest.jobs import cores
 from pipeline.ingest.store import RowCommit, commit_rows
-from pipeline.manifest import read_frames, read_recordings, write_recordings
 from schemas.layout import DatasetLayout
 from schemas.tables import RECORDINGS
 

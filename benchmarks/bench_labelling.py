@@ -26,11 +26,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from pipeline.dataset import open_dataset
-from pipeline.label_io import import_labels
-from pipeline.labels import LabelStore
-from pipeline.manifest import read_frames
-from pipeline.sets import read_queue
+from pipeline.curation.sets import read_queue
+from pipeline.dataset.directory import open_dataset
+from pipeline.dataset.manifest import read_frames
+from pipeline.labels.io import import_labels
+from pipeline.labels.store import LabelStore
 from schemas.layout import DatasetLayout
 
 

@@ -23,17 +23,17 @@ import tempfile
 import time
 from pathlib import Path
 
-from pipeline.label_io import import_labels
-from pipeline.labels import LabelStore
-from pipeline.sets import materialise_sets
-from pipeline.split import make_split
-from pipeline.status import dataset_status
+from pipeline.curation.sets import materialise_sets
+from pipeline.curation.split import make_split
+from pipeline.curation.status import dataset_status
+from pipeline.labels.io import import_labels
+from pipeline.labels.store import LabelStore
 from tests.factories import make_dataset
 from tests.pipeline.sets_fixtures import write_truth_csv
 
 REPO = Path(__file__).resolve().parents[1]
 WRITER = (
-    "import sys; from pathlib import Path; from pipeline.labels import LabelStore;"
+    "import sys; from pathlib import Path; from pipeline.labels.store import LabelStore;"
     "s = LabelStore(Path(sys.argv[1])); w = sys.argv[2]\n"
     "for i in range(int(sys.argv[3])): s.add(f'{w}:{i}:front', 'go', w)"
 )

@@ -40,7 +40,7 @@ from training.features import GONetBackbone
 from training.inference import fc_classifier
 from training.model import Discriminator, FCHead, Generator, InverseGenerator, to_model_input
 from training.runtime import Runtime, cpu_bf16_supported, make_runtime
-from training.speed import measure_throughput
+from training.throughput import measure_throughput
 
 SIZES = {128: ModelConfig(), 64: ModelConfig(image_size=64, width=32)}
 MODES = ("fp32", "fp32+cl", "fp32+compile", "bf16", "bf16+cl", "bf16+cl+compile")

@@ -28,9 +28,9 @@ from costmap.render import render_costmap
 from costmap.replay import ReplayResult, replay
 from costmap.store import MapSource, load_map, read_meta, save_map
 from pipeline import __version__
-from pipeline.dataset import open_dataset
-from pipeline.images import write_png
-from pipeline.manifest import read_frames, read_recordings
+from pipeline.dataset.directory import open_dataset
+from pipeline.dataset.images import write_png
+from pipeline.dataset.manifest import read_frames, read_recordings
 from schemas.io import write_csv
 from schemas.layout import DatasetLayout, MapLayout, RunLayout
 from schemas.tables import PLAN_PATH

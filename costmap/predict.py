@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from costmap.build import Trajectory
 from costmap.errors import CostmapError
-from pipeline.images import load_frame_image
+from pipeline.dataset.images import load_frame_image
 from schemas.layout import DatasetLayout
 
 

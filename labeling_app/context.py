@@ -11,7 +11,7 @@ import streamlit as st
 
 from labeling_app import data
 from labeling_app.options import AppOptions
-from pipeline.labels import LabelStore
+from pipeline.labels.store import LabelStore
 from schemas.layout import DatasetLayout
 
 LABEL_TEXT = {"go": "GO", "no_go": "NO GO", "unsure": "unsure", "retract": "retracted"}

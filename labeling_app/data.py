@@ -2,9 +2,9 @@
 
 The page never touches a file itself. Manifests are read once per dataset version and shared by every session
 (``st.cache_resource``; the arrays are made read-only), queues are re-read only when their file changes, and every
-label goes straight to the append-only :class:`pipeline.labels.LabelStore` (one SQLite transaction per key press,
-committed before the next frame is shown). Images are loaded with :func:`pipeline.images.load_frame_image`, which
-refuses any manifest path that leaves the dataset directory.
+label goes straight to the append-only :class:`pipeline.labels.store.LabelStore` (one SQLite transaction per key
+press, committed before the next frame is shown). Images are loaded with
+:func:`pipeline.dataset.images.load_frame_image`, which refuses any manifest path that leaves the dataset directory.
 """
 
 from __future__ import annotations
@@ -26,13 +26,13 @@ import numpy.typing as npt
 import pyarrow.compute as pc
 import streamlit as st
 
-from pipeline.calibration import CalibrationPlan
-from pipeline.dataset import open_dataset
+from pipeline.curation.calibration import CalibrationPlan
+from pipeline.curation.split import RankingInfo
+from pipeline.dataset.directory import open_dataset
+from pipeline.dataset.images import encode_png, load_frame_image
+from pipeline.dataset.manifest import read_frames, read_recordings
 from pipeline.errors import DatasetError, SplitError
-from pipeline.images import encode_png, load_frame_image
-from pipeline.labels import LabelEvent, LabelStore
-from pipeline.manifest import read_frames, read_recordings
-from pipeline.split import RankingInfo
+from pipeline.labels.store import LabelEvent, LabelStore
 from schemas.errors import GoNoGoError
 from schemas.layout import DatasetLayout
 from schemas.tables import SPLITS
@@ -206,7 +206,7 @@ def load_split_view(root: str, signature: tuple[str, int, int]) -> SplitView:
         SplitError: no split yet (the message says which command makes one).
     """
     del signature
-    from pipeline.split import load_split
+    from pipeline.curation.split import load_split
 
     layout = DatasetLayout(Path(root))
     if not layout.split_json.exists():
@@ -222,7 +222,7 @@ def load_split_view(root: str, signature: tuple[str, int, int]) -> SplitView:
 def load_queue(root: str, split: str, kind: str, signature: tuple[str, int, int]) -> tuple[str, ...]:
     """A split's ``positives`` or ``candidates`` order (re-read when its file changes)."""
     del signature
-    from pipeline.sets import read_queue
+    from pipeline.curation.sets import read_queue
 
     return tuple(read_queue(DatasetLayout(Path(root)), split, kind))
 
@@ -231,7 +231,7 @@ def load_queue(root: str, split: str, kind: str, signature: tuple[str, int, int]
 def load_scores(root: str, split: str, signature: tuple[str, int, int]) -> Mapping[str, float]:
     """A ranked candidate queue's scores (re-read when its file changes; empty in the seeded order)."""
     del signature
-    from pipeline.split import read_candidate_scores
+    from pipeline.curation.split import read_candidate_scores
 
     return MappingProxyType(read_candidate_scores(DatasetLayout(Path(root)), split))
 
@@ -260,20 +260,20 @@ def positives_review_queue(order: Sequence[str], target: int, mine: Mapping[str,
 
 def overlap_ids(layout: DatasetLayout, split: str, annotator: str, size: int, seed: int) -> list[str]:
     """The frames of a split's seeded double-annotation subset that ``annotator`` has not labelled yet."""
-    from pipeline.sets import overlap_queue
+    from pipeline.curation.sets import overlap_queue
 
     return list(overlap_queue(layout, split, annotator, size=size, seed=seed))
 
 
 def primary_of(layout: DatasetLayout, split: str) -> str | None:
-    from pipeline.sets import primary_annotator
+    from pipeline.curation.sets import primary_annotator
 
     return primary_annotator(layout, split)
 
 
 def extend_queue(layout: DatasetLayout, split: str, n: int) -> int:
     """Append ``n`` more negative candidates to a split's queue; returns how many were added."""
-    from pipeline.sets import extend_candidates
+    from pipeline.curation.sets import extend_candidates
 
     return int(extend_candidates(layout, split, n))
 
@@ -296,7 +296,7 @@ def dataset_status_cached(root: str, labels_sig: tuple[tuple[str, int, int], ...
                           sets_sig: tuple[tuple[str, int, int], ...]) -> dict[str, Any]:
     """``gonogo-data status --json`` of the dataset, recomputed only when labels or sets change."""
     del labels_sig, sets_sig
-    from pipeline.status import dataset_status
+    from pipeline.curation.status import dataset_status
 
     return dict(dataset_status(DatasetLayout(Path(root))))
 
@@ -378,8 +378,8 @@ def split_progress(index: SplitIndex, split: SplitView, split_name: str, events:
     The work grows with the labels, not with the dataset: the split's frame set and the queues' sets are built
     once per version (:func:`frozen`), and only the labels are walked.
     """
-    from pipeline.agreement import agreement
-    from pipeline.sets import primary_from_events
+    from pipeline.curation.sets import primary_from_events
+    from pipeline.labels.agreement import agreement
 
     ids = index.frames[split_name]
     who = primary_from_events(list(events), ids)

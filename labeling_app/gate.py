@@ -25,7 +25,7 @@ import streamlit as st
 
 from labeling_app.options import AppOptions, is_loopback
 from labeling_app.text import code, esc
-from pipeline.labels import ANNOTATOR_MAX_CHARS, annotator_problem
+from pipeline.labels.store import ANNOTATOR_MAX_CHARS, annotator_problem
 
 TOKEN_ENV = "GONOGO_APP_TOKEN"
 _lock = threading.Lock()

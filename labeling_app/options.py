@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from labeling_app.keys import KeyMap, KeysError, parse_keys
-from pipeline.labels import annotator_problem
+from pipeline.labels.store import annotator_problem
 from schemas.tables import SPLITS  # train, val, test (val only where the split has validation buildings)
 
 QUEUE_KINDS = ("candidates", "positives", "overlap")

@@ -143,7 +143,7 @@ def status_ui(ctx: Ctx) -> None:
 
 def agreement_ui(ctx: Ctx) -> None:
     """Every pair of annotators per split: frames both labelled, agreement, kappa, and the disagreements."""
-    from pipeline.agreement import agreement
+    from pipeline.labels.agreement import agreement
 
     by: dict[str, dict[str, dict[str, str]]] = {}
     for ev in ctx.store.current():

@@ -68,7 +68,8 @@ def main(out: Path) -> None:
         return
     run("gonogo-train", "all", "--dataset", str(dataset), "--out", str(run_dir), "--profile", "cpu")
     recordings = json.loads(run(sys.executable, "-c", (
-        "import json,sys; from pipeline.manifest import read_recordings; from schemas.layout import DatasetLayout;"
+        "import json,sys; from pipeline.dataset.manifest import read_recordings;"
+        "from schemas.layout import DatasetLayout;"
         "t=read_recordings(DatasetLayout(__import__('pathlib').Path(sys.argv[1]))).to_pylist();"
         "print(json.dumps([(r['recording_id'], r['name'], r['building']) for r in t]))"), str(dataset), capture=True))
     # the costmap replays a recording of the test building's evaluation part (not its calibration recording)

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import __version__
-from pipeline.dataset import open_dataset
-from pipeline.images import write_png
-from pipeline.manifest import write_frames_part, write_recordings
+from pipeline.dataset.directory import open_dataset
+from pipeline.dataset.images import write_png
+from pipeline.dataset.manifest import write_frames_part, write_recordings
 from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES, RECORDINGS
 

@@ -2,8 +2,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pipeline.images import load_frame_image
-from pipeline.manifest import read_frames, read_recordings
+from pipeline.dataset.images import load_frame_image
+from pipeline.dataset.manifest import read_frames, read_recordings
 from tests.factories import make_dataset
 
 

@@ -13,8 +13,8 @@ auto-positives need no person), so each building's features can be standardised 
   their twins, so the FC layer's fit and hold-out frames never enter the statistics they are standardised with
   (as a validation or test building's evaluated frames never enter its own);
 * a validation or test building: only the auto-positives of its calibration part
-  (:func:`pipeline.sets.calibration_frames`), fixed and fingerprinted at split time: no label event is read, and
-  no calibration frame or twin is in the building's queues or sets;
+  (:func:`pipeline.curation.sets.calibration_frames`), fixed and fingerprinted at split time: no label event is read,
+  and no calibration frame or twin is in the building's queues or sets;
 * the FC layer is trained on, and applied to, each building's standardised maps ``(x - median_b) / scale_b``;
 * the unsupervised variants compare A with a per-building a_th: the ``eval.unsup_percentile`` percentile of A on
   the same frames (the train buildings keep the a_th of the positives kept out of the GAN's pool).
@@ -44,9 +44,9 @@ import pyarrow.compute as pc
 import torch
 from torch import Tensor
 
-from pipeline.labels import unflipped_id
-from pipeline.sets import calibration_frames
-from pipeline.split import load_split
+from pipeline.curation.sets import calibration_frames
+from pipeline.curation.split import load_split
+from pipeline.labels.store import unflipped_id
 from schemas.errors import GoNoGoError
 from schemas.io import read_parquet
 from schemas.layout import DatasetLayout, RunLayout

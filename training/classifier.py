@@ -2,7 +2,7 @@
 
 GONet's variants (:mod:`training.inference`) and the baselines (:mod:`training.baselines`) each build a
 :class:`GoNoGoClassifier` from their networks and a forward function; the evaluation, the speed measurement
-(:func:`training.speed.measure_classifier`) and the costmap use nothing else of them.
+(:func:`training.throughput.measure_classifier`) and the costmap use nothing else of them.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from torch import Tensor, nn
 from training.data import images_to_tensor
 from training.model import to_model_input
 from training.runtime import Runtime
-from training.speed import module_bytes
+from training.throughput import module_bytes
 
 
 class GoNoGoClassifier:

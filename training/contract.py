@@ -18,9 +18,9 @@ from typing import Any
 
 import pyarrow.parquet as pq
 
+from pipeline.dataset.manifest import read_recordings
 from pipeline.errors import IngestError
 from pipeline.ingest.crop import THETA_SIZES, resolve_crop
-from pipeline.manifest import read_recordings
 from schemas.layout import DatasetLayout, RunLayout
 from schemas.model_contract import ContractError, CropContract, InputContract
 from training.run import read_run_info

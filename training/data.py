@@ -1,6 +1,6 @@
 """The trainers' inputs: ``sets/<split>/labeled.parquet`` and ``sets/train/gan_pool.parquet``, loaded once.
 
-Images are read with :func:`pipeline.images.load_frame_image` (never outside the dataset), resized to the
+Images are read with :func:`pipeline.dataset.images.load_frame_image` (never outside the dataset), resized to the
 model's input side when it is not the stored 128 (``cv2.INTER_AREA``) and kept as one uint8 tensor
 N x 3 x S x S in memory; batches are converted to [-1, 1] floats on the fly (:func:`training.model.to_model_input`).
 Nothing else of the dataset is read here: the sets are what `gonogo-data sets` materialised.
@@ -20,9 +20,9 @@ import pyarrow as pa
 import torch
 
 from clikit import make_progress
-from pipeline.dataset import open_dataset
-from pipeline.images import load_frame_image
-from pipeline.labels import unflipped_id
+from pipeline.dataset.directory import open_dataset
+from pipeline.dataset.images import load_frame_image
+from pipeline.labels.store import unflipped_id
 from schemas.errors import GoNoGoError
 from schemas.io import read_parquet
 from schemas.layout import DatasetLayout
@@ -271,7 +271,7 @@ def _labeled_go(layout: DatasetLayout) -> tuple[frozenset[str], frozenset[str]]:
     labels (to rank the NO GO candidates) leaves out the positives the labeled set will hold, as one trained after
     does (an auto-positive rejected since by a hand NO GO stays out of the pool too). Empty without a split or set.
     """
-    from pipeline.split import load_split, read_queue_ids
+    from pipeline.curation.split import load_split, read_queue_ids
 
     ids: list[str] = []
     go: set[str] = set()

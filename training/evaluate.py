@@ -5,7 +5,7 @@ For each trained variant (``fc-*`` near-unsupervised, ``unsup-*`` unsupervised) 
 ``val`` block of ``metrics.json``: settings are chosen on it, never on the test score); a variant trained with
 a ``calibration`` is scored on each building's standardised features, every validation and test building
 calibrated from its calibration part alone (:mod:`training.calibration`). It measures the variant's own pipeline
-(:func:`training.speed.measure_classifier`), writes ``RUN_DIR/<variant>/metrics.json``
+(:func:`training.throughput.measure_classifier`), writes ``RUN_DIR/<variant>/metrics.json``
 (:func:`training.metrics.write_metrics`) and the model card (:mod:`training.card`), then the figures
 (:func:`training.figures.draw_run_figures`) and ``table4.md`` / ``table4.parquet``
 (:func:`training.table4.write_table4`).
@@ -24,7 +24,7 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
-from pipeline.split import load_split
+from pipeline.curation.split import load_split
 from schemas.layout import RunLayout
 from training.calibration import (
     KINDS,
@@ -48,8 +48,8 @@ from training.model import FCHead
 from training.reconstruction import MIN_POSITIVES, ReconstructionCheck, check_reconstruction
 from training.run import RunContext
 from training.runtime import Runtime, busy_warning, make_runtime
-from training.speed import TIMING_METHOD, Throughput, measure_classifier
 from training.table4 import write_table4
+from training.throughput import TIMING_METHOD, Throughput, measure_classifier
 from training.train_fc import unseen_positives
 
 

@@ -33,7 +33,7 @@ import numpy.typing as npt
 import torch
 from torch import Tensor, nn
 
-from pipeline.images import load_frame_image
+from pipeline.dataset.images import load_frame_image
 from schemas.errors import GoNoGoError
 from schemas.io import atomic_write_bytes, atomic_write_text, read_parquet
 from schemas.layout import DatasetLayout, RunLayout, export_manifest_path

@@ -18,7 +18,7 @@ from schemas.io import atomic_write_json
 from schemas.layout import RunLayout
 
 if TYPE_CHECKING:
-    from training.speed import Throughput
+    from training.throughput import Throughput
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -1,4 +1,4 @@
-"""Score NO GO candidates with a trained run, for the ranked queue of :mod:`pipeline.ranking`.
+"""Score NO GO candidates with a trained run, for the ranked queue of :mod:`pipeline.curation.queues`.
 
 ``anomaly``: the unsupervised anomaly score A = (1 - lambda) R_s + lambda D_s (eq. 5) of the run's GAN and
 Gen^-1 (lambda and the saliency weights from the run's config), which need positives only and so exist before
@@ -18,7 +18,7 @@ import numpy.typing as npt
 import torch
 
 from clikit import make_progress
-from pipeline.images import load_frame_image
+from pipeline.dataset.images import load_frame_image
 from schemas.layout import DatasetLayout, RunLayout
 from training.checkpoint import load_backbone
 from training.data import images_to_tensor

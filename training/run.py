@@ -20,7 +20,7 @@ from typing import Any
 import pyarrow.parquet as pq
 
 from pipeline import __version__
-from pipeline.dataset import open_dataset
+from pipeline.dataset.directory import open_dataset
 from schemas.io import atomic_write_json, sweep_dead_temps
 from schemas.layout import DatasetLayout, RunLayout
 from schemas.tables import SPLITS

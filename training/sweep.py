@@ -28,7 +28,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from pipeline.dataset import open_dataset
+from pipeline.dataset.directory import open_dataset
 from schemas.io import atomic_write_json, atomic_write_text, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import SWEEP_METRICS, TABLE4_SWEEP

@@ -42,10 +42,10 @@ from mcap.writer import Writer
 
 from clikit import make_progress
 from pipeline import __version__
+from pipeline.dataset.manifest import read_recordings
 from pipeline.errors import ExportError
 from pipeline.export.output import ExportReport, staged_file
 from pipeline.export.select import ExportFrame, ExportOptions, Selection, select_frames
-from pipeline.manifest import read_recordings
 from schemas.layout import DatasetLayout
 
 LIBRARY = f"gonogo-data {__version__}"

@@ -20,12 +20,12 @@ from pathlib import PurePosixPath
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from pipeline.curation.sets import primary_from_events
+from pipeline.curation.split import SplitInfo, check_split_present, frame_roles, load_split
+from pipeline.dataset.images import encode_png, load_frame_image
+from pipeline.dataset.manifest import read_frames, read_recordings
 from pipeline.errors import ExportError
-from pipeline.images import encode_png, load_frame_image
-from pipeline.labels import FLIP_SUFFIX, LabelStore, unflipped_id
-from pipeline.manifest import read_frames, read_recordings
-from pipeline.sets import primary_from_events
-from pipeline.split import SplitInfo, check_split_present, frame_roles, load_split
+from pipeline.labels.store import FLIP_SUFFIX, LabelStore, unflipped_id
 from schemas.errors import GoNoGoError
 from schemas.layout import DatasetLayout
 from schemas.tables import SPLITS

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from clikit import make_progress
-from pipeline.dataset import open_dataset
+from pipeline.dataset.directory import open_dataset
 from pipeline.ingest.jobs import SEQUENTIAL_WORKERS, check_executor, drive, open_executor, plan_jobs
 from pipeline.ingest.params import IngestParams, ProgressBoard, Report, SourceResult, default_building
 from pipeline.ingest.recording import RecordingIngest

@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 
-from pipeline.images import load_frame_image, write_png
+from pipeline.dataset.images import load_frame_image, write_png
 from schemas.errors import GoNoGoError
 from schemas.layout import DatasetLayout
 

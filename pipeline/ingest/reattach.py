@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.labels import LabelEvent, LabelStore
+from pipeline.labels.store import LabelEvent, LabelStore
 
 #: Unplaced labels named in a refusal (the rest are counted).
 SHOWN = 8

@@ -24,6 +24,7 @@ import numpy as np
 import pyarrow as pa
 
 from pipeline import __version__
+from pipeline.dataset.manifest import write_frames_part
 from pipeline.errors import SourceError
 from pipeline.ingest.crop import CropSpec
 from pipeline.ingest.frames import frames_table, id_stamp
@@ -49,7 +50,6 @@ from pipeline.ingest.stream import (
 )
 from pipeline.ingest.timebase import PREFIX_FRAMES, TimeBase, motion_times
 from pipeline.ingest.topics import TopicChoice, choose_topics
-from pipeline.manifest import write_frames_part
 from pipeline.readers.base import CSV_ODOMETRY_TYPE, MotionSeries, RawFrame
 from pipeline.readers.decode import decode_frame
 from pipeline.readers.errors import CorruptImageError

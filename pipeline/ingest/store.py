@@ -23,12 +23,12 @@ from typing import Any
 
 import pyarrow as pa
 
-from pipeline.dataset import dataset_lock
+from pipeline.dataset.directory import dataset_lock
+from pipeline.dataset.manifest import read_recordings, write_recordings
 from pipeline.errors import SourceError
 from pipeline.ingest.params import ALGORITHM_VERSION, LABEL_KEYS, Report, SourceResult, json_default
 from pipeline.ingest.reattach import apply_reattach, plan_reattach
-from pipeline.labels import LabelStore
-from pipeline.manifest import read_recordings, write_recordings
+from pipeline.labels.store import LabelStore
 from schemas.io import read_parquet
 from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES, RECORDINGS

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from pipeline.dataset.images import encode_png
 from pipeline.errors import IngestError, SourceError
-from pipeline.images import encode_png
 from pipeline.ingest.crop import CropSpec, resolve_crop
 from pipeline.ingest.params import IngestParams, ProgressBoard, Report
 from pipeline.ingest.sampling import NATIVE_BELOW, REORDER_FRAMES, RateSampler, Sampled, SamplingReport, estimate_period

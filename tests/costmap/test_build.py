@@ -9,7 +9,7 @@ import pytest
 from costmap.build import CostmapParams, Trajectory, build_costmap, geometry_for
 from costmap.errors import CostmapError
 from costmap.inflation import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION
-from pipeline.manifest import read_frames
+from pipeline.dataset.manifest import read_frames
 from tests.factories import make_dataset
 
 

@@ -13,8 +13,8 @@ from costmap.cli import app
 from costmap.mapio import read_map_server
 from costmap.replay import frame_count
 from costmap.store import load_map
-from pipeline.images import load_frame_image
-from pipeline.manifest import read_recordings
+from pipeline.dataset.images import load_frame_image
+from pipeline.dataset.manifest import read_recordings
 from tests.factories import FactoryDataset
 from tests.training.gonet_fixtures import TEST_BUILDING, TINY, make_sets_dataset
 

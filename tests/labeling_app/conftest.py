@@ -12,8 +12,8 @@ import pytest
 from streamlit import config as st_config
 from streamlit.testing.v1 import AppTest
 
-from pipeline.labels import LabelStore
-from pipeline.split import make_split
+from pipeline.curation.split import make_split
+from pipeline.labels.store import LabelStore
 from schemas.layout import DatasetLayout
 from tests.factories import FactoryDataset, make_dataset
 

@@ -12,8 +12,8 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from labeling_app.gate import host_name, host_refusal
-from pipeline.sets import read_queue
-from pipeline.split import make_split
+from pipeline.curation.sets import read_queue
+from pipeline.curation.split import make_split
 from tests.factories import FactoryDataset, make_dataset
 from tests.labeling_app.conftest import APP, TIMEOUT_S, AppFactory, store_of
 from tests.labeling_app.test_streamlit_app import args, candidates, page_source, page_text, press
@@ -180,7 +180,7 @@ def test_token_gate_shows_nothing_without_the_token(dataset: FactoryDataset,
 
 def test_ranking_note_and_test_split_stays_random(dataset: FactoryDataset, app: AppFactory,
                                                   tmp_path: Path) -> None:
-    from pipeline.ranking import candidate_pool, write_ranking
+    from pipeline.curation.queues import candidate_pool, write_ranking
 
     pool = candidate_pool(dataset.layout)
     # scores given here (a model's come from training.ranking, tested with a real run in tests/training)

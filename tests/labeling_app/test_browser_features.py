@@ -11,7 +11,7 @@ from typing import Any
 
 import pytest
 
-from pipeline.sets import read_queue
+from pipeline.curation.sets import read_queue
 from tests.factories import FactoryDataset
 from tests.labeling_app.browser import (
     chromium_page,

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from labeling_app import data
+from pipeline.dataset.images import load_frame_image
+from pipeline.dataset.manifest import read_frames
 from pipeline.errors import DatasetError
-from pipeline.images import load_frame_image
 from pipeline.ingest.engine import IngestParams, ingest_paths
-from pipeline.labels import LabelEvent
-from pipeline.manifest import read_frames
+from pipeline.labels.store import LabelEvent
 from tests.factories import FactoryDataset
 from tests.logfixtures import write_log
 
@@ -138,8 +138,8 @@ def test_source_frame_relative_path_next_to_the_dataset(tmp_path: Path, monkeypa
 
 
 def test_split_progress_matches_dataset_status(dataset: FactoryDataset) -> None:
-    from pipeline.sets import read_queue
-    from pipeline.status import dataset_status
+    from pipeline.curation.sets import read_queue
+    from pipeline.curation.status import dataset_status
     from tests.labeling_app.conftest import store_of
 
     layout = dataset.layout
@@ -167,8 +167,8 @@ def test_split_progress_matches_dataset_status(dataset: FactoryDataset) -> None:
 
 
 def test_split_index_keeps_calibration_parts_out_and_matches_status(val_dataset: FactoryDataset) -> None:
-    from pipeline.sets import read_queue, split_frame_ids
-    from pipeline.status import dataset_status
+    from pipeline.curation.sets import read_queue, split_frame_ids
+    from pipeline.curation.status import dataset_status
     from tests.labeling_app.conftest import store_of
 
     layout = val_dataset.layout

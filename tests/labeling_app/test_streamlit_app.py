@@ -11,10 +11,10 @@ from streamlit import config as st_config
 from streamlit.testing.v1 import AppTest
 
 from labeling_app.text import esc
-from pipeline.agreement import cohen_kappa
-from pipeline.images import write_png
-from pipeline.manifest import read_frames, write_frames_part
-from pipeline.sets import read_queue
+from pipeline.curation.sets import read_queue
+from pipeline.dataset.images import write_png
+from pipeline.dataset.manifest import read_frames, write_frames_part
+from pipeline.labels.agreement import cohen_kappa
 from tests.factories import FactoryDataset, make_dataset
 from tests.labeling_app.conftest import APP, TIMEOUT_S, AppFactory, store_of
 

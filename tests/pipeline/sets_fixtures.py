@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.manifest import read_recordings
+from pipeline.dataset.manifest import read_recordings
 from schemas.layout import DatasetLayout
 from tests.factories import FactoryDataset, make_dataset
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pipeline.labels import LabelStore
-from pipeline.sets import materialise_sets
-from pipeline.split import make_split
+from pipeline.curation.sets import materialise_sets
+from pipeline.curation.split import make_split
+from pipeline.labels.store import LabelStore
 from tests.factories import FactoryDataset, make_dataset
 
 BUILDINGS = ("alpha", "beta", "gamma")

@@ -14,9 +14,9 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
-from pipeline.labels import LabelStore
-from pipeline.sets import materialise_sets
-from pipeline.split import load_split, make_split
+from pipeline.curation.sets import materialise_sets
+from pipeline.curation.split import load_split, make_split
+from pipeline.labels.store import LabelStore
 from schemas.layout import DatasetLayout, RunLayout
 from tests.factories import FactoryDataset, make_dataset
 from tests.training.gonet_fixtures import TINY

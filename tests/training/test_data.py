@@ -121,7 +121,7 @@ def test_augment_config_rejects_bad_probabilities() -> None:
 
 
 def test_gan_pool_leaves_out_the_labeled_frames_and_their_twins(gonet_dataset: FactoryDataset) -> None:
-    from pipeline.labels import unflipped_id
+    from pipeline.labels.store import unflipped_id
     from training.data import labeled_frame_ids, load_gan_pool
 
     root = gonet_dataset.layout.root
@@ -139,7 +139,7 @@ def test_gan_pool_leaves_out_the_labeled_frames_and_their_twins(gonet_dataset: F
 
 def _check_threshold_positives_unseen(root: Path, cfg: GanConfig) -> GanTrainingPool:
     """The pool the GAN and Gen^-1 get under ``cfg``: a_th's positives are labeled GO frames, none in it."""
-    from pipeline.labels import unflipped_id
+    from pipeline.labels.store import unflipped_id
     from training.data import gan_training_pool
 
     selected = gan_training_pool(root, 32, cfg, 0)

@@ -13,7 +13,7 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
-from pipeline.images import load_frame_image
+from pipeline.dataset.images import load_frame_image
 from schemas.io import read_parquet
 from schemas.layout import DatasetLayout, RunLayout, export_manifest_path
 from schemas.model_contract import METADATA_KEY, PT2_EXTRA_FILE, ContractError, ExportManifest

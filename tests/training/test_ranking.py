@@ -18,10 +18,10 @@ import torch
 from typer.testing import CliRunner, Result
 
 from pipeline.cli import app as data_app
-from pipeline.label_io import import_labels
-from pipeline.labels import LabelStore
-from pipeline.sets import materialise_sets
-from pipeline.split import load_split, make_split, read_candidate_scores, read_queue_ids, seeded_order
+from pipeline.curation.sets import materialise_sets
+from pipeline.curation.split import load_split, make_split, read_candidate_scores, read_queue_ids, seeded_order
+from pipeline.labels.io import import_labels
+from pipeline.labels.store import LabelStore
 from schemas.layout import RunLayout
 from tests.factories import FactoryDataset, make_dataset
 from tests.training.gonet_fixtures import BUILDINGS, TEST_BUILDING, TINY
@@ -70,7 +70,7 @@ def unsup(_unsup: tuple[FactoryDataset, Path], tmp_path: Path) -> tuple[FactoryD
 
 def _unlabelled_train(ds: FactoryDataset) -> set[str]:
     info = load_split(ds.layout)
-    from pipeline.split import split_part, unflipped_frames
+    from pipeline.curation.split import split_part, unflipped_frames
 
     part = split_part(unflipped_frames(ds.layout), info, "train")
     return {f for f, a in zip(part.column("frame_id").to_pylist(), part.column("auto_label").to_pylist(),
@@ -99,8 +99,8 @@ def test_sets_order_anomaly_ranks_every_train_candidate_by_a(unsup: tuple[Factor
     assert values == sorted(values, reverse=True) and len(set(values)) > 1
     # the score is A = (1 - lam) R_s + lam D_s of the run's GAN and Gen^-1, computed here another way
     backbone = load_backbone(RunLayout(run))
-    from pipeline.images import load_frame_image
-    from pipeline.manifest import read_frames
+    from pipeline.dataset.images import load_frame_image
+    from pipeline.dataset.manifest import read_frames
 
     frames = read_frames(ds.layout, columns=["frame_id", "image_path"]).to_pydict()
     path = dict(zip(frames["frame_id"], frames["image_path"], strict=True))
@@ -156,8 +156,8 @@ def test_ranked_labelling_then_fc_in_the_same_run(unsup: tuple[FactoryDataset, P
 
     clf = load_classifier(run, "fc-RDF", device="cpu")
     first = read_queue_ids(ds.layout, "train", "candidates")[0]
-    from pipeline.images import load_frame_image
-    from pipeline.manifest import read_frames
+    from pipeline.dataset.images import load_frame_image
+    from pipeline.dataset.manifest import read_frames
 
     frames = read_frames(ds.layout, columns=["frame_id", "image_path"]).to_pydict()
     img = load_frame_image(ds.layout, dict(zip(frames["frame_id"], frames["image_path"], strict=True))[first])

@@ -43,7 +43,7 @@ from training.features import anomaly_score
 from training.metrics import binary_metrics, percentile_threshold
 from training.model import Discriminator, Generator, to_model_input
 from training.runtime import Runtime
-from training.speed import Throughput
+from training.throughput import Throughput
 
 SUBSETS = ("R", "D", "RD")
 PAPER_THRESHOLD = 0.17

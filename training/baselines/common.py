@@ -2,7 +2,7 @@
 
 A baseline gets a :class:`BaselineInputs` (the run, its resolved config, the runtime and both labeled sets,
 loaded once by :mod:`training.data`), scores the test set through a :class:`~training.classifier.GoNoGoClassifier`,
-measures it with :func:`training.speed.measure_classifier`, and writes
+measures it with :func:`training.throughput.measure_classifier`, and writes
 ``RUN_DIR/<variant>/metrics.json`` (the evaluation's row format: the TABLE4 columns plus details) and the
 model card (:func:`training.card.write_model_card`) through :func:`finish_variant`.
 """
@@ -27,8 +27,8 @@ from training.data import LabeledSet, flip
 from training.holdout import holdout_split
 from training.metrics import metrics_row, write_metrics
 from training.runtime import Runtime
-from training.speed import TIMING_METHOD, Throughput, measure_classifier
 from training.table4 import CANONICAL_ROWS, VariantSpec
+from training.throughput import TIMING_METHOD, Throughput, measure_classifier
 
 SPECS: Mapping[str, VariantSpec] = {s.variant: s for s in CANONICAL_ROWS}
 
@@ -77,7 +77,7 @@ def test_probabilities(clf: GoNoGoClassifier, test: LabeledSet, batch_size: int 
 
 
 def evaluate_classifier(clf: GoNoGoClassifier, inputs: BaselineInputs) -> tuple[npt.NDArray[np.float64], Throughput]:
-    """P(GO) of the test set, and the pipeline's speed and memory (:func:`training.speed.measure_classifier`)."""
+    """P(GO) of the test set, and the pipeline's speed and memory (:func:`training.throughput.measure_classifier`)."""
     probs = test_probabilities(clf, inputs.test)
     ev = inputs.config.eval
     return probs, measure_classifier(clf, inputs.test.images, ev.speed_batch, ev.speed_seconds)

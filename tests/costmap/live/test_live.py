@@ -21,11 +21,11 @@ from costmap.live.folder import LiveRequest, live_to_folder
 from costmap.live.messages import LivePrediction
 from costmap.mapio import read_map_server
 from costmap.store import load_map
-from pipeline.images import load_frame_image
-from pipeline.labels import LabelStore
-from pipeline.manifest import read_frames
-from pipeline.sets import materialise_sets
-from pipeline.split import make_split
+from pipeline.curation.sets import materialise_sets
+from pipeline.curation.split import make_split
+from pipeline.dataset.images import load_frame_image
+from pipeline.dataset.manifest import read_frames
+from pipeline.labels.store import LabelStore
 from schemas.layout import DatasetLayout, LiveLayout
 from schemas.model_contract import ContractError
 from tests.factories import make_dataset

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.labels import LabelStore
-from pipeline.manifest import read_frames
-from pipeline.split import make_split
+from pipeline.curation.split import make_split
+from pipeline.dataset.manifest import read_frames
+from pipeline.labels.store import LabelStore
 from tests.factories import FactoryDataset, make_dataset
 from tests.pipeline.sets_fixtures import BUILDINGS, private_copy
 

@@ -15,8 +15,8 @@ from PIL import Image
 from pipeline.errors import ExportError, LabelError
 from pipeline.export.run import export_dataset
 from pipeline.export.select import ExportOptions, select_frames
-from pipeline.label_io import import_labels
-from pipeline.labels import LabelStore
+from pipeline.labels.io import import_labels
+from pipeline.labels.store import LabelStore
 from tests.pipeline.export.fixtures import Labelled, labelled, labelled_template  # noqa: F401
 
 

@@ -17,10 +17,10 @@ from foxglove_schemas_protobuf.Odometry_pb2 import Odometry
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
+from pipeline.dataset.manifest import read_recordings
 from pipeline.errors import ExportError
 from pipeline.export.run import FormatOptions, export_dataset
 from pipeline.export.select import ExportOptions, select_frames
-from pipeline.manifest import read_recordings
 from tests.pipeline.export.fixtures import Labelled, labelled, labelled_template  # noqa: F401
 
 CLASSES: dict[str, Any] = {c.DESCRIPTOR.full_name: c for c in (CompressedImage, ImageAnnotations, Log, Odometry)}

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 import yaml
 
+from pipeline.dataset.images import load_frame_image
 from pipeline.errors import ExportError
 from pipeline.export.hf import write_hf
 from pipeline.export.run import export_dataset
 from pipeline.export.select import ExportOptions, select_frames
-from pipeline.images import load_frame_image
 from tests.pipeline.export.fixtures import Labelled, labelled, labelled_template, tree_bytes  # noqa: F401
 
 

@@ -9,12 +9,12 @@ from pathlib import Path
 import pyarrow.compute as pc
 import pytest
 
+from pipeline.dataset.manifest import read_frames, write_frames_part
 from pipeline.errors import ExportError
 from pipeline.export.run import export_dataset
 from pipeline.export.select import ExportOptions, select_frames
-from pipeline.label_io import import_labels
-from pipeline.labels import LabelStore
-from pipeline.manifest import read_frames, write_frames_part
+from pipeline.labels.io import import_labels
+from pipeline.labels.store import LabelStore
 from schemas.tables import IMAGEFOLDER_METADATA
 from tests.pipeline.export.fixtures import Labelled, labelled, labelled_template, tree_bytes  # noqa: F401
 from tests.pipeline.export.test_hf import offline  # noqa: F401

@@ -12,8 +12,8 @@ from xml.etree import ElementTree
 
 from pipeline.export.run import FormatOptions, export_dataset
 from pipeline.export.select import ExportOptions, select_frames
-from pipeline.label_io import import_labels
-from pipeline.labels import LabelStore
+from pipeline.labels.io import import_labels
+from pipeline.labels.store import LabelStore
 from tests.pipeline.export.fixtures import Labelled, labelled, labelled_template, tree_bytes  # noqa: F401
 
 

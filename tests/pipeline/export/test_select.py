@@ -7,7 +7,7 @@ import pytest
 
 from pipeline.errors import ExportError
 from pipeline.export.select import ExportOptions, export_name, parse_export_name, select_frames
-from pipeline.labels import LabelStore
+from pipeline.labels.store import LabelStore
 from tests.pipeline.export.fixtures import Labelled, labelled, labelled_template  # noqa: F401
 
 

@@ -12,7 +12,7 @@ from click.testing import Result
 from typer.testing import CliRunner
 
 from pipeline.cli import app
-from pipeline.manifest import read_frames, read_recordings
+from pipeline.dataset.manifest import read_frames, read_recordings
 from schemas.layout import DatasetLayout
 
 REAL = Path(__file__).resolve().parents[4] / "shared" / "fixtures" / "real"

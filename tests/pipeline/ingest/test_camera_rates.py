@@ -52,8 +52,8 @@ def test_steady_speed_at_any_camera_rate_is_positive_inside(tmp_path: Path, name
 def test_label_import_matches_within_half_the_recordings_own_sample_period(tmp_path: Path) -> None:
     """A 2.5 Hz camera is sampled at 2.5 Hz: a label 180 ms off a frame is within half its 400 ms period (it
     was beyond half of the 3 fps period, 167 ms, that import used to assume)."""
-    from pipeline.label_io import import_labels
-    from pipeline.labels import LabelStore
+    from pipeline.labels.io import import_labels
+    from pipeline.labels.store import LabelStore
     from schemas.layout import DatasetLayout
 
     write_log(tmp_path / "hall" / "slow.bag", "rosbag1", n_frames=60, fps=2.5, width=160, height=120)

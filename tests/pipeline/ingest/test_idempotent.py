@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.manifest import read_frames
+from pipeline.dataset.manifest import read_frames
 from schemas.layout import DatasetLayout
 from tests.logfixtures import copy_log, write_log
 from tests.pipeline.ingest.conftest import frames_of, image_of, recordings_of, run_ingest

@@ -17,7 +17,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline.manifest import read_recordings
+from pipeline.dataset.manifest import read_recordings
 from schemas.io import read_parquet, temp_owner
 from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES

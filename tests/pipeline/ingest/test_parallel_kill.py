@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.manifest import read_recordings
+from pipeline.dataset.manifest import read_recordings
 from schemas.io import owner_alive, temp_owner
 from schemas.layout import DatasetLayout
 from tests.cpuload import cpu_load

@@ -12,7 +12,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 from pipeline.ingest.reattach import plan_reattach
-from pipeline.labels import LabelStore
+from pipeline.labels.store import LabelStore
 from schemas.layout import DatasetLayout
 from tests.logfixtures import write_log
 from tests.pipeline.ingest.conftest import frames_of, recordings_of, run_ingest

@@ -8,10 +8,7 @@ import json
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline.errors import SplitError
-from pipeline.labels import LabelStore
-from pipeline.manifest import read_frames
-from pipeline.sets import (
+from pipeline.curation.sets import (
     extend_candidates,
     labels_fingerprint,
     materialise_sets,
@@ -19,7 +16,10 @@ from pipeline.sets import (
     primary_annotator,
     read_queue,
 )
-from pipeline.split import make_split, seeded_order
+from pipeline.curation.split import make_split, seeded_order
+from pipeline.dataset.manifest import read_frames
+from pipeline.errors import SplitError
+from pipeline.labels.store import LabelStore
 from schemas.io import read_parquet
 from schemas.tables import GAN_POOL, LABELED
 from tests.factories import FactoryDataset

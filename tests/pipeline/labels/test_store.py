@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.errors import LabelError
-from pipeline.labels import LabelStore, unflipped_id
+from pipeline.labels.store import LabelStore, unflipped_id
 from tests.cpuload import cpu_load  # noqa: F401  (a fixture)
 
 REPO = Path(__file__).resolve().parents[2]
@@ -136,7 +136,7 @@ def test_store_refuses_newer_version(tmp_path: Path) -> None:
 WRITER = textwrap.dedent("""
     import sys
     from pathlib import Path
-    from pipeline.labels import LabelStore
+    from pipeline.labels.store import LabelStore
     path, who, n = Path(sys.argv[1]), sys.argv[2], int(sys.argv[3])
     store = LabelStore(path)
     for i in range(n):
@@ -204,7 +204,7 @@ def test_sigkill_during_a_large_batch_commits_all_or_nothing(tmp_path: Path) -> 
     script = textwrap.dedent("""
         import sys
         from pathlib import Path
-        from pipeline.labels import LabelStore
+        from pipeline.labels.store import LabelStore
         store = LabelStore(Path(sys.argv[1]))
         while True:
             store.add_many(((f"b:{i}", "go") for i in range(20000)), "batch")

@@ -9,13 +9,13 @@ from pathlib import Path
 import pyarrow as pa
 import pytest
 
-from pipeline import labels as labels_module
-from pipeline.calibration import CalibrationPlan, RecordingPart, plan_calibration
+from pipeline.curation.calibration import CalibrationPlan, RecordingPart, plan_calibration
+from pipeline.curation.sets import calibration_frames, extend_candidates, materialise_sets, read_queue
+from pipeline.curation.split import check_split_current, frame_roles, load_split, make_split, unflipped_frames
 from pipeline.errors import SplitError
-from pipeline.label_io import import_labels
-from pipeline.labels import LabelStore, unflipped_id
-from pipeline.sets import calibration_frames, extend_candidates, materialise_sets, read_queue
-from pipeline.split import check_split_current, frame_roles, load_split, make_split, unflipped_frames
+from pipeline.labels import store as labels_module
+from pipeline.labels.io import import_labels
+from pipeline.labels.store import LabelStore, unflipped_id
 from schemas.io import read_parquet
 from schemas.tables import LABELED
 from tests.factories import FactoryDataset, make_dataset

@@ -1,7 +1,7 @@
 """`gonogo-data split`: train/val/test by building, the seeded positive sample and the NO GO candidate queue.
 
 Every frame goes to ``train``, ``val`` (only with validation buildings) or ``test`` by its building. With
-calibration parts (the default when there are validation buildings; see :mod:`pipeline.calibration`), each
+calibration parts (the default when there are validation buildings; see :mod:`pipeline.curation.calibration`), each
 validation and test building also sets aside a calibration part that no queue draws from: the ``val`` and
 ``test`` queues hold only the building's evaluation part. Per split, two ordered lists of unflipped frame ids
 are written (tables ``positives`` and ``candidates``):
@@ -33,10 +33,10 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from pipeline import __version__
-from pipeline.calibration import MIN_GUARD_S, CalibrationJson, CalibrationPlan, plan_calibration
+from pipeline.curation.calibration import MIN_GUARD_S, CalibrationJson, CalibrationPlan, plan_calibration
+from pipeline.dataset.manifest import read_frames
 from pipeline.errors import SplitError
-from pipeline.labels import LabelStore, unflipped_id
-from pipeline.manifest import read_frames
+from pipeline.labels.store import LabelStore, unflipped_id
 from schemas.errors import GoNoGoError
 from schemas.io import atomic_write_json, read_parquet, write_parquet
 from schemas.layout import DatasetLayout

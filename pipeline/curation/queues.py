@@ -21,8 +21,7 @@ from datetime import UTC, datetime
 
 import pyarrow.compute as pc
 
-from pipeline.errors import SplitError
-from pipeline.split import (
+from pipeline.curation.split import (
     RankingJson,
     candidates_table,
     check_split_current,
@@ -35,6 +34,7 @@ from pipeline.split import (
     split_part,
     unflipped_frames,
 )
+from pipeline.errors import SplitError
 from schemas.io import atomic_write_json, write_parquet
 from schemas.layout import DatasetLayout
 from schemas.tables import CANDIDATES

@@ -10,7 +10,7 @@ from pathlib import Path
 from typer.testing import CliRunner, Result
 
 from pipeline.cli import app
-from pipeline.labels import LabelStore
+from pipeline.labels.store import LabelStore
 from schemas.io import read_parquet
 from schemas.tables import LABELED
 from tests.factories import FactoryDataset

@@ -11,12 +11,12 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
+from pipeline.curation.sets import materialise_sets, read_queue
+from pipeline.curation.split import CANDIDATE_FACTOR, make_split, seeded_order
+from pipeline.dataset.manifest import read_recordings
 from pipeline.errors import LabelError
-from pipeline.label_io import export_labels, import_labels, normalise_label
-from pipeline.labels import LabelStore
-from pipeline.manifest import read_recordings
-from pipeline.sets import materialise_sets, read_queue
-from pipeline.split import CANDIDATE_FACTOR, make_split, seeded_order
+from pipeline.labels.io import export_labels, import_labels, normalise_label
+from pipeline.labels.store import LabelStore
 from schemas.io import read_parquet
 from schemas.tables import LABEL_EXPORT, LABELED
 from tests.factories import FactoryDataset

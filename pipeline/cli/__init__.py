@@ -21,7 +21,9 @@ add_global_options(
 
 def _register() -> None:
     # Each command family lives in its own module with a `register(app)` function.
-    from pipeline import cli_export, cli_ingest, cli_sets
+    from pipeline.cli import export as cli_export
+    from pipeline.cli import ingest as cli_ingest
+    from pipeline.cli import sets as cli_sets
     from simulator import cli as simulator_cli
 
     simulator_cli.register(app)

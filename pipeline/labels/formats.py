@@ -1,7 +1,7 @@
 """Label files of other tools as `labels import` rows: Label Studio's JSON export and CVAT's XML (or its zip).
 
 Both give rows of ``frame_id`` (and ``recording_id`` + ``stamp_ns``, so a label still finds its frame after a
-re-ingest), ``label`` and ``annotator``, which :mod:`pipeline.label_io` resolves and writes to the label store like
+re-ingest), ``label`` and ``annotator``, which :mod:`pipeline.labels.io` resolves and writes to the label store like
 any other file: nothing is lost, re-importing writes nothing new.
 
 - **Label Studio** (``.json``): the "JSON" export (a list of tasks with ``data`` and ``annotations``) or "JSON-MIN"
@@ -30,7 +30,7 @@ from xml.etree import ElementTree
 
 from pipeline.errors import LabelError
 from pipeline.export.select import parse_export_name
-from pipeline.label_io import PRELABEL_SOURCE, PROBLEM_KEY, UNTAGGED_KEY, VALUE_KEY
+from pipeline.labels.io import PRELABEL_SOURCE, PROBLEM_KEY, UNTAGGED_KEY, VALUE_KEY
 
 CVAT_ANNOTATIONS = "annotations.xml"
 

@@ -46,7 +46,7 @@ def export_cmd(
       gonogo-data export --dataset DIR --format cvat --out cvat.zip --include all
       gonogo-data export --dataset DIR --format mcap --recording ID --out rec.mcap
     """
-    from pipeline.dataset import open_dataset
+    from pipeline.dataset.directory import open_dataset
     from pipeline.export.run import FormatOptions, export_dataset
     from pipeline.export.select import ExportOptions
 

@@ -9,11 +9,8 @@ from pathlib import Path
 import pyarrow as pa
 import pytest
 
-from pipeline.errors import SplitError
-from pipeline.labels import LabelStore, unflipped_id
-from pipeline.manifest import read_frames
-from pipeline.sets import read_queue
-from pipeline.split import (
+from pipeline.curation.sets import read_queue
+from pipeline.curation.split import (
     CANDIDATE_FACTOR,
     check_no_overlap,
     check_split_current,
@@ -22,6 +19,9 @@ from pipeline.split import (
     seeded_order,
     split_of_building,
 )
+from pipeline.dataset.manifest import read_frames
+from pipeline.errors import SplitError
+from pipeline.labels.store import LabelStore, unflipped_id
 from schemas.io import read_parquet
 from schemas.layout import DatasetLayout
 from schemas.tables import CANDIDATES, POSITIVES
@@ -140,7 +140,7 @@ def test_resplit_keeps_hand_labels_and_reports_changes(ds: FactoryDataset) -> No
 
 def test_resplit_queue_covers_extended_labelled_candidates(ds: FactoryDataset) -> None:
     make_split(ds.layout, ["beta"], positives=5, negatives=2)
-    from pipeline.sets import extend_candidates
+    from pipeline.curation.sets import extend_candidates
 
     assert extend_candidates(ds.layout, "train", 10) == 10
     queue = read_queue(ds.layout, "train", "candidates")
@@ -164,7 +164,7 @@ def test_make_split_refuses_no_train_and_no_test(ds: FactoryDataset) -> None:
 
 
 def test_make_split_refuses_empty_dataset(tmp_path: Path) -> None:
-    from pipeline.dataset import open_dataset
+    from pipeline.dataset.directory import open_dataset
 
     with pytest.raises(SplitError, match="no frames"):
         make_split(open_dataset(tmp_path / "empty", create=True), ["a"])
@@ -219,7 +219,7 @@ def test_make_split_without_val_is_written_as_before(ds: FactoryDataset) -> None
     """No --val-buildings: format 1, the same keys and the same fingerprint recipe as before validation splits."""
     import hashlib
 
-    from pipeline.split import unflipped_frames
+    from pipeline.curation.split import unflipped_frames
 
     info = make_split(ds.layout, ["beta"], seed=3, positives=8, negatives=5).info
     doc = json.loads(ds.layout.split_json.read_text())

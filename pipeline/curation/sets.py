@@ -16,8 +16,8 @@ canonical JSON of the primary annotator's current labels on the split's frames).
 the same per split. Trainers read only these files and record their fingerprints.
 
 Only a split's evaluation part feeds its queues and sets: the calibration part of a validation or test building
-(:mod:`pipeline.calibration`) is read by :func:`calibration_frames` alone, which returns its auto-positive frames
-from the split and the frame manifest and never opens ``labels.sqlite``.
+(:mod:`pipeline.curation.calibration`) is read by :func:`calibration_frames` alone, which returns its auto-positive
+frames from the split and the frame manifest and never opens ``labels.sqlite``.
 """
 
 from __future__ import annotations
@@ -31,10 +31,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from pipeline import __version__
-from pipeline.errors import SplitError
-from pipeline.labels import LabelEvent, LabelStore
-from pipeline.manifest import read_frames
-from pipeline.split import (
+from pipeline.curation.split import (
     SplitInfo,
     candidates_table,
     canonical_sha256,
@@ -48,6 +45,9 @@ from pipeline.split import (
     split_part,
     unflipped_frames,
 )
+from pipeline.dataset.manifest import read_frames
+from pipeline.errors import SplitError
+from pipeline.labels.store import LabelEvent, LabelStore
 from schemas.io import atomic_write_json, write_parquet
 from schemas.layout import DatasetLayout
 from schemas.tables import CANDIDATES, GAN_POOL, LABELED, SPLITS

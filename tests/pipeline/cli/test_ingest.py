@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner, Result
 
 from pipeline.cli import app
-from pipeline.manifest import read_frames
+from pipeline.dataset.manifest import read_frames
 from schemas.layout import DatasetLayout
 from tests.logfixtures import FixtureTruth, copy_log, truncate, write_garbage, write_log
 

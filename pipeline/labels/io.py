@@ -9,7 +9,7 @@ Import accepts a CSV or Parquet file with a ``label`` column and, per row, eithe
   (``1 / (2 sample_hz)``, the recording's own sample rate).
 
 Label Studio's JSON export and CVAT's XML (or zip) export of what `gonogo-data export` wrote are read by
-:mod:`pipeline.label_formats` into the same rows. A row with both keys whose ``frame_id`` is gone (a re-ingest with
+:mod:`pipeline.labels.formats` into the same rows. A row with both keys whose ``frame_id`` is gone (a re-ingest with
 other sampling) goes to the nearest frame by ``recording`` + ``stamp_ns``. A row marked ``label_source``
 ``algorithm1`` (an export's pre-label: a CVAT ``auto`` tag, an ``imagefolder`` metadata row) that still says GO on
 an auto-positive frame is Algorithm 1's label given back, not a person's: it is counted and not written.
@@ -41,8 +41,9 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import pyarrow.parquet as pq
 
+from pipeline.dataset.manifest import read_frames, read_recordings
 from pipeline.errors import LabelError
-from pipeline.labels import (
+from pipeline.labels.store import (
     ANNOTATOR_MAX_CHARS,
     LabelEvent,
     LabelStore,
@@ -51,7 +52,6 @@ from pipeline.labels import (
     strip_control,
     unflipped_id,
 )
-from pipeline.manifest import read_frames, read_recordings
 from schemas.io import write_csv, write_parquet
 from schemas.layout import DatasetLayout
 from schemas.tables import LABEL_EXPORT
@@ -145,7 +145,7 @@ def _read_rows(path: Path) -> list[dict[str, str]]:
         raise LabelError(path, "label file not found", "check the path")
     suffix = path.suffix.lower()
     if suffix in (".json", ".xml", ".zip"):
-        from pipeline.label_formats import read_cvat, read_labelstudio
+        from pipeline.labels.formats import read_cvat, read_labelstudio
 
         return read_labelstudio(path) if suffix == ".json" else read_cvat(path)
     try:
@@ -238,7 +238,7 @@ class _Resolved:
 #: ``imagefolder`` metadata row): while it still says GO on an auto-positive frame, it is not a person's label, and
 #: and the annotator name ``algorithm1`` (an imagefolder row's) is never taken as a person: pass ``--annotator``.
 PRELABEL_SOURCE = "algorithm1"
-#: Row keys a reader (``pipeline.label_formats``) sets: ``_problem`` refuses the row for that reason (``_value``
+#: Row keys a reader (``pipeline.labels.formats``) sets: ``_problem`` refuses the row for that reason (``_value``
 #: names it); ``_untagged`` is an image the file gives no label, worth a word only where Algorithm 1 had one.
 PROBLEM_KEY, VALUE_KEY, UNTAGGED_KEY = "_problem", "_value", "_untagged"
 
@@ -418,8 +418,8 @@ def _write(store: LabelStore, todo: Mapping[tuple[str, str], str], source: str, 
 
 def _import_queue(layout: DatasetLayout, store: LabelStore, file: Path, res: _Resolved, who: str, split: str,
                   current: Mapping[tuple[str, str], str], warnings: list[str]) -> ImportReport:
-    from pipeline.sets import extend_candidates, read_queue
-    from pipeline.split import CANDIDATE_FACTOR, check_split_present, load_split
+    from pipeline.curation.sets import extend_candidates, read_queue
+    from pipeline.curation.split import CANDIDATE_FACTOR, check_split_present, load_split
 
     info = load_split(layout)
     check_split_present(info, split)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from pipeline.agreement import agreement, cohen_kappa
+from pipeline.labels.agreement import agreement, cohen_kappa
 
 
 def test_cohen_kappa_matches_hand_computed_three_categories() -> None:

@@ -37,12 +37,8 @@ from rich.console import Group
 from rich.table import Table
 from rich.text import Text
 
-from pipeline.agreement import agreement
-from pipeline.errors import SplitError
-from pipeline.labels import LabelStore, strip_control
-from pipeline.manifest import read_frames
-from pipeline.sets import select_set
-from pipeline.split import (
+from pipeline.curation.sets import select_set
+from pipeline.curation.split import (
     SplitInfo,
     canonical_sha256,
     check_split_current,
@@ -52,6 +48,10 @@ from pipeline.split import (
     split_part,
     unflipped_frames,
 )
+from pipeline.dataset.manifest import read_frames
+from pipeline.errors import SplitError
+from pipeline.labels.agreement import agreement
+from pipeline.labels.store import LabelStore, strip_control
 from schemas.layout import DatasetLayout
 
 

@@ -12,7 +12,7 @@ from rich.console import Console
 from clikit import handle_errors, split_list
 
 if TYPE_CHECKING:
-    from pipeline.ranking import RankReport
+    from pipeline.curation.queues import RankReport
     from schemas.layout import DatasetLayout
 
 DatasetOpt = Annotated[Path, typer.Option("--dataset", "-d", help="Dataset directory.")]
@@ -57,8 +57,8 @@ def split_cmd(
     \b
     Example: gonogo-data split --dataset DIR --test-buildings hall --val-buildings lab --seed 0
     """
-    from pipeline.dataset import open_dataset
-    from pipeline.split import make_split
+    from pipeline.curation.split import make_split
+    from pipeline.dataset.directory import open_dataset
 
     report = make_split(open_dataset(dataset, write=True), split_list(test_buildings),
                         val_buildings=split_list(val_buildings), seed=seed, positives=positives, negatives=negatives,
@@ -87,9 +87,9 @@ def sets_cmd(
     Example: gonogo-data sets --dataset DIR
     Example: gonogo-data sets --dataset DIR --order anomaly --model runs/unsup
     """
-    from pipeline.dataset import open_dataset
-    from pipeline.ranking import ORDERS
-    from pipeline.sets import materialise_sets
+    from pipeline.curation.queues import ORDERS
+    from pipeline.curation.sets import materialise_sets
+    from pipeline.dataset.directory import open_dataset
 
     if order is not None and order not in ORDERS:
         raise typer.BadParameter(f"{order!r} is not one of {', '.join(ORDERS)}", param_hint="--order")
@@ -106,7 +106,7 @@ def sets_cmd(
 
 
 def _rank(layout: DatasetLayout, order: str, model: Path | None, variant: str) -> RankReport:
-    from pipeline.ranking import candidate_pool, restore_seeded_order, write_ranking
+    from pipeline.curation.queues import candidate_pool, restore_seeded_order, write_ranking
 
     if order == "random" or model is None:
         return restore_seeded_order(layout)
@@ -128,8 +128,8 @@ def status_cmd(
     \b
     Example: gonogo-data status --dataset DIR --json
     """
-    from pipeline.dataset import open_dataset
-    from pipeline.status import dataset_status, render_status
+    from pipeline.curation.status import dataset_status, render_status
+    from pipeline.dataset.directory import open_dataset
 
     status = dataset_status(open_dataset(dataset))
     if as_json:
@@ -156,8 +156,8 @@ def import_cmd(
     \b
     Example: gonogo-data labels import OUT/truth_labels.csv --dataset DIR --annotator sim --queue train
     """
-    from pipeline.dataset import open_dataset
-    from pipeline.label_io import import_labels
+    from pipeline.dataset.directory import open_dataset
+    from pipeline.labels.io import import_labels
 
     report = import_labels(open_dataset(dataset, write=True), file, annotator=annotator, queue=queue, strict=strict)
     _warn([*report.problem_lines(), *report.warnings])
@@ -175,8 +175,8 @@ def export_cmd(
     \b
     Example: gonogo-data labels export --dataset DIR --out labels.csv
     """
-    from pipeline.dataset import open_dataset
-    from pipeline.label_io import export_labels
+    from pipeline.dataset.directory import open_dataset
+    from pipeline.labels.io import export_labels
 
     n = export_labels(open_dataset(dataset), out, events=events)
     typer.echo(f"wrote {n} {'events' if events else 'current labels'} to {out}")
