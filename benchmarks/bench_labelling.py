@@ -3,7 +3,7 @@ truth as the annotator.
 
 1. Frames looked at to reach the train split's NO GO target, walking the candidate queue in its seeded random
    order (the baseline) and ranked by the unsupervised anomaly score of a GAN + Gen^-1 trained on positives only,
-   before any label (``gonogo-data sets --order anomaly``); the walk is ``labels import --queue train``.
+   before any label (``gonogo-train rank --order anomaly``); the walk is ``labels import --queue train``.
 2. The interface's labels per minute, one-by-one view vs grid view, in a real browser (Playwright, headless
    Debian chromium, the real ``streamlit run labeling_app`` server): a script presses the keys the truth asks for
    as fast as the page answers (``--min-view-ms 0``). It measures the interface's ceiling, not a person.
@@ -173,7 +173,7 @@ def main() -> None:
                  f"{stage}.budget_s={budget:g}")
         random_ds = copy_dataset(base, work / "random")
         ranked_ds = copy_dataset(base, work / "ranked")
-        _cli("pipeline.cli", "sets", "--dataset", ranked_ds.root, "--order", "anomaly", "--model", run)
+        _cli("training.cli", "rank", "--dataset", ranked_ds.root, "--order", "anomaly", "--model", run)
         pool = len(read_queue(ranked_ds, "train", "candidates"))
         r_walked, r_neg, target = walk(random_ds, truth_csv)
         k_walked, k_neg, _ = walk(ranked_ds, truth_csv)

@@ -144,7 +144,7 @@ def order_note(ctx: Ctx, split: str) -> str:
     if split != "train":
         return (f"The {split} candidates keep their seeded random order: a ranked {split} set would be a biased "
                 "evaluation set.")
-    return "Candidates in seeded random order (rank them with `gonogo-data sets --order anomaly --model RUN`)."
+    return "Candidates in seeded random order (rank them with `gonogo-train rank --model RUN --dataset DIR`)."
 
 
 def score_note(ctx: Ctx, split: str, frame_id: str) -> str:

@@ -110,7 +110,7 @@ CANDIDATES = TableSchema(
     version=2,
     path="sets/<split>/candidates.parquet",
     description="The queue of negative candidates (unlabelled frames, unflipped ids; never a frame of a "
-    "calibration part), in labelling order: a prefix of the seeded order, or (train only, `gonogo-data sets "
+    "calibration part), in labelling order: a prefix of the seeded order, or (train only, `gonogo-train rank "
     "--order anomaly|model`) every unlabelled frame ranked by a model's score, highest first.",
     columns=(
         Column("rank", pa.int32(), "position in the queue (the labelling order)"),

@@ -200,3 +200,5 @@ if importlib.util.find_spec("training.cli_ablation") is not None:
     importlib.import_module("training.cli_ablation").register(app)
 if importlib.util.find_spec("training.cli_export") is not None:
     importlib.import_module("training.cli_export").register(app)
+if importlib.util.find_spec("training.cli_rank") is not None:
+    importlib.import_module("training.cli_rank").register(app)

@@ -1,9 +1,11 @@
-"""Score NO GO candidates with a trained run, for the ranked queue of :mod:`pipeline.curation.queues`.
+"""Score NO GO candidates with a trained run and write the ranked queue through :mod:`pipeline.curation.queues`.
 
 ``anomaly``: the unsupervised anomaly score A = (1 - lambda) R_s + lambda D_s (eq. 5) of the run's GAN and
 Gen^-1 (lambda and the saliency weights from the run's config), which need positives only and so exist before
 any label. ``model``: P(NO GO) = 1 - P(GO) of an FC variant (default ``fc-RDF``), once one is trained. Higher
-is more likely NO GO. The scorer's fingerprint is the sha256 of the checkpoint files it ran.
+is more likely NO GO. The scorer's fingerprint is the sha256 of the checkpoint files it ran. The command is
+``gonogo-train rank --model RUN --dataset DIR --order anomaly|model`` (:func:`rank_candidates`); the data layer
+never imports this module.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy.typing as npt
 import torch
 
 from clikit import make_progress
+from pipeline.curation.queues import RankReport, candidate_pool, restore_seeded_order, write_ranking
 from pipeline.dataset.images import load_frame_image
 from schemas.layout import DatasetLayout, RunLayout
 from training.checkpoint import load_backbone
@@ -96,3 +99,19 @@ def score_candidates(run_dir: Path, layout: DatasetLayout, image_paths: Sequence
             values[start:start + len(imgs)] = a
             progress.advance(task, len(imgs))
     return Scores(values, order, used, fingerprint)
+
+
+def rank_candidates(layout: DatasetLayout, order: str, model: Path | None, variant: str = "fc-RDF", *,
+                    device: str | None = None) -> RankReport:
+    """Order the train NO GO candidates: ``random`` (the seeded order back, no model) or by a run's score.
+
+    Raises:
+        CheckpointError: the run lacks what ``order`` scores with.
+        SplitError: no split, or a stale one.
+    """
+    if order == "random" or model is None:
+        return restore_seeded_order(layout)
+    pool = candidate_pool(layout)
+    scores = score_candidates(model, layout, pool.image_paths, order=order, variant=variant, device=device)
+    return write_ranking(layout, pool, dict(zip(pool.frame_ids, scores.values.tolist(), strict=True)),
+                         order=order, model=str(model), variant=scores.variant, fingerprint=scores.fingerprint)

@@ -4,16 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated
 
 import typer
 from rich.console import Console
 
 from clikit import handle_errors, split_list
-
-if TYPE_CHECKING:
-    from pipeline.curation.queues import RankReport
-    from schemas.layout import DatasetLayout
 
 DatasetOpt = Annotated[Path, typer.Option("--dataset", "-d", help="Dataset directory.")]
 
@@ -73,49 +69,30 @@ def sets_cmd(
     annotator: Annotated[str | None, typer.Option(help="Use this annotator's labels (default: the first to "
                                                   "label each split).")] = None,
     order: Annotated[str | None, typer.Option(
-        "--order", help="Order of the train NO GO candidates: random (the seeded order), anomaly (the unsupervised "
-        "anomaly score of --model's GAN and Gen^-1, trainable before any label) or model (P(NO GO) of its FC "
-        "variant). Default: keep the current order. Val and test always stay random.")] = None,
-    model: Annotated[Path | None, typer.Option("--model", help="Training run RUN_DIR that scores the candidates "
-                                               "(with --order anomaly|model).")] = None,
-    variant: Annotated[str, typer.Option(help="FC variant for --order model.")] = "fc-RDF",
+        "--order", help="random: put the train NO GO candidates back in the seeded order. Ranking by a model is "
+        "`gonogo-train rank --model RUN --dataset DIR`. Default: keep the current order.")] = None,
 ) -> None:
-    """Materialise sets/<split>/labeled.parquet (train, val, test) and sets/train/gan_pool.parquet; optionally rank
-    the train NO GO candidates by a model first.
+    """Materialise sets/<split>/labeled.parquet (train, val, test) and sets/train/gan_pool.parquet; optionally put
+    the train NO GO candidates back in their seeded order first.
 
     \b
     Example: gonogo-data sets --dataset DIR
-    Example: gonogo-data sets --dataset DIR --order anomaly --model runs/unsup
+    Example: gonogo-data sets --dataset DIR --order random
     """
-    from pipeline.curation.queues import ORDERS
+    from pipeline.curation.queues import restore_seeded_order
     from pipeline.curation.sets import materialise_sets
     from pipeline.dataset.directory import open_dataset
 
-    if order is not None and order not in ORDERS:
-        raise typer.BadParameter(f"{order!r} is not one of {', '.join(ORDERS)}", param_hint="--order")
-    if order in ("anomaly", "model") and model is None:
-        raise typer.BadParameter(f"--order {order} needs --model RUN_DIR (a training run)", param_hint="--model")
-    if model is not None and order not in ("anomaly", "model"):
-        raise typer.BadParameter("--model is for --order anomaly or model", param_hint="--model")
+    if order is not None and order != "random":
+        raise typer.BadParameter(f"{order!r}: gonogo-data sets keeps the orders that need no model (random); rank "
+                                 "by a model with `gonogo-train rank --model RUN --dataset DIR --order "
+                                 f"{order}`", param_hint="--order")
     layout = open_dataset(dataset, write=True)
     if order is not None:
-        _out().print(_rank(layout, order, model, variant).render())
+        _out().print(restore_seeded_order(layout).render())
     report = materialise_sets(layout, annotator=annotator)
     _warn(list(report.warnings))
     _out().print(report.render())
-
-
-def _rank(layout: DatasetLayout, order: str, model: Path | None, variant: str) -> RankReport:
-    from pipeline.curation.queues import candidate_pool, restore_seeded_order, write_ranking
-
-    if order == "random" or model is None:
-        return restore_seeded_order(layout)
-    from training.ranking import score_candidates  # the one command of gonogo-data that runs a trained model
-
-    pool = candidate_pool(layout)
-    scores = score_candidates(model, layout, pool.image_paths, order=order, variant=variant)
-    return write_ranking(layout, pool, dict(zip(pool.frame_ids, scores.values.tolist(), strict=True)),
-                         order=order, model=str(model), variant=scores.variant, fingerprint=scores.fingerprint)
 
 
 @handle_errors

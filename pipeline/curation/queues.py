@@ -2,14 +2,16 @@
 
 The GAN and Gen^-1 learn from positives only, so they can be trained before anyone labels; their anomaly score
 A (eq. 5) is high where a frame does not look like the driving they saw, i.e. where a NO GO frame is likely.
-`gonogo-data sets --order anomaly --model RUN` scores every unlabelled frame of the train split and writes them
-all to ``sets/train/candidates.parquet`` in descending score (ties in the seeded order), each with its score;
-``--order model`` does the same with an FC variant's P(NO GO); ``--order random`` puts the seeded order back.
+`gonogo-train rank --model RUN --dataset DIR --order anomaly` scores every unlabelled frame of the train split
+and writes them all to ``sets/train/candidates.parquet`` in descending score (ties in the seeded order), each with
+its score; ``--order model`` does the same with an FC variant's P(NO GO); ``--order random`` (also
+`gonogo-data sets --order random`) puts the seeded order back.
 The scoring model (run, variant, a sha256 of its checkpoints) is recorded in ``split.json`` under ``ranking``
 (not part of the split's fingerprint: the split's frames and buildings are unchanged). The validation and test
 candidates always keep their seeded random order: a ranked evaluation set would be a biased one.
 
-The scores come from :mod:`training.ranking`; this module only orders and writes.
+The scores come from the training side (``training.ranking``, which calls this module); the data layer never
+imports it: this module only orders and writes.
 """
 
 from __future__ import annotations

@@ -93,7 +93,7 @@ class SplitJson(TypedDict):
     splits: dict[str, SplitJsonPart]
     val_buildings: NotRequired[list[str]]  # format 2, only with validation buildings
     calibration: NotRequired[CalibrationDoc]  # format 2, only with calibration parts
-    ranking: NotRequired[RankingJson]  # only after `gonogo-data sets --order anomaly|model`
+    ranking: NotRequired[RankingJson]  # only after `gonogo-train rank --order anomaly|model`
 
 
 @dataclass(frozen=True)
@@ -413,8 +413,8 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
     labelled = hand_labelled(layout)
     if previous is not None and previous.ranking is not None:
         warnings.append(f"the {previous.ranking.split} candidates were ranked by {previous.ranking.order} "
-                        f"({previous.ranking.model}); they are back in the seeded order: re-run `gonogo-data sets "
-                        f"--order {previous.ranking.order} --model RUN` to rank them again")
+                        f"({previous.ranking.model}); they are back in the seeded order: re-run `gonogo-train rank "
+                        f"--order {previous.ranking.order} --model RUN --dataset DIR` to rank them again")
 
     building_of = dict(zip(frames.column("frame_id").to_pylist(), frames.column("building").to_pylist(),
                            strict=True))

@@ -1,4 +1,4 @@
-"""Ranked NO GO candidates (`gonogo-data sets --order anomaly|model --model RUN`) with a real tiny GONet run.
+"""Ranked NO GO candidates (`gonogo-train rank --model RUN --dataset DIR --order anomaly|model`), real tiny GONet.
 
 The GAN and Gen^-1 are trained (a few steps, 32x32) before any label, on a real factory dataset, through the real
 CLIs; then the train candidates are ranked, labelled from truth in that order, and the FC layers trained in the
@@ -36,6 +36,10 @@ pytestmark = pytest.mark.slow
 
 def _data(*args: object) -> Result:
     return CliRunner(env={"COLUMNS": "200"}).invoke(data_app, [str(a) for a in args])
+
+
+def _rank(*args: object) -> Result:
+    return CliRunner(env={"COLUMNS": "200"}).invoke(train_app, ["rank", *[str(a) for a in args]])
 
 
 def _train(*args: object) -> Result:
@@ -85,11 +89,11 @@ def test_gan_before_labels_leaves_out_the_positives_the_set_takes(unsup: tuple[F
     assert "20 images of the labeled set left out" in gan.extra["pool_note"]  # 10 frames and their flipped twins
 
 
-def test_sets_order_anomaly_ranks_every_train_candidate_by_a(unsup: tuple[FactoryDataset, Path]) -> None:
+def test_rank_order_anomaly_ranks_every_train_candidate_by_a(unsup: tuple[FactoryDataset, Path]) -> None:
     ds, run = unsup
     before = json.loads(ds.layout.split_json.read_text())
     test_queue = ds.layout.candidates("test").read_bytes()
-    res = _data("sets", "--dataset", ds.layout.root, "--order", "anomaly", "--model", run)
+    res = _rank( "--dataset", ds.layout.root, "--order", "anomaly", "--model", run)
     assert res.exit_code == 0, res.output
     assert "train candidates ranked by anomaly" in res.stdout and "val and test keep their seeded random" in res.stdout
     queue = read_queue_ids(ds.layout, "train", "candidates")
@@ -131,7 +135,7 @@ def test_sets_order_anomaly_ranks_every_train_candidate_by_a(unsup: tuple[Factor
 
 def test_ranked_labelling_then_fc_in_the_same_run(unsup: tuple[FactoryDataset, Path], tmp_path: Path) -> None:
     ds, run = unsup
-    assert _data("sets", "--dataset", ds.layout.root, "--order", "anomaly", "--model", run).exit_code == 0
+    assert _rank( "--dataset", ds.layout.root, "--order", "anomaly", "--model", run).exit_code == 0
     truth = tmp_path / "truth.csv"
     truth.write_text("frame_id,label\n" + "".join(f"{f},{'go' if t else 'no_go'}\n" for f, t in ds.truth.items()))
     report = import_labels(ds.layout, truth, annotator="sim", queue="train")
@@ -149,7 +153,7 @@ def test_ranked_labelling_then_fc_in_the_same_run(unsup: tuple[FactoryDataset, P
     res = _train("fc", "--dataset", ds.layout.root, "--out", run, "--profile", "cpu", "--set", "fc.subsets=RDF")
     assert res.exit_code == 1 and "holds a run trained on other sets" in res.output
     # once an FC layer exists, it ranks too: P(NO GO) = 1 - P(GO)
-    res = _data("sets", "--dataset", ds.layout.root, "--order", "model", "--model", run, "--variant", "fc-RDF")
+    res = _rank( "--dataset", ds.layout.root, "--order", "model", "--model", run, "--variant", "fc-RDF")
     assert res.exit_code == 0, res.output
     scores = read_candidate_scores(ds.layout, "train")
     from training.inference import load_classifier
@@ -168,16 +172,21 @@ def test_ranked_labelling_then_fc_in_the_same_run(unsup: tuple[FactoryDataset, P
     assert json.loads(ds.layout.split_json.read_text())["ranking"]["variant"] == "fc-RDF"
 
 
-def test_sets_order_refusals(unsup: tuple[FactoryDataset, Path], tmp_path: Path) -> None:
+def test_rank_order_refusals(unsup: tuple[FactoryDataset, Path], tmp_path: Path) -> None:
     ds, run = unsup
-    res = _data("sets", "--dataset", ds.layout.root, "--order", "anomaly")
+    res = _rank( "--dataset", ds.layout.root, "--order", "anomaly")
     assert res.exit_code == 2 and "needs --model RUN_DIR" in res.output
-    res = _data("sets", "--dataset", ds.layout.root, "--order", "sideways")
+    res = _rank( "--dataset", ds.layout.root, "--order", "sideways")
     assert res.exit_code == 2 and "not one of random, anomaly, model" in res.output
     empty = tmp_path / "empty-run"
     empty.mkdir()
-    res = _data("sets", "--dataset", ds.layout.root, "--order", "anomaly", "--model", empty)
+    res = _rank( "--dataset", ds.layout.root, "--order", "anomaly", "--model", empty)
     assert res.exit_code == 1 and "the anomaly ranking needs the run's GAN and Gen^-1" in res.output
-    res = _data("sets", "--dataset", ds.layout.root, "--order", "model", "--model", run)
+    res = _rank( "--dataset", ds.layout.root, "--order", "model", "--model", run)
     assert res.exit_code == 1 and "variant 'fc-RDF' not trained in this run" in res.output
+    res = _data("sets", "--dataset", ds.layout.root, "--order", "anomaly", "--model", run)
+    # the data layer runs no model: no --model option
+    assert res.exit_code == 2
+    res = _data("sets", "--dataset", ds.layout.root, "--order", "anomaly")
+    assert res.exit_code == 2 and "gonogo-train rank --model RUN" in res.output
     assert "ranking" not in json.loads(ds.layout.split_json.read_text())
