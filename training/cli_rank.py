@@ -29,7 +29,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Rank the train NO GO candidates by a model, highest score first, then label them in that order.
 
-        \\b
+        \b
         Example: gonogo-train rank --model runs/unsup --dataset DIR --order anomaly
         Example: gonogo-train rank --model runs/demo --dataset DIR --order model --variant fc-RDF
         """

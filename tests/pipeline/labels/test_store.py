@@ -17,7 +17,7 @@ from pipeline.errors import LabelError
 from pipeline.labels.store import LabelStore, unflipped_id
 from tests.cpuload import cpu_load  # noqa: F401  (a fixture)
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 
 
 def test_unflipped_id_strips_flip_suffix() -> None:
