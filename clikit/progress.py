@@ -1,4 +1,8 @@
-"""The shared stderr console and progress bar (quiet when stderr is not a terminal)."""
+"""The shared stderr console and progress bar (quiet when stderr is not a terminal).
+
+Importing the kit installs them as the drawer of the library's reports (:mod:`schemas.progress`): the library
+reports, the command line draws.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +16,8 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+
+from schemas.progress import Drawer, set_drawer
 
 console = Console(stderr=True)
 
@@ -30,3 +36,7 @@ def make_progress(*, transient: bool = False) -> Progress:
         transient=transient,
         disable=not console.is_terminal,
     )
+
+
+set_drawer(Drawer(lambda transient: make_progress(transient=transient),
+                  lambda message: console.print(message, highlight=False), lambda: console.is_terminal))

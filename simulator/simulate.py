@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from clikit import make_progress
 from schemas.camera import ThetaSProfile
 from schemas.io import atomic_write_json
 from schemas.layout import SimLayout
+from schemas.progress import report_progress
 from simulator.camera import FOV_DEG, RENDER_LENS, Renderer, camera_profile, front_crop
 from simulator.contact_sheet import SheetTile, pick_frames, write_sheet
 from simulator.errors import SimulatorError
@@ -328,7 +328,7 @@ def simulate(out: Path, config: SimConfig, *, progress: bool = True) -> SimRepor
     tiles: list[SheetTile] = []
     buildings_meta = []
     render_s = 0.0
-    with make_progress() as bar:
+    with report_progress() as bar:
         for bi, bname in enumerate(names):
             bseed = _seed(config.seed, 1, bi)
             building = generate_building(bname, bseed)

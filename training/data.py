@@ -19,13 +19,13 @@ import numpy.typing as npt
 import pyarrow as pa
 import torch
 
-from clikit import make_progress
 from pipeline.dataset.directory import open_dataset
 from pipeline.dataset.images import load_frame_image
 from pipeline.labels.store import unflipped_id
 from schemas.errors import GoNoGoError
 from schemas.io import read_parquet
 from schemas.layout import DatasetLayout
+from schemas.progress import report_progress
 from schemas.tables import GAN_POOL, LABELED
 from training.config import AugmentConfig, GanConfig
 from training.errors import TrainingDataError
@@ -114,7 +114,7 @@ def load_images(layout: DatasetLayout, paths: Sequence[str], flipped: Sequence[b
         GoNoGoError: an image is missing or unreadable (the pipeline's own error).
     """
     out = torch.empty((len(paths), 3, size, size), dtype=torch.uint8)
-    with make_progress(transient=True) as progress:
+    with report_progress(transient=True) as progress:
         task = progress.add_task(f"loading {what}", total=len(paths), info="")
         for i, (p, f) in enumerate(zip(paths, flipped, strict=True)):
             img = resize_rgb(load_frame_image(layout, p, f), size)

@@ -8,15 +8,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from clikit import console, make_progress
+from schemas.progress import interactive, note, report_progress
 from training.checkpoint import Checkpoint, save_checkpoint
 
 Log = Callable[[str], None]
 
 
 def default_log(message: str) -> None:
-    """Print a status line on stderr (rich console)."""
-    console.print(message, highlight=False)
+    """Print a status line on stderr (the command line's console, see :mod:`schemas.progress`)."""
+    note(message)
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,7 @@ def run_steps(ckpt: Checkpoint, path: Path, *, stage: str, steps: int, budget_s:
     def over_budget() -> bool:
         return budget_s > 0 and ckpt.elapsed_s >= budget_s
 
-    with make_progress() as progress:
+    with report_progress() as progress:
         total = steps - start_step
         task = progress.add_task(stage, total=total, info="")
         while ckpt.step < steps and not over_budget():
@@ -101,7 +101,7 @@ def run_steps(ckpt: Checkpoint, path: Path, *, stage: str, steps: int, budget_s:
             if budget_s > 0:
                 info += f" {max(0.0, budget_s - ckpt.elapsed_s):.0f}s left"
             progress.update(task, advance=1, info=info)
-            if not console.is_terminal and now - last_line >= log_every_s:  # e.g. a log file: a line now and then
+            if not interactive() and now - last_line >= log_every_s:  # e.g. a log file: a line now and then
                 log(f"{stage}: step {ckpt.step}/{steps} {info}")
                 last_line = now
             if now - last_save >= checkpoint_every_s:

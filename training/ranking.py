@@ -19,10 +19,10 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
-from clikit import make_progress
 from pipeline.curation.queues import RankReport, candidate_pool, restore_seeded_order, write_ranking
 from pipeline.dataset.images import load_frame_image
 from schemas.layout import DatasetLayout, RunLayout
+from schemas.progress import report_progress
 from training.checkpoint import load_backbone
 from training.data import images_to_tensor
 from training.errors import CheckpointError
@@ -84,7 +84,7 @@ def score_candidates(run_dir: Path, layout: DatasetLayout, image_paths: Sequence
         fingerprint = checkpoints_fingerprint([run.gan_checkpoint, run.invgen_checkpoint, run.checkpoint(used)])
     else:
         raise CheckpointError(order, "not a scoring order", "use anomaly or model")
-    with make_progress(transient=True) as progress, torch.inference_mode():
+    with report_progress(transient=True) as progress, torch.inference_mode():
         task = progress.add_task(f"scoring candidates ({order})", total=len(image_paths), info="")
         for start in range(0, len(image_paths), batch):
             imgs = images_to_tensor([load_frame_image(layout, p) for p in image_paths[start:start + batch]], size)

@@ -29,8 +29,8 @@ import numpy.typing as npt
 import torch
 import torch.nn.functional as F
 
-from clikit import make_progress
 from schemas.layout import RunLayout
+from schemas.progress import report_progress
 from training.calibration import (
     STATISTICS,
     RunCalibration,
@@ -185,7 +185,7 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
     results: list[FCResult] = []
     t0 = time.perf_counter()
     subsets = list(cfg.fc.subsets)
-    with make_progress() as progress:
+    with report_progress() as progress:
         task = progress.add_task("fc", total=len(subsets), info="")
         for i, subset in enumerate(subsets):
             left = cfg.fc.budget_s - (time.perf_counter() - t0) if cfg.fc.budget_s > 0 else 0.0

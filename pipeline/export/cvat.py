@@ -23,11 +23,11 @@ from pathlib import Path
 from typing import IO
 from xml.sax.saxutils import escape, quoteattr
 
-from clikit import make_progress
 from pipeline import __version__
 from pipeline.export.output import ZIP_COMMENT, ExportReport, is_export_zip, staged_file, zip_info
 from pipeline.export.select import ALGORITHM1, Selection
 from schemas.layout import ExportLayout
+from schemas.progress import report_progress
 
 LABELS = (("go", "#2ca02c"), ("no_go", "#d62728"), ("unsure", "#7f7f7f"))
 TASK_NAME = "gonogo-data GO / NO GO"
@@ -65,7 +65,7 @@ def write_cvat(sel: Selection, out: Path) -> ExportReport:
     Raises:
         ExportError: ``out`` exists and is not an earlier export, or an image is missing.
     """
-    with staged_file(out, is_export_zip, "gonogo-data cvat export") as raw, make_progress() as prog:
+    with staged_file(out, is_export_zip, "gonogo-data cvat export") as raw, report_progress() as prog:
         bar = prog.add_task("export cvat", total=len(sel), info="")
         with zipfile.ZipFile(raw, "w", allowZip64=True) as zf:
             zf.comment = ZIP_COMMENT

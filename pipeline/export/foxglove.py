@@ -40,13 +40,13 @@ from mcap.reader import make_reader
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import Writer
 
-from clikit import make_progress
 from pipeline import __version__
 from pipeline.dataset.manifest import read_recordings
 from pipeline.errors import ExportError
 from pipeline.export.output import ExportReport, staged_file
 from pipeline.export.select import ExportFrame, ExportOptions, Selection, select_frames
 from schemas.layout import DatasetLayout
+from schemas.progress import report_progress
 
 LIBRARY = f"gonogo-data {__version__}"
 TOPICS: dict[str, Any] = {
@@ -147,7 +147,7 @@ def write_mcap(layout: DatasetLayout, recording: str, out: Path, *, annotator: s
     """
     rid = resolve_recording(layout, recording)
     sel = select_frames(layout, ExportOptions(include="all", annotator=annotator), recording_ids={rid})
-    with staged_file(out, is_export_mcap, "gonogo-data mcap export") as fh, make_progress() as prog:
+    with staged_file(out, is_export_mcap, "gonogo-data mcap export") as fh, report_progress() as prog:
         bar = prog.add_task("export mcap", total=len(sel), info="")
         writer = Writer(fh)
         writer.start(profile="", library=LIBRARY)

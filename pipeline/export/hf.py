@@ -21,10 +21,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import yaml
 
-from clikit import make_progress
 from pipeline.export.output import ExportReport, folder_size, marker_doc, staged_folder, write_bytes, write_json
 from pipeline.export.select import BATCH_ROWS, CLASS_NAMES, ExportFrame, Selection
 from schemas.layout import ExportLayout
+from schemas.progress import report_progress
 from schemas.tables import HF_EXPORT
 
 ROWS_PER_SHARD = 5000  # about 100-200 MB of 128x128 PNGs: under the Hub's advice of 500 MB per Parquet file
@@ -150,7 +150,7 @@ def write_hf(sel: Selection, out: Path, *, license_id: str = "unknown", rows_per
     """
     schema = _schema()
     shards = {c.split: max(1, math.ceil(c.frames / rows_per_shard)) for c in sel.counts if c.frames}
-    with staged_folder(out) as tmp, make_progress() as prog:
+    with staged_folder(out) as tmp, report_progress() as prog:
         task = prog.add_task("export hf", total=len(sel), info="")
         lay = ExportLayout(tmp)
         num_bytes = dict.fromkeys(shards, 0)

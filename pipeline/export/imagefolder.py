@@ -15,11 +15,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from clikit import make_progress
 from pipeline.errors import ExportError
 from pipeline.export.output import ExportReport, folder_size, marker_doc, staged_folder, write_bytes, write_json
 from pipeline.export.select import ExportOptions, Selection
 from schemas.layout import ExportLayout
+from schemas.progress import report_progress
 from schemas.tables import IMAGEFOLDER_METADATA
 
 
@@ -41,7 +41,7 @@ def write_imagefolder(sel: Selection, out: Path) -> ExportReport:
         ExportError: ``--include all``, ``out`` exists and is not an earlier export, or an image is missing.
     """
     check_options(sel.options)
-    with staged_folder(out) as tmp, make_progress() as prog:
+    with staged_folder(out) as tmp, report_progress() as prog:
         task = prog.add_task("export imagefolder", total=len(sel), info="")
         lay = ExportLayout(tmp)
         for split in sel.splits:

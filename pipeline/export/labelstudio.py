@@ -23,10 +23,10 @@ import json
 import math
 from pathlib import Path
 
-from clikit import make_progress
 from pipeline.export.output import ExportReport, folder_size, marker_doc, staged_folder, write_bytes, write_json
 from pipeline.export.select import Algorithm1Params, ExportFrame, Selection
 from schemas.layout import ExportLayout
+from schemas.progress import report_progress
 
 FROM_NAME = "label"  # the Choices tag
 TO_NAME = "image"  # the Image tag
@@ -81,7 +81,7 @@ def write_labelstudio(sel: Selection, out: Path, *, embed: bool = False,
         ExportError: ``out`` exists and is not an earlier export, or an image is missing.
     """
     version = model_version(sel.algorithm1)
-    with staged_folder(out) as tmp, make_progress() as prog:
+    with staged_folder(out) as tmp, report_progress() as prog:
         bar = prog.add_task("export labelstudio", total=len(sel), info="")
         lay = ExportLayout(tmp)
         with lay.ls_tasks.open("w", encoding="utf-8") as fh:

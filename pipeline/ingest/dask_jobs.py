@@ -2,7 +2,7 @@
 
 Dask rather than Ray: a ``LocalCluster`` starts in seconds with nothing but pip packages, the same code reaches a
 real cluster through one scheduler address (``--scheduler tcp://host:8786``), and dask adds no protobuf or gRPC
-pins beside ours. A task runs :func:`pipeline.ingest.jobs.run_task`, the same single-source path as every other
+pins beside ours. A task runs :func:`pipeline.ingest.tasks.run_task`, the same single-source path as every other
 mode, and returns its outcome; the driver (this process) commits the rows, so ``recordings.parquet`` is written
 on one host only (file locks are not reliable across hosts). The logs and the dataset must be on a file system
 every worker sees under the same paths: with ``--scheduler`` the paths must be absolute.
@@ -26,7 +26,7 @@ from types import TracebackType
 from typing import Any
 
 from pipeline.errors import IngestError
-from pipeline.ingest.jobs import EventBoard, OnProgress, ProgressEvent, SourceOutcome, SourceTask, lost, run_task
+from pipeline.ingest.tasks import EventBoard, OnProgress, ProgressEvent, SourceOutcome, SourceTask, lost, run_task
 
 #: How often the driver looks for finished tasks and progress events (s).
 POLL_S = 0.05

@@ -31,7 +31,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from clikit import make_progress
 from pipeline.dataset.directory import open_dataset
 from pipeline.ingest.jobs import SEQUENTIAL_WORKERS, check_executor, drive, open_executor, plan_jobs
 from pipeline.ingest.params import IngestParams, ProgressBoard, Report, SourceResult, default_building
@@ -41,6 +40,7 @@ from pipeline.ingest.stream import write_image
 from pipeline.readers.odometry_csv import parse_columns
 from pipeline.readers.sources import discover_sources
 from schemas.layout import DatasetLayout
+from schemas.progress import report_progress
 
 __all__ = ["IngestParams", "SourceResult", "default_building", "ingest_paths", "ingest_source", "write_image"]
 
@@ -60,7 +60,7 @@ def ingest_source(spec: Any, layout: DatasetLayout, params: IngestParams, *, pro
     if progress is not None:
         result, commit = RecordingIngest(spec, layout, params, progress, report).run()
     else:
-        with make_progress() as own:
+        with report_progress() as own:
             result, commit = RecordingIngest(spec, layout, params, own, report).run()
     if commit is None:
         return result

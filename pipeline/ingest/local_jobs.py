@@ -2,7 +2,7 @@
 
 The workers are forked from a ``forkserver`` that has the ingest imported once (it starts in about a second;
 each worker then in milliseconds, without the driver's threads) and live for the whole call: each takes one
-source at a time from the driver through a pipe of its own, runs :func:`pipeline.ingest.jobs.run_task` on it and
+source at a time from the driver through a pipe of its own, runs :func:`pipeline.ingest.tasks.run_task` on it and
 sends back its progress events and then its outcome
 (the readers' one-time set-up is paid once per worker, not per source).
 
@@ -29,7 +29,7 @@ from multiprocessing.connection import Connection, wait
 from multiprocessing.process import BaseProcess
 from pathlib import Path
 
-from pipeline.ingest.jobs import EventBoard, OnProgress, ProgressEvent, SourceOutcome, SourceTask, lost, run_task
+from pipeline.ingest.tasks import EventBoard, OnProgress, ProgressEvent, SourceOutcome, SourceTask, lost, run_task
 
 _CTX = mp.get_context("forkserver")
 _CTX.set_forkserver_preload(["pipeline.ingest.local_jobs"])

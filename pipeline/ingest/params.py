@@ -13,19 +13,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from rich.progress import TaskID
-
 from pipeline.errors import IngestError
 from pipeline.ingest.crop import PROFILES
 from pipeline.ingest.sampling import SAMPLING_VERSION
 from pipeline.ingest.topics import SPEED_SOURCES
+from schemas.progress import TaskID
 
 Report = Callable[[str], None]
 
 
 class ProgressBoard(Protocol):
     """Where one source's ingest reports its progress: a ``rich`` Progress, or a relay to the driver's display
-    (:class:`pipeline.ingest.jobs.EventBoard`) when the source is ingested in another process or on a cluster."""
+    (:class:`pipeline.ingest.tasks.EventBoard`) when the source is ingested in another process or on a cluster."""
 
     def add_task(self, description: str, *, total: float | None = ..., **fields: Any) -> TaskID: ...
 

@@ -32,7 +32,7 @@ import numpy.typing as npt
 import torch
 from torch import Tensor, nn
 
-from clikit import make_progress
+from schemas.progress import report_progress
 from training.baselines.common import BaselineInputs, BaselineOutcome, finish_variant
 from training.baselines.errors import BaselineError
 from training.checkpoint import Checkpoint, build_module, load_checkpoint, new_checkpoint, save_checkpoint
@@ -149,7 +149,7 @@ def search_images(gen: Generator, dis: Discriminator, images_u8: Tensor, runtime
     d_s = np.empty(n)
     loss = np.empty(n)
     t0 = time.perf_counter()
-    with make_progress() as progress:
+    with report_progress() as progress:
         task = progress.add_task(f"AnoGAN z search ({cfg.steps} steps) on {what}", total=n, info="")
         for start in range(0, n, cfg.batch_size):
             x = runtime.batch(to_model_input(images_u8[start:start + cfg.batch_size]))

@@ -32,7 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from clikit import console, make_progress
+from schemas.progress import note, report_progress
 from training.baselines.common import (
     RANDOM_INIT_WARNING,
     BaselineInputs,
@@ -279,7 +279,7 @@ def extract_features(backbone: ResNet, images_u8: Tensor, runtime: Runtime, batc
     runtime.prepare(backbone)
     backbone.eval()
     out = torch.empty((images_u8.shape[0], FEATURE_DIM), dtype=torch.float32)
-    with make_progress(transient=True) as progress:
+    with report_progress(transient=True) as progress:
         task = progress.add_task(f"ResNet-{backbone.depth} features of {what}", total=images_u8.shape[0], info="")
         for start in range(0, images_u8.shape[0], batch_size):
             x = runtime.batch(preprocess(to_model_input(images_u8[start:start + batch_size]), input_size))
@@ -315,7 +315,7 @@ def train_resnet(inputs: BaselineInputs, cfg: ResNetBaselineConfig, probe_cfg: P
     warnings: list[str] = []
     if cfg.weights is None:
         warnings.append(f"{variant}: {RANDOM_INIT_WARNING}")
-        console.print(f"[bold red]WARNING[/] {variant}: {RANDOM_INIT_WARNING}. Give --resnet-weights-{cfg.depth} "
+        note(f"WARNING {variant}: {RANDOM_INIT_WARNING}. Give --resnet-weights-{cfg.depth} "
                       "FILE (see training/baselines/resnet.py for the format).")
     backbone, sha = build_backbone(cfg)
     rows = holdout_rows(inputs.train, inputs.config, inputs.seed)

@@ -12,8 +12,9 @@ from typing import Any
 import pytest
 
 from pipeline.dataset.manifest import read_recordings
-from pipeline.ingest.jobs import EventBoard, ProgressEvent, plan_jobs
+from pipeline.ingest.jobs import plan_jobs
 from pipeline.ingest.params import IngestParams
+from pipeline.ingest.tasks import EventBoard, ProgressEvent
 from schemas.layout import DatasetLayout
 from tests.logfixtures import write_log
 from tests.pipeline.ingest.conftest import run_ingest
