@@ -26,6 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from pipeline.curation.queues import import_queue_labels
 from pipeline.curation.sets import read_queue
 from pipeline.dataset.directory import open_dataset
 from pipeline.dataset.manifest import read_frames
@@ -60,7 +61,7 @@ def make_demo(work: Path, buildings: int, recordings: int, minutes: float, targe
 
 def walk(layout: DatasetLayout, truth_csv: Path) -> tuple[int, int, int]:
     """(frames looked at, NO GO found, target) walking the train queue with the truth as the annotator."""
-    rep = import_labels(layout, truth_csv, annotator="sim-truth", queue="train")
+    rep = import_queue_labels(layout, truth_csv, annotator="sim-truth", queue="train")
     return rep.queue_walked, rep.negatives, rep.target_negatives
 
 

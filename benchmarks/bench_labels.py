@@ -23,10 +23,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from pipeline.curation.queues import import_queue_labels
 from pipeline.curation.sets import materialise_sets
 from pipeline.curation.split import make_split
 from pipeline.curation.status import dataset_status
-from pipeline.labels.io import import_labels
 from pipeline.labels.store import LabelStore
 from tests.factories import make_dataset
 from tests.pipeline.sets_fixtures import write_truth_csv
@@ -74,7 +74,7 @@ def main() -> None:
         make_split(ds.layout, ["beta"], positives=100, negatives=100)
         split_s = time.perf_counter() - t
         t = time.perf_counter()
-        report = import_labels(ds.layout, truth, annotator="sim", queue="train")
+        report = import_queue_labels(ds.layout, truth, annotator="sim", queue="train")
         import_s = time.perf_counter() - t
         t = time.perf_counter()
         materialise_sets(ds.layout)

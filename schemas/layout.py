@@ -107,7 +107,7 @@ class DatasetLayout:
 class ExportLayout:
     """An export ``OUT`` written by `gonogo-data export` (data/README.md, "Exports").
 
-    ``name`` is an exported image's file-system-safe name (see ``pipeline.export.select.export_name``).
+    ``name`` is an exported image's file-system-safe name (see ``pipeline.labels.keys.export_name``).
     """
 
     root: Path

@@ -16,8 +16,7 @@ from torch import Tensor, nn
 
 from training.data import images_to_tensor
 from training.model import to_model_input
-from training.runtime import Runtime
-from training.throughput import module_bytes
+from training.runtime import Runtime, module_bytes
 
 
 class GoNoGoClassifier:

@@ -162,3 +162,12 @@ def seed_everything(seed: int) -> torch.Generator:
     np.random.seed(seed % 2**32)
     torch.manual_seed(seed)
     return torch.Generator().manual_seed(seed)
+
+
+def module_bytes(*modules: torch.nn.Module) -> int:
+    """Bytes of the parameters and buffers of the given modules."""
+    total = 0
+    for m in modules:
+        total += sum(p.numel() * p.element_size() for p in m.parameters())
+        total += sum(b.numel() * b.element_size() for b in m.buffers())
+    return total

@@ -138,15 +138,6 @@ def _measure(fn: Callable[[npt.NDArray[np.uint8]], Any], batch: npt.NDArray[np.u
     return hz, float((param_bytes + max(0, sampler.peak - sampler.base)) / 2**20)
 
 
-def module_bytes(*modules: torch.nn.Module) -> int:
-    """Bytes of the parameters and buffers of the given modules."""
-    total = 0
-    for m in modules:
-        total += sum(p.numel() * p.element_size() for p in m.parameters())
-        total += sum(b.numel() * b.element_size() for b in m.buffers())
-    return total
-
-
 def measure_classifier(clf: GoNoGoClassifier, images_u8: torch.Tensor, batch_size: int,
                        seconds: float) -> Throughput:
     """Hz at batch 1 / batched and peak memory of one classifier's own pipeline on sample images (each variant

@@ -133,10 +133,13 @@ def import_cmd(
     \b
     Example: gonogo-data labels import OUT/truth_labels.csv --dataset DIR --annotator sim --queue train
     """
+    from pipeline.curation.queues import import_queue_labels
     from pipeline.dataset.directory import open_dataset
     from pipeline.labels.io import import_labels
 
-    report = import_labels(open_dataset(dataset, write=True), file, annotator=annotator, queue=queue, strict=strict)
+    layout = open_dataset(dataset, write=True)
+    report = (import_labels(layout, file, annotator=annotator, strict=strict) if queue is None else
+              import_queue_labels(layout, file, annotator=annotator, queue=queue, strict=strict))
     _warn([*report.problem_lines(), *report.warnings])
     _out().print(report.render())
 

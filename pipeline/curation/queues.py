@@ -1,4 +1,7 @@
-"""Ranked NO GO candidates: the train split's candidate queue ordered by a model's score, highest first.
+"""The candidate queues' orders and walks: ranked by a model's score, the seeded order back, a label file walked
+along a queue (:func:`import_queue_labels`).
+
+Ranked NO GO candidates: the train split's candidate queue ordered by a model's score, highest first.
 
 The GAN and Gen^-1 learn from positives only, so they can be trained before anyone labels; their anomaly score
 A (eq. 5) is high where a frame does not look like the driving they saw, i.e. where a NO GO frame is likely.
@@ -20,13 +23,17 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
+from pathlib import Path
 
 import pyarrow.compute as pc
 
+from pipeline.curation.sets import extend_candidates, read_queue
 from pipeline.curation.split import (
+    CANDIDATE_FACTOR,
     RankingJson,
     candidates_table,
     check_split_current,
+    check_split_present,
     hand_labelled,
     initial_queue_length,
     load_split,
@@ -37,6 +44,8 @@ from pipeline.curation.split import (
     unflipped_frames,
 )
 from pipeline.errors import SplitError
+from pipeline.labels.io import ImportReport, current_labels, resolve_file, write_labels
+from pipeline.labels.store import LabelStore, check_annotator
 from schemas.io import atomic_write_json, write_parquet
 from schemas.layout import DatasetLayout
 from schemas.tables import CANDIDATES
@@ -149,3 +158,58 @@ def restore_seeded_order(layout: DatasetLayout, split: str = RANKED_SPLIT) -> Ra
     write_parquet(CANDIDATES, candidates_table(queue, building), layout.candidates(split))
     _update_split_json(layout, None)
     return RankReport(split, "random", len(queue))
+
+
+def import_queue_labels(layout: DatasetLayout, file: Path, *, annotator: str | None, queue: str,
+                        strict: bool = False) -> ImportReport:
+    """``labels import --queue``: label only ``queue``'s (``train``, ``val`` or ``test``) candidate queue from a
+    label file, in order, until the split's NO GO target is met, extending the queue as needed (see
+    :mod:`pipeline.labels.io`).
+
+    Raises:
+        LabelError: see :func:`pipeline.labels.io.resolve_file`; no annotator.
+        SplitError: no split yet, or ``queue`` is not a split of it (``val`` without validation buildings).
+    """
+    res = resolve_file(layout, file, annotator, strict=strict, one_annotator=True)
+    who, split = check_annotator(annotator or ""), queue  # resolve_file refused no annotator
+    store = LabelStore(layout.labels_db)
+    current = current_labels(store)
+    warnings: list[str] = []
+    info = load_split(layout)
+    check_split_present(info, split)
+    target = info.target_negatives
+    file_labels = {fid: lab for (_, fid), lab in res.labels.items()}
+    todo: dict[tuple[str, str], str] = {}
+    walked = not_in_file = extended = negatives = unchanged = 0
+    used: set[str] = set()
+    pos = 0
+    ids = read_queue(layout, split, "candidates")
+    while negatives < target:
+        if pos == len(ids):
+            added = extend_candidates(layout, split, CANDIDATE_FACTOR * max(1, target - negatives))
+            if added == 0:
+                break
+            extended += added
+            ids = read_queue(layout, split, "candidates")
+        fid = ids[pos]
+        pos += 1
+        walked += 1
+        have = current.get((who, fid))
+        new = file_labels.get(fid)
+        if new is not None:
+            used.add(fid)
+            if new == have or (new == "retract" and have is None):
+                unchanged += 1
+            else:
+                todo[(who, fid)] = new
+                have = None if new == "retract" else new
+        elif have is None:
+            not_in_file += 1
+        negatives += have == "no_go"
+    written = write_labels(store, todo, "import", f"{split}/candidates")
+    if negatives < target:
+        warnings.append(f"{split}: the whole candidate pool was walked and {negatives} NO GO found for a target of "
+                        f"{target}")
+    return ImportReport(file, res.rows, res.matched, len(res.labels), written, unchanged, res.superseded,
+                        res.problems, split, walked, not_in_file, extended, negatives, target,
+                        len(set(file_labels) - used), tuple(warnings), res.prelabels_unchanged)

@@ -1,6 +1,6 @@
 """``--format imagefolder``: ``OUT/<split>/<class>/<name>.png`` (torchvision ``ImageFolder``, Keras, HF imagefolder).
 
-Class folders are ``go`` and ``no_go``; names are :func:`~pipeline.export.select.export_name` (frame ids hold ``:``,
+Class folders are ``go`` and ``no_go``; names are :func:`~pipeline.labels.keys.export_name` (frame ids hold ``:``,
 which some file systems refuse). Each split folder has a ``metadata.csv`` (table ``imagefolder_metadata``) whose
 ``file_name`` column is what Hugging Face's ``imagefolder`` loader joins on, and whose ``frame_id``,
 ``recording_id`` and ``stamp_ns`` bring a label edited there back with ``gonogo-data labels import`` (by the

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field, fields
-from pathlib import PurePosixPath
 
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -25,7 +24,8 @@ from pipeline.curation.split import SplitInfo, check_split_present, frame_roles,
 from pipeline.dataset.images import encode_png, load_frame_image
 from pipeline.dataset.manifest import read_frames, read_recordings
 from pipeline.errors import ExportError
-from pipeline.labels.store import FLIP_SUFFIX, LabelStore, unflipped_id
+from pipeline.labels.keys import export_name
+from pipeline.labels.store import LabelStore, unflipped_id
 from schemas.errors import GoNoGoError
 from schemas.layout import DatasetLayout
 from schemas.tables import SPLITS
@@ -38,43 +38,6 @@ ALGORITHM1 = "algorithm1"
 HAND = "hand"
 LABEL_SOURCES_EXPORTED = (ALGORITHM1, HAND)
 BATCH_ROWS = 256  # frames read (and images held) at a time
-
-
-def export_name(frame_id: str) -> str:
-    """A frame id as a file-system-safe name: ``<recording_id>_<stamp_ns>_<lens>[_flip]`` (no ``:``)."""
-    return frame_id.replace(":", "_")
-
-
-@dataclass(frozen=True)
-class FrameKey:
-    """What an exported file name says about its frame."""
-
-    recording_id: str
-    stamp_ns: int
-    lens: str
-    flipped: bool
-
-    @property
-    def frame_id(self) -> str:
-        return f"{self.recording_id}:{self.stamp_ns}:{self.lens}" + (FLIP_SUFFIX if self.flipped else "")
-
-
-def parse_export_name(name: str) -> FrameKey | None:
-    """The frame an exported image name (``export_name``, with or without folders and extension) stands for."""
-    stem = PurePosixPath(name.replace("\\", "/")).name
-    if "." in stem:
-        stem = stem[: stem.rindex(".")]
-    flipped = stem.endswith("_flip")
-    if flipped:
-        stem = stem[: -len("_flip")]
-    parts = stem.rsplit("_", 2)
-    if len(parts) != 3 or not parts[0] or not parts[2]:
-        return None
-    try:
-        stamp = int(parts[1])
-    except ValueError:
-        return None
-    return FrameKey(parts[0], stamp, parts[2], flipped)
 
 
 @dataclass(frozen=True)

@@ -29,8 +29,7 @@ from urllib.parse import parse_qs, unquote, urlparse
 from xml.etree import ElementTree
 
 from pipeline.errors import LabelError
-from pipeline.export.select import parse_export_name
-from pipeline.labels.io import PRELABEL_SOURCE, PROBLEM_KEY, UNTAGGED_KEY, VALUE_KEY
+from pipeline.labels.keys import PRELABEL_SOURCE, PROBLEM_KEY, UNTAGGED_KEY, VALUE_KEY, parse_export_name
 
 CVAT_ANNOTATIONS = "annotations.xml"
 

@@ -24,11 +24,11 @@ ambiguous recordings and bad labels are counted and reported with their first va
 whole file then. Rows repeating an annotator's current label are not written again (import is idempotent); where
 several rows give one frame a label, the row nearest in time wins (for ``frame_id`` rows, the last one).
 
-With ``queue`` (``train``, ``val`` or ``test``; ``val`` needs a split with validation buildings) only that split's
-candidate queue is labelled, in order, from the rows of the file, until the split's NO GO target is met; the queue
-is extended as needed (never into a calibration part: queues hold only a split's evaluation part). This is how a
-file of true labels (the simulator's ``truth_labels.csv``) stands in for a person walking the queue in the
-labelling app.
+With ``--queue`` (``train``, ``val`` or ``test``; ``val`` needs a split with validation buildings;
+:func:`pipeline.curation.queues.import_queue_labels`) only that split's candidate queue is labelled, in order, from
+the rows of the file, until the split's NO GO target is met; the queue is extended as needed (never into a
+calibration part: queues hold only a split's evaluation part). This is how a file of true labels (the simulator's
+``truth_labels.csv``) stands in for a person walking the queue in the labelling app.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ import pyarrow.parquet as pq
 
 from pipeline.dataset.manifest import read_frames, read_recordings
 from pipeline.errors import LabelError
+from pipeline.labels.keys import PRELABEL_SOURCE, PROBLEM_KEY, UNTAGGED_KEY, VALUE_KEY
 from pipeline.labels.store import (
     ANNOTATOR_MAX_CHARS,
     LabelEvent,
@@ -225,22 +226,13 @@ def _nearest(rec: _Recording, stamp: int) -> tuple[str, int] | None:
 
 
 @dataclass(frozen=True)
-class _Resolved:
+class ResolvedLabels:
     labels: dict[tuple[str, str], str]  # (annotator, frame_id) -> label
     rows: int
     matched: int
     superseded: int
     problems: tuple[Problem, ...]
     prelabels_unchanged: int = 0  # Algorithm 1 pre-labels the file gives back unchanged (not a person's label)
-
-
-#: A row whose ``label_source`` is this carries a label an export wrote from Algorithm 1 (a CVAT ``auto`` tag, an
-#: ``imagefolder`` metadata row): while it still says GO on an auto-positive frame, it is not a person's label, and
-#: and the annotator name ``algorithm1`` (an imagefolder row's) is never taken as a person: pass ``--annotator``.
-PRELABEL_SOURCE = "algorithm1"
-#: Row keys a reader (``pipeline.labels.formats``) sets: ``_problem`` refuses the row for that reason (``_value``
-#: names it); ``_untagged`` is an image the file gives no label, worth a word only where Algorithm 1 had one.
-PROBLEM_KEY, VALUE_KEY, UNTAGGED_KEY = "_problem", "_value", "_untagged"
 
 
 class _Resolver:
@@ -311,7 +303,7 @@ class _Resolver:
         return hits[0]
 
 
-def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annotator: str | None) -> _Resolved:
+def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annotator: str | None) -> ResolvedLabels:
     """Resolve file rows to ``(annotator, frame) -> label``, collecting every refused row by reason.
 
     A row with both a ``frame_id`` and ``recording`` + ``stamp_ns`` whose frame id is gone (a re-ingest with other
@@ -362,29 +354,21 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
         cand = (distance, -n, label)
         if key not in best or cand < best[key]:
             best[key] = cand
-    return _Resolved({k: v[2] for k, v in best.items()}, len(rows), matched, matched - len(best), problems.frozen(),
-                     unchanged)
+    return ResolvedLabels({k: v[2] for k, v in best.items()}, len(rows), matched, matched - len(best),
+                          problems.frozen(), unchanged)
 
 
-def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = None, queue: str | None = None,
-                  strict: bool = False) -> ImportReport:
-    """Import a label file into ``labels.sqlite`` (see the module docstring).
-
-    Args:
-        layout: the dataset.
-        file: CSV or Parquet label file.
-        annotator: who gave the labels (default: the file's ``annotator`` column).
-        queue: ``train``, ``val`` or ``test``: label only that split's candidate queue, until the NO GO target is
-            met.
-        strict: refuse the whole file (write nothing) when any row is refused.
+def resolve_file(layout: DatasetLayout, file: Path, annotator: str | None, *, strict: bool = False,
+                 one_annotator: bool = False) -> ResolvedLabels:
+    """Read and resolve a label file (the first half of an import; nothing is written).
 
     Raises:
-        LabelError: unreadable file, missing columns, no usable row, or (``strict``) any refused row.
-        SplitError: ``queue`` given but no split yet, or not a split of it (``val`` without validation buildings).
+        LabelError: unreadable file, missing columns, no usable row, (``strict``) any refused row, or
+            (``one_annotator``, a queue walk) no ``annotator``.
     """
     rows = _read_rows(file)
     who = check_annotator(annotator) if annotator is not None else None
-    if queue is not None and who is None:
+    if one_annotator and who is None:
         raise LabelError("--queue", "a queue is labelled by one annotator", "pass --annotator NAME")
     if who is None and rows and not any("annotator" in r for r in rows):
         raise LabelError(file, "no annotator given and the file has no `annotator` column", "pass --annotator NAME")
@@ -395,70 +379,44 @@ def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = 
         detail = "; ".join(p.line() for p in res.problems) or "the file has no data rows"
         raise LabelError(file, f"no row matched a frame of the dataset ({detail})",
                          "check that the file belongs to this dataset")
+    return res
+
+
+def current_labels(store: LabelStore) -> dict[tuple[str, str], str]:
+    """(annotator, frame_id) -> current label."""
+    return {(e.annotator, e.frame_id): e.label for e in store.current()}
+
+
+def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = None,
+                  strict: bool = False) -> ImportReport:
+    """Import a label file into ``labels.sqlite`` (see the module docstring). Walking one split's candidate queue
+    with a file is :func:`pipeline.curation.queues.import_queue_labels`.
+
+    Args:
+        layout: the dataset.
+        file: CSV or Parquet label file.
+        annotator: who gave the labels (default: the file's ``annotator`` column).
+        strict: refuse the whole file (write nothing) when any row is refused.
+
+    Raises:
+        LabelError: unreadable file, missing columns, no usable row, or (``strict``) any refused row.
+    """
+    res = resolve_file(layout, file, annotator, strict=strict)
     store = LabelStore(layout.labels_db)
-    current = {(e.annotator, e.frame_id): e.label for e in store.current()}
-    warnings: list[str] = []
-    if queue is None:
-        todo = {k: v for k, v in res.labels.items()
-                if current.get(k) != v and not (v == "retract" and k not in current)}
-        written = _write(store, todo, "import", None)
-        return ImportReport(file, res.rows, res.matched, len(res.labels), written, len(res.labels) - written,
-                            res.superseded, res.problems, warnings=tuple(warnings),
-                            prelabels_unchanged=res.prelabels_unchanged)
-    assert who is not None
-    return _import_queue(layout, store, file, res, who, queue, current, warnings)
+    current = current_labels(store)
+    todo = {k: v for k, v in res.labels.items()
+            if current.get(k) != v and not (v == "retract" and k not in current)}
+    written = write_labels(store, todo, "import", None)
+    return ImportReport(file, res.rows, res.matched, len(res.labels), written, len(res.labels) - written,
+                        res.superseded, res.problems, prelabels_unchanged=res.prelabels_unchanged)
 
 
-def _write(store: LabelStore, todo: Mapping[tuple[str, str], str], source: str, queue: str | None) -> int:
+def write_labels(store: LabelStore, todo: Mapping[tuple[str, str], str], source: str, queue: str | None) -> int:
+    """Write ``(annotator, frame_id) -> label`` events, one transaction per annotator; returns how many."""
     by_annotator: dict[str, list[tuple[str, str]]] = {}
     for (who, fid), label in todo.items():
         by_annotator.setdefault(who, []).append((fid, label))
     return sum(store.add_many(items, who, source=source, queue=queue) for who, items in by_annotator.items())
-
-
-def _import_queue(layout: DatasetLayout, store: LabelStore, file: Path, res: _Resolved, who: str, split: str,
-                  current: Mapping[tuple[str, str], str], warnings: list[str]) -> ImportReport:
-    from pipeline.curation.sets import extend_candidates, read_queue
-    from pipeline.curation.split import CANDIDATE_FACTOR, check_split_present, load_split
-
-    info = load_split(layout)
-    check_split_present(info, split)
-    target = info.target_negatives
-    file_labels = {fid: lab for (_, fid), lab in res.labels.items()}
-    todo: dict[tuple[str, str], str] = {}
-    walked = not_in_file = extended = negatives = unchanged = 0
-    used: set[str] = set()
-    pos = 0
-    queue = read_queue(layout, split, "candidates")
-    while negatives < target:
-        if pos == len(queue):
-            added = extend_candidates(layout, split, CANDIDATE_FACTOR * max(1, target - negatives))
-            if added == 0:
-                break
-            extended += added
-            queue = read_queue(layout, split, "candidates")
-        fid = queue[pos]
-        pos += 1
-        walked += 1
-        have = current.get((who, fid))
-        new = file_labels.get(fid)
-        if new is not None:
-            used.add(fid)
-            if new == have or (new == "retract" and have is None):
-                unchanged += 1
-            else:
-                todo[(who, fid)] = new
-                have = None if new == "retract" else new
-        elif have is None:
-            not_in_file += 1
-        negatives += have == "no_go"
-    written = _write(store, todo, "import", f"{split}/candidates")
-    if negatives < target:
-        warnings.append(f"{split}: the whole candidate pool was walked and {negatives} NO GO found for a target of "
-                        f"{target}")
-    return ImportReport(file, res.rows, res.matched, len(res.labels), written, unchanged, res.superseded,
-                        res.problems, split, walked, not_in_file, extended, negatives, target,
-                        len(set(file_labels) - used), tuple(warnings), res.prelabels_unchanged)
 
 
 def export_labels(layout: DatasetLayout, out: Path, *, events: bool = False) -> int:

@@ -18,9 +18,9 @@ import torch
 from typer.testing import CliRunner, Result
 
 from pipeline.cli import app as data_app
+from pipeline.curation.queues import import_queue_labels
 from pipeline.curation.sets import materialise_sets
 from pipeline.curation.split import load_split, make_split, read_candidate_scores, read_queue_ids, seeded_order
-from pipeline.labels.io import import_labels
 from pipeline.labels.store import LabelStore
 from schemas.layout import RunLayout
 from tests.factories import FactoryDataset, make_dataset
@@ -138,7 +138,7 @@ def test_ranked_labelling_then_fc_in_the_same_run(unsup: tuple[FactoryDataset, P
     assert _rank( "--dataset", ds.layout.root, "--order", "anomaly", "--model", run).exit_code == 0
     truth = tmp_path / "truth.csv"
     truth.write_text("frame_id,label\n" + "".join(f"{f},{'go' if t else 'no_go'}\n" for f, t in ds.truth.items()))
-    report = import_labels(ds.layout, truth, annotator="sim", queue="train")
+    report = import_queue_labels(ds.layout, truth, annotator="sim", queue="train")
     queue = read_queue_ids(ds.layout, "train", "candidates")
     labelled = [e.frame_id for e in LabelStore(ds.layout.labels_db).events()]
     assert labelled == queue[: len(labelled)] and report.negatives == 4  # walked in ranked order to the target

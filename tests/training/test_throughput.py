@@ -13,8 +13,8 @@ from tests.factories import FactoryDataset
 from training.checkpoint import load_backbone, load_checkpoint
 from training.data import load_labeled
 from training.inference import classifier_from_checkpoint
-from training.runtime import make_runtime
-from training.throughput import measure_classifier, measure_throughput, module_bytes
+from training.runtime import make_runtime, module_bytes
+from training.throughput import measure_classifier, measure_throughput
 
 
 def test_each_variant_reports_its_own_speed_and_memory(tiny_run: Path, gonet_dataset: FactoryDataset) -> None:

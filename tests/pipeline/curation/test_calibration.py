@@ -10,11 +10,11 @@ import pyarrow as pa
 import pytest
 
 from pipeline.curation.calibration import CalibrationPlan, RecordingPart, plan_calibration
+from pipeline.curation.queues import import_queue_labels
 from pipeline.curation.sets import calibration_frames, extend_candidates, materialise_sets, read_queue
 from pipeline.curation.split import check_split_current, frame_roles, load_split, make_split, unflipped_frames
 from pipeline.errors import SplitError
 from pipeline.labels import store as labels_module
-from pipeline.labels.io import import_labels
 from pipeline.labels.store import LabelStore, unflipped_id
 from schemas.io import read_parquet
 from schemas.tables import LABELED
@@ -95,7 +95,7 @@ def test_calibration_frames_are_apart_from_every_labelled_test_frame(long: Facto
     make_split(long.layout, ["gamma"], val_buildings=["beta"], seed=0, positives=40, negatives=10)
     truth = write_truth_csv(long, tmp_path / "truth_labels.csv")
     for split in ("train", "val", "test"):
-        import_labels(long.layout, truth, annotator="sim", queue=split)
+        import_queue_labels(long.layout, truth, annotator="sim", queue=split)
     store = LabelStore(long.layout.labels_db)
     for split in ("val", "test"):
         for f in read_queue(long.layout, split, "positives")[:5]:

@@ -6,7 +6,8 @@ from __future__ import annotations
 import pytest
 
 from pipeline.errors import ExportError
-from pipeline.export.select import ExportOptions, export_name, parse_export_name, select_frames
+from pipeline.export.select import ExportOptions, select_frames
+from pipeline.labels.keys import export_name, parse_export_name
 from pipeline.labels.store import LabelStore
 from tests.pipeline.export.fixtures import Labelled, labelled, labelled_template  # noqa: F401
 

@@ -11,6 +11,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
+from pipeline.curation.queues import import_queue_labels
 from pipeline.curation.sets import materialise_sets, read_queue
 from pipeline.curation.split import CANDIDATE_FACTOR, make_split, seeded_order
 from pipeline.dataset.manifest import read_recordings
@@ -164,7 +165,7 @@ def test_import_refuses_files_without_keys_or_matches(ds: FactoryDataset, tmp_pa
 def test_import_queue_walks_candidates_until_target(ds: FactoryDataset, tmp_path: Path) -> None:
     make_split(ds.layout, ["beta"], positives=5, negatives=4)
     src = write_truth_csv(ds, tmp_path / "truth_labels.csv")
-    report = import_labels(ds.layout, src, annotator="sim", queue="train")
+    report = import_queue_labels(ds.layout, src, annotator="sim", queue="train")
     queue = read_queue(ds.layout, "train", "candidates")
     walked = queue[: report.queue_walked]
     current = LabelStore(ds.layout.labels_db).current_for("sim")
@@ -175,7 +176,7 @@ def test_import_queue_walks_candidates_until_target(ds: FactoryDataset, tmp_path
     assert not ds.truth[walked[-1]]  # stopped right at the 4th NO GO
     assert report.unused > 0  # other frames of the file were not applied
     # running it again changes nothing; the test split is untouched
-    again = import_labels(ds.layout, src, annotator="sim", queue="train")
+    again = import_queue_labels(ds.layout, src, annotator="sim", queue="train")
     assert again.written == 0 and again.negatives == 4
     materialise_sets(ds.layout)
     neg = [r for r in read_parquet(LABELED, ds.layout.labeled("train")).to_pylist() if r["role"] == "negative"]
@@ -192,7 +193,7 @@ def test_import_queue_extends_the_queue_when_needed(ds: FactoryDataset, tmp_path
     # a file where the only NO GO frames lie beyond the initial queue (ranks 10 and 13)
     rows = [[f, "no_go" if i in (10, 13) else "go"] for i, f in enumerate(order)]
     src = _write_csv(tmp_path / "in.csv", ["frame_id", "label"], rows)
-    report = import_labels(ds.layout, src, annotator="ann", queue="train")
+    report = import_queue_labels(ds.layout, src, annotator="ann", queue="train")
     assert report.negatives == 2 and report.queue_walked == 14
     assert report.queue_extended >= 14 - len(initial)
     queue = read_queue(ds.layout, "train", "candidates")
@@ -203,7 +204,7 @@ def test_import_queue_extends_the_queue_when_needed(ds: FactoryDataset, tmp_path
 def test_import_queue_warns_when_the_pool_is_exhausted(ds: FactoryDataset, tmp_path: Path) -> None:
     make_split(ds.layout, ["beta"], positives=5, negatives=40)
     src = write_truth_csv(ds, tmp_path / "truth_labels.csv")
-    report = import_labels(ds.layout, src, annotator="sim", queue="test")
+    report = import_queue_labels(ds.layout, src, annotator="sim", queue="test")
     nogo_in_pool = sum(not t for f, t in ds.truth.items() if f.startswith("rec01")
                        and f in set(read_queue(ds.layout, "test", "candidates")))
     assert report.queue_walked == 48 == len(read_queue(ds.layout, "test", "candidates"))
@@ -214,7 +215,7 @@ def test_import_queue_warns_when_the_pool_is_exhausted(ds: FactoryDataset, tmp_p
 def test_import_queue_val_labels_only_the_val_queue(held: FactoryDataset, tmp_path: Path) -> None:
     make_split(held.layout, ["delta"], val_buildings=["gamma"], positives=5, negatives=3)
     src = write_truth_csv(held, tmp_path / "truth_labels.csv")
-    report = import_labels(held.layout, src, annotator="sim", queue="val")
+    report = import_queue_labels(held.layout, src, annotator="sim", queue="val")
     assert report.queue == "val" and report.negatives == 3 and "queue val/candidates" in report.render()
     current = LabelStore(held.layout.labels_db).current_for("sim")
     queue = read_queue(held.layout, "val", "candidates")
@@ -231,9 +232,9 @@ def test_import_queue_needs_split_and_annotator(ds: FactoryDataset, tmp_path: Pa
     from pipeline.errors import SplitError
 
     with pytest.raises(SplitError, match="run `gonogo-data split` first"):
-        import_labels(ds.layout, src, annotator="sim", queue="train")
+        import_queue_labels(ds.layout, src, annotator="sim", queue="train")
     with pytest.raises(LabelError, match="labelled by one annotator"):
-        import_labels(ds.layout, src, queue="train")
+        import_queue_labels(ds.layout, src, annotator=None, queue="train")
 
 
 def test_export_events_parquet_includes_retracts(ds: FactoryDataset, tmp_path: Path) -> None:
