@@ -243,9 +243,11 @@ def queue_file(layout: DatasetLayout, split: str, kind: str) -> Path:
 def positives_review_queue(order: Sequence[str], target: int, mine: Mapping[str, LabelEvent]) -> list[str]:
     """The auto-positives an annotator reviews: the seeded order up to ``target`` not rejected by them.
 
-    A rejected positive (``no_go``/``unsure``) leaves the set and the next one of the order takes its place, so the
-    queue grows by one for every rejection.
+    A rejected positive (a label in :data:`pipeline.curation.sets.REJECTING`) leaves the set and the next one of the
+    order takes its place, so the queue grows by one for every rejection.
     """
+    from pipeline.curation.sets import REJECTING
+
     out: list[str] = []
     kept = 0
     for fid in order:
@@ -253,7 +255,7 @@ def positives_review_queue(order: Sequence[str], target: int, mine: Mapping[str,
             break
         out.append(fid)
         ev = mine.get(fid)
-        if ev is None or ev.label == "go":
+        if ev is None or ev.label not in REJECTING:
             kept += 1
     return out
 
@@ -373,39 +375,28 @@ def frozen(order: tuple[str, ...], within: frozenset[str] | None = None) -> froz
 def split_progress(index: SplitIndex, split: SplitView, split_name: str, events: Sequence[LabelEvent],
                    current: Sequence[LabelEvent], positives_order: Sequence[str],
                    candidates: Sequence[str]) -> SplitProgress:
-    """Progress of one split from the label log, fast enough to recompute on every key press.
+    """Progress of one split from the label log, fast enough to recompute on every key press: the rule of
+    ``gonogo-data status`` (:mod:`pipeline.curation.progress`) on the app's cached sets.
 
     The work grows with the labels, not with the dataset: the split's frame set and the queues' sets are built
     once per version (:func:`frozen`), and only the labels are walked.
     """
+    from pipeline.curation.progress import labels_by_annotator, rejected_positives, tally
     from pipeline.curation.sets import primary_from_events
-    from pipeline.labels.agreement import agreement
 
     ids = index.frames[split_name]
     who = primary_from_events(list(events), ids)
-    by: dict[str, dict[str, str]] = {}
-    for e in current:
-        if e.frame_id in ids:
-            by.setdefault(e.annotator, {})[e.frame_id] = e.label
+    by = labels_by_annotator(current, ids)
     labels = by.get(who, {}) if who else {}
     positives = frozen(tuple(positives_order), ids)
-    rejected = sum(1 for f, lab in labels.items() if lab in ("no_go", "unsure") and f in positives)
-    queued = frozen(tuple(candidates))
+    rejected = rejected_positives(labels, positives)
+    counts = tally(who, labels, by, frozen(tuple(candidates)))
     unl = index.unlabeled[split_name]
-    kappa, kappa_with, overlap = None, None, 0
-    if who is not None:
-        for other, theirs in sorted(by.items()):
-            if other != who:
-                agr = agreement(who, labels, other, theirs)
-                if agr.overlap > overlap:
-                    overlap, kappa, kappa_with = agr.overlap, agr.kappa, other
-    values = list(labels.values())
     return SplitProgress(
-        who, values.count("go"), values.count("no_go"), values.count("unsure"),
+        who, counts.hand_go, counts.hand_no_go, counts.unsure,
         sum(1 for f, lab in labels.items() if lab == "no_go" and f in unl),
-        min(split.target_positives, len(positives) - rejected), rejected,
-        len(queued) - sum(1 for f in labels if f in queued),
-        split.target_positives, split.target_negatives, kappa, kappa_with, overlap)
+        min(split.target_positives, len(positives) - rejected), rejected, counts.candidates_remaining,
+        split.target_positives, split.target_negatives, counts.kappa, counts.kappa_with, counts.overlap)
 
 
 # -- images -----------------------------------------------------------------------------------------------------------

@@ -37,6 +37,7 @@ from rich.console import Group
 from rich.table import Table
 from rich.text import Text
 
+from pipeline.curation.progress import labels_by_annotator, tally
 from pipeline.curation.sets import select_set
 from pipeline.curation.split import (
     SplitInfo,
@@ -50,7 +51,6 @@ from pipeline.curation.split import (
 )
 from pipeline.dataset.manifest import read_frames
 from pipeline.errors import SplitError
-from pipeline.labels.agreement import agreement
 from pipeline.labels.store import LabelStore, strip_control
 from schemas.layout import DatasetLayout
 
@@ -116,36 +116,23 @@ def dataset_status(layout: DatasetLayout) -> dict[str, object]:
         positives = [f for f in read_queue_ids(layout, split, "positives") if f in ids]
         queue = read_queue_ids(layout, split, "candidates")
         sel = select_set(info, part, positives, events, current, None)
-        by_annotator: dict[str, dict[str, str]] = {}
-        for e in current:
-            if e.frame_id in ids:
-                by_annotator.setdefault(e.annotator, {})[e.frame_id] = e.label
-        kappa: float | None = None
-        kappa_with: str | None = None
-        overlap = 0
-        if sel.annotator is not None:
-            for other, labels in sorted(by_annotator.items()):
-                if other == sel.annotator:
-                    continue
-                agr = agreement(sel.annotator, sel.labels, other, labels)
-                if agr.overlap > overlap:
-                    overlap, kappa, kappa_with = agr.overlap, agr.kappa, other
-        tally = Counter(sel.labels.values())
+        by_annotator = labels_by_annotator(current, ids)
+        counts = tally(sel.annotator, sel.labels, by_annotator, set(queue))
         entry: dict[str, object] = {
             "frames": whole.num_rows,
             "auto_positive": len(positives),
             "positives_selected": len(sel.positives),
-            "hand_go": tally["go"],
-            "hand_no_go": tally["no_go"],
-            "unsure": tally["unsure"],
-            "candidates_remaining": sum(f not in sel.labels for f in queue),
+            "hand_go": counts.hand_go,
+            "hand_no_go": counts.hand_no_go,
+            "unsure": counts.unsure,
+            "candidates_remaining": counts.candidates_remaining,
             "target_positives": info.target_positives,
             "target_negatives": info.target_negatives,
             "annotators": sorted(by_annotator),
-            "kappa": kappa,
+            "kappa": counts.kappa,
             "primary_annotator": sel.annotator,
-            "kappa_with": kappa_with,
-            "overlap": overlap,
+            "kappa_with": counts.kappa_with,
+            "overlap": counts.overlap,
             "negatives_selected": len(sel.negatives),
             "rejected_positives": sel.rejected,
             "candidates": len(queue),
