@@ -8,8 +8,6 @@
 
 from __future__ import annotations
 
-import hashlib
-import json
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from datetime import UTC, datetime
@@ -31,6 +29,7 @@ from pipeline import __version__
 from pipeline.dataset.directory import open_dataset
 from pipeline.dataset.images import write_png
 from pipeline.dataset.manifest import read_frames, read_recordings
+from schemas.digest import canonical_sha256
 from schemas.io import write_csv
 from schemas.layout import DatasetLayout, MapLayout, RunLayout
 from schemas.tables import PLAN_PATH
@@ -110,7 +109,7 @@ def _advancer(hooks: Hooks, stage: str) -> Callable[[int], None] | None:
 
 
 def _fingerprint(parts: dict[str, Any]) -> str:
-    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return canonical_sha256(parts, length=16)
 
 
 def _checkpoint_stamp(run_dir: Path, variant: str) -> str:

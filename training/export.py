@@ -62,7 +62,7 @@ PARITY_TOL = 1e-4  # largest |p_exported - p_pytorch| accepted
 PARITY_FRAMES = 64  # real frames the export is checked on
 
 
-class ExportError(GoNoGoError):
+class ModelExportError(GoNoGoError):
     """A variant cannot be exported, or its exported file disagrees with the PyTorch classifier."""
 
 
@@ -104,7 +104,7 @@ def check_frames(run_dir: Path, image_size: int, dataset: Path | None = None,
     """Up to ``n`` real frames (uint8 N x 3 x S x S) of the run's test split, else of its train split.
 
     Raises:
-        ExportError: the dataset holds no labeled set to take frames from.
+        ModelExportError: the dataset holds no labeled set to take frames from.
     """
     info = read_run_info(RunLayout(Path(run_dir)))
     layout = DatasetLayout(Path(dataset) if dataset is not None else Path(str(info["data"]["path"])))
@@ -116,7 +116,7 @@ def check_frames(run_dir: Path, image_size: int, dataset: Path | None = None,
             if paths:
                 images = [load_frame_image(layout, p) for p in paths]
                 return images_to_tensor(images, image_size).numpy(), f"{len(paths)} frames of the {split} split"
-    raise ExportError(layout.root, "no labeled set to check the export on", "pass --dataset DIR (the run's dataset)")
+    raise ModelExportError(layout.root, "no labeled set to check the export on", "pass --dataset DIR (the run's dataset)")
 
 
 def parity(model: ExportedModel, clf: GoNoGoClassifier, images_u8: npt.NDArray[np.uint8], source: str) -> Parity:
@@ -148,10 +148,10 @@ def export_bytes(clf: GoNoGoClassifier, fmt: str, manifest: ExportManifest) -> b
     (``torch.export.save``, manifest as an extra file).
 
     Raises:
-        ExportError: an unknown format, or the exporter failed.
+        ModelExportError: an unknown format, or the exporter failed.
     """
     if fmt not in FORMATS:
-        raise ExportError(fmt, "unknown export format", f"use one of {', '.join(FORMATS)}")
+        raise ModelExportError(fmt, "unknown export format", f"use one of {', '.join(FORMATS)}")
     module = ExportableClassifier(clf).eval()
     s = clf.image_size
     example = (torch.randint(0, 256, (2, 3, s, s), dtype=torch.uint8),)
@@ -168,7 +168,7 @@ def export_bytes(clf: GoNoGoClassifier, fmt: str, manifest: ExportManifest) -> b
             onnx_program = torch.onnx.export(module, example, dynamo=True, dynamic_shapes=shapes,
                                              input_names=[INPUT_NAME], output_names=[OUTPUT_NAME], verbose=False)
     except Exception as err:  # the exporters raise many types; the edge of this module turns them into one
-        raise ExportError(clf.variant, f"the {fmt} exporter failed ({type(err).__name__}: {err})",
+        raise ModelExportError(clf.variant, f"the {fmt} exporter failed ({type(err).__name__}: {err})",
                           "report it with `--debug`; the other format may work") from err
     assert onnx_program is not None
     proto = onnx_program.model_proto
@@ -198,7 +198,7 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
         building: a calibrated variant: bake this building's statistics (default: the train buildings' pooled).
 
     Raises:
-        ExportError: AnoGAN, an exporter failure, or the exported file disagrees with PyTorch.
+        ModelExportError: AnoGAN, an exporter failure, or the exported file disagrees with PyTorch.
         CheckpointError: the variant was not trained.
         ContractError: the dataset is gone.
     """
@@ -209,7 +209,7 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
         raise CheckpointError(path, f"variant {variant!r} not trained in this run", "pick a trained variant")
     ckpt = load_checkpoint(path)
     if ckpt.kind == "anogan":
-        raise ExportError(variant, "AnoGAN scores each image by a gradient search, not a feed-forward graph",
+        raise ModelExportError(variant, "AnoGAN scores each image by a gradient search, not a feed-forward graph",
                           "export an fc-*, unsup-*, trivial or ResNet variant")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CalibrationWarning)
@@ -243,7 +243,7 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
     if check.max_abs_diff >= PARITY_TOL or check.decision_mismatches:
         out.unlink(missing_ok=True)
         side.unlink(missing_ok=True)
-        raise ExportError(out, f"the exported model disagrees with PyTorch on {source} (max |dp| "
+        raise ModelExportError(out, f"the exported model disagrees with PyTorch on {source} (max |dp| "
                           f"{check.max_abs_diff:.2e}, {check.decision_mismatches} decisions differ)",
                           "report it with `--debug`; the other format may work")
     return ExportResult(out, side, manifest, check, len(content), time.perf_counter() - t0)

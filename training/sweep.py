@@ -18,7 +18,6 @@ schema), with the paper's Table IV figure beside ours. No seed is singled out: t
 
 from __future__ import annotations
 
-import hashlib
 import json
 import statistics
 import time
@@ -29,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline.dataset.directory import open_dataset
+from schemas.digest import canonical_sha256
 from schemas.io import atomic_write_json, atomic_write_text, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import SWEEP_METRICS, TABLE4_SWEEP
@@ -186,7 +186,7 @@ def seed_config(profile: str, overrides: Sequence[str], seed: int) -> TrainConfi
 
 
 def _digest(obj: Any) -> str:
-    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode("utf-8")).hexdigest()[:16]
+    return canonical_sha256(obj, length=16)
 
 
 def _sets_digest(data: dict[str, Any]) -> str:

@@ -34,7 +34,6 @@ from pipeline import __version__
 from pipeline.curation.split import (
     SplitInfo,
     candidates_table,
-    canonical_sha256,
     check_split_current,
     check_split_present,
     frame_roles,
@@ -48,6 +47,7 @@ from pipeline.curation.split import (
 from pipeline.dataset.manifest import read_frames
 from pipeline.errors import SplitError
 from pipeline.labels.store import LabelEvent, LabelStore
+from schemas.digest import canonical_sha256
 from schemas.io import atomic_write_json, write_parquet
 from schemas.layout import DatasetLayout
 from schemas.tables import CANDIDATES, GAN_POOL, LABELED, SPLITS

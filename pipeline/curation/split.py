@@ -37,6 +37,7 @@ from pipeline.curation.calibration import MIN_GUARD_S, CalibrationJson, Calibrat
 from pipeline.dataset.manifest import read_frames
 from pipeline.errors import SplitError
 from pipeline.labels.store import LabelStore, unflipped_id
+from schemas.digest import canonical_sha256
 from schemas.errors import GoNoGoError
 from schemas.io import atomic_write_json, read_parquet, write_parquet
 from schemas.layout import DatasetLayout
@@ -226,12 +227,6 @@ def order_key(seed: int, kind: str, frame_id: str) -> str:
 def seeded_order(frame_ids: Iterable[str], seed: int, kind: str) -> list[str]:
     """``frame_ids`` in the seeded ``kind`` order (independent of the input order)."""
     return sorted(set(frame_ids), key=lambda f: (order_key(seed, kind, f), f))
-
-
-def canonical_sha256(obj: object) -> str:
-    """sha256 of the canonical JSON (sorted keys, no spaces) of ``obj``."""
-    data = json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode()
-    return hashlib.sha256(data).hexdigest()
 
 
 def unflipped_frames(layout: DatasetLayout) -> pa.Table:

@@ -41,7 +41,6 @@ from pipeline.curation.progress import labels_by_annotator, tally
 from pipeline.curation.sets import select_set
 from pipeline.curation.split import (
     SplitInfo,
-    canonical_sha256,
     check_split_current,
     frame_roles,
     load_split,
@@ -52,6 +51,7 @@ from pipeline.curation.split import (
 from pipeline.dataset.manifest import read_frames
 from pipeline.errors import SplitError
 from pipeline.labels.store import LabelStore, strip_control
+from schemas.digest import canonical_sha256
 from schemas.layout import DatasetLayout
 
 

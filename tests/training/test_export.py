@@ -23,7 +23,7 @@ from training.cli import app
 from training.config import resolve_config
 from training.contract import crop_contract, image_crop_key
 from training.data import images_to_tensor
-from training.export import PARITY_TOL, ExportError, export_variant
+from training.export import PARITY_TOL, ModelExportError, export_variant
 from training.exported import open_exported
 from training.inference import load_classifier
 
@@ -108,7 +108,7 @@ def test_export_cli_prints_the_contract_and_the_check(tiny_run: Path, tmp_path: 
 
 def test_export_refuses_anogan_and_untrained_variants(run_copy: Path, tmp_path: Path) -> None:
     save_checkpoint(RunLayout(run_copy).checkpoint("anogan-RD"), new_checkpoint("anogan", resolve_config("cpu", [])))
-    with pytest.raises(ExportError, match="AnoGAN scores each image by a gradient search"):
+    with pytest.raises(ModelExportError, match="AnoGAN scores each image by a gradient search"):
         export_variant(run_copy, "anogan-RD", "onnx", tmp_path / "a.onnx")
     result = CliRunner().invoke(app, ["export", "--model", str(run_copy), "--variant", "resnet50", "--out",
                                       str(tmp_path / "r.onnx")])
