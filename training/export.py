@@ -116,7 +116,8 @@ def check_frames(run_dir: Path, image_size: int, dataset: Path | None = None,
             if paths:
                 images = [load_frame_image(layout, p) for p in paths]
                 return images_to_tensor(images, image_size).numpy(), f"{len(paths)} frames of the {split} split"
-    raise ModelExportError(layout.root, "no labeled set to check the export on", "pass --dataset DIR (the run's dataset)")
+    raise ModelExportError(layout.root, "no labeled set to check the export on",
+                           "pass --dataset DIR (the run's dataset)")
 
 
 def parity(model: ExportedModel, clf: GoNoGoClassifier, images_u8: npt.NDArray[np.uint8], source: str) -> Parity:
