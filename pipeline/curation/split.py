@@ -363,13 +363,56 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
         SplitError: no frames, unknown or no test buildings, a building in both test and val, no train building
             left, bad targets or guard, or overlap.
     """
+    _check_targets(positives, negatives, guard_s)
+    frames = unflipped_frames(layout)
+    test, val, train = _choose_buildings(layout, frames, test_buildings, val_buildings)
+    use_calibration = bool(val) if calibration is None else calibration
+    plan = plan_calibration(frames, dict.fromkeys(test, "test") | dict.fromkeys(val, "val"), seed=seed,
+                            guard_s=guard_s) if use_calibration else None
+    info = SplitInfo(tuple(test), tuple(train), seed, positives, negatives,
+                     split_fingerprint(frames, test, train, seed, positives, negatives, val, plan), tuple(val), plan)
+    warnings: list[str] = []
+    previous, old_queues = _previous_split(layout, warnings)
+    labelled = hand_labelled(layout)
+    building_of = dict(zip(frames.column("frame_id").to_pylist(), frames.column("building").to_pylist(),
+                           strict=True))
+    roles = frame_roles(frames, info)
+    cal_counts = _calibration_counts(frames, roles, plan) if plan is not None else {}
+    counts: list[SplitCounts] = []
+    parts: dict[str, SplitJsonPart] = {}
+    for split in info.splits:
+        counts.append(_write_queues(layout, frames, info, split, labelled, building_of, cal_counts, warnings))
+        parts[split] = _split_part_json(counts[-1], plan)
+    _write_split_json(layout, info, parts, _calibration_doc(plan, cal_counts, warnings))
+
+    changes: list[str] = []
+    if previous is not None:
+        changes = _describe_changes(layout, previous, info, old_queues, building_of, labelled)
+        if changes and (removed := _remove_stale_sets(layout)):
+            changes.append(f"removed {removed} materialised set file(s) of the old split; run `gonogo-data sets`")
+    if plan is not None:
+        in_cal = sorted(f for f, r in zip(frames.column("frame_id").to_pylist(), roles, strict=True)
+                        if r != "evaluation" and f in labelled)
+        if in_cal:
+            warnings.append(f"{len(in_cal)} hand-labelled frame(s) lie in a calibration part or its guard and are "
+                            f"in no queue or set (first: {', '.join(in_cal[:3])})")
+    return SplitReport(info, tuple(counts), tuple(warnings), tuple(changes),
+                       previous.fingerprint if previous else None)
+
+
+def _check_targets(positives: int, negatives: int, guard_s: float) -> None:
+    """Step 1 of :func:`make_split`: the targets and the calibration guard."""
     if positives < 0 or negatives < 0:
         raise SplitError("targets", f"negative target ({positives} positives, {negatives} NO GO)",
                          "pass --positives and --negatives >= 0")
     if not guard_s >= MIN_GUARD_S:
         raise SplitError("--calibration-guard-s", f"a guard of {guard_s:g} s is below the protocol's "
                          f"{MIN_GUARD_S:g} s", f"pass {MIN_GUARD_S:g} or more")
-    frames = unflipped_frames(layout)
+
+
+def _choose_buildings(layout: DatasetLayout, frames: pa.Table, test_buildings: Sequence[str],
+                      val_buildings: Sequence[str]) -> tuple[list[str], list[str], list[str]]:
+    """Step 2 of :func:`make_split`: the test, validation and train buildings, checked (no recording in two)."""
     if frames.num_rows == 0:
         raise SplitError(layout.root, "no frames in the dataset", "run `gonogo-data ingest` first")
     known = sorted(set(frames.column("building").to_pylist()))
@@ -388,13 +431,13 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
         raise SplitError("--test-buildings", f"every building ({', '.join(known)}) is a {held} building",
                          "leave at least one building for train")
     check_no_overlap(read_frames(layout, columns=["frame_id", "recording_id", "building"]), test, val)
+    return test, val, train
 
-    use_calibration = bool(val) if calibration is None else calibration
-    plan = plan_calibration(frames, dict.fromkeys(test, "test") | dict.fromkeys(val, "val"), seed=seed,
-                            guard_s=guard_s) if use_calibration else None
-    info = SplitInfo(tuple(test), tuple(train), seed, positives, negatives,
-                     split_fingerprint(frames, test, train, seed, positives, negatives, val, plan), tuple(val), plan)
-    warnings: list[str] = []
+
+def _previous_split(layout: DatasetLayout,
+                    warnings: list[str]) -> tuple[SplitInfo | None, dict[str, tuple[list[str], list[str]]]]:
+    """Step 3 of :func:`make_split`: the split this one replaces and its queues (an unreadable one is replaced,
+    not a dead end), with a warning when its train candidates were ranked."""
     previous: SplitInfo | None = None
     old_queues: dict[str, tuple[list[str], list[str]]] = {}
     if layout.split_json.exists():
@@ -402,86 +445,86 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
             previous = load_split(layout)
             old_queues = {s: (read_queue_ids(layout, s, "positives"), read_queue_ids(layout, s, "candidates"))
                           for s in previous.splits}
-        except GoNoGoError as err:  # an unreadable old split is replaced, not a dead end
+        except GoNoGoError as err:
             previous = None
             warnings.append(f"previous split unreadable and replaced ({err})")
-    labelled = hand_labelled(layout)
     if previous is not None and previous.ranking is not None:
         warnings.append(f"the {previous.ranking.split} candidates were ranked by {previous.ranking.order} "
                         f"({previous.ranking.model}); they are back in the seeded order: re-run `gonogo-train rank "
                         f"--order {previous.ranking.order} --model RUN --dataset DIR` to rank them again")
+    return previous, old_queues
 
-    building_of = dict(zip(frames.column("frame_id").to_pylist(), frames.column("building").to_pylist(),
-                           strict=True))
-    roles = frame_roles(frames, info)
-    cal_counts = _calibration_counts(frames, roles, plan) if plan is not None else {}
-    counts: list[SplitCounts] = []
-    parts: dict[str, SplitJsonPart] = {}
-    for split in info.splits:
-        buildings = info.buildings(split)
-        whole = split_part(frames, info, split, evaluation_only=False)
-        part = split_part(frames, info, split)
-        auto = part.column("auto_label")
-        pos_ids = part.filter(pc.equal(auto, "positive")).column("frame_id").to_pylist()
-        unl_ids = part.filter(pc.equal(auto, "unlabeled")).column("frame_id").to_pylist()
-        pos_order = seeded_order(pos_ids, seed, "positives")
-        cand_order = seeded_order(unl_ids, seed, "candidates")
-        queue = cand_order[: initial_queue_length(cand_order, negatives, labelled)]
-        write_parquet(POSITIVES, _queue_table(pos_order, building_of), layout.positives(split))
-        write_parquet(CANDIDATES, candidates_table(queue, building_of), layout.candidates(split))
-        if len(pos_order) < positives:
-            warnings.append(f"{split}: only {len(pos_order)} auto-positive frames for a target of {positives} "
-                            f"(buildings {', '.join(buildings)})")
-        if len(cand_order) < negatives:
-            warnings.append(f"{split}: only {len(cand_order)} unlabelled frames to find {negatives} NO GO in "
-                            f"(buildings {', '.join(buildings)})")
-        n_rec = len(set(whole.column("recording_id").to_pylist()))
-        cal = [sum(cal_counts[b][k] for b in buildings if b in cal_counts)
-               for k in ("calibration_frames", "calibration_auto_positive", "guard_frames")]
-        counts.append(SplitCounts(split, buildings, n_rec, whole.num_rows, len(pos_order), len(cand_order),
-                                  len(queue), *cal))
-        parts[split] = SplitJsonPart(buildings=list(buildings), recordings=n_rec, frames=whole.num_rows,
-                                     auto_positive=len(pos_order), unlabeled=len(cand_order))
-        if plan is not None and split != "train":
-            parts[split]["calibration_frames"], parts[split]["calibration_auto_positive"], \
-                parts[split]["guard_frames"] = cal
-    cal_doc: CalibrationDoc | None = None
-    if plan is not None:
-        for b in plan.buildings:
-            c = cal_counts[b.building]
-            if c["calibration_auto_positive"] == 0:
-                why = (f"a lone recording needs well over 4 x {plan.guard_s:g} s to give one" if b.mode == "head"
-                       else "its calibration recording(s) have none")
-                warnings.append(f"{b.building}: its calibration part has no auto-positive frame "
-                                f"({c['calibration_frames']} frames; {why})")
-        cal_doc = CalibrationDoc(**plan.to_json(), fingerprint=canonical_sha256(plan.to_json()), counts=cal_counts)
 
-    doc = SplitJson(format_version=format_version(val, plan), tool_version=__version__, test_buildings=list(test),
-                    train_buildings=list(train), seed=seed, target_positives=positives,
-                    target_negatives=negatives, fingerprint=info.fingerprint, splits=parts)
+def _write_queues(layout: DatasetLayout, frames: pa.Table, info: SplitInfo, split: str, labelled: set[str],
+                  building_of: dict[str, str], cal_counts: Mapping[str, Mapping[str, int]],
+                  warnings: list[str]) -> SplitCounts:
+    """Step 4 of :func:`make_split`, per split: its seeded positive order and first candidate queue, written."""
+    buildings = info.buildings(split)
+    whole = split_part(frames, info, split, evaluation_only=False)
+    part = split_part(frames, info, split)
+    auto = part.column("auto_label")
+    pos_ids = part.filter(pc.equal(auto, "positive")).column("frame_id").to_pylist()
+    unl_ids = part.filter(pc.equal(auto, "unlabeled")).column("frame_id").to_pylist()
+    pos_order = seeded_order(pos_ids, info.seed, "positives")
+    cand_order = seeded_order(unl_ids, info.seed, "candidates")
+    queue = cand_order[: initial_queue_length(cand_order, info.target_negatives, labelled)]
+    write_parquet(POSITIVES, _queue_table(pos_order, building_of), layout.positives(split))
+    write_parquet(CANDIDATES, candidates_table(queue, building_of), layout.candidates(split))
+    if len(pos_order) < info.target_positives:
+        warnings.append(f"{split}: only {len(pos_order)} auto-positive frames for a target of "
+                        f"{info.target_positives} (buildings {', '.join(buildings)})")
+    if len(cand_order) < info.target_negatives:
+        warnings.append(f"{split}: only {len(cand_order)} unlabelled frames to find {info.target_negatives} NO GO "
+                        f"in (buildings {', '.join(buildings)})")
+    n_rec = len(set(whole.column("recording_id").to_pylist()))
+    cal = [sum(cal_counts[b][k] for b in buildings if b in cal_counts)
+           for k in ("calibration_frames", "calibration_auto_positive", "guard_frames")]
+    return SplitCounts(split, buildings, n_rec, whole.num_rows, len(pos_order), len(cand_order), len(queue), *cal)
+
+
+def _split_part_json(c: SplitCounts, plan: CalibrationPlan | None) -> SplitJsonPart:
+    """A split's entry of ``split.json`` from its counts."""
+    part = SplitJsonPart(buildings=list(c.buildings), recordings=c.recordings, frames=c.frames,
+                         auto_positive=c.auto_positive, unlabeled=c.unlabeled)
+    if plan is not None and c.split != "train":
+        part["calibration_frames"], part["calibration_auto_positive"], part["guard_frames"] = \
+            c.calibration_frames, c.calibration_auto_positive, c.guard_frames
+    return part
+
+
+def _calibration_doc(plan: CalibrationPlan | None, cal_counts: dict[str, dict[str, int]],
+                     warnings: list[str]) -> CalibrationDoc | None:
+    """Step 5 of :func:`make_split`: the calibration entry of ``split.json``, with a warning for every calibration
+    part that holds no auto-positive frame."""
+    if plan is None:
+        return None
+    for b in plan.buildings:
+        c = cal_counts[b.building]
+        if c["calibration_auto_positive"] == 0:
+            why = (f"a lone recording needs well over 4 x {plan.guard_s:g} s to give one" if b.mode == "head"
+                   else "its calibration recording(s) have none")
+            warnings.append(f"{b.building}: its calibration part has no auto-positive frame "
+                            f"({c['calibration_frames']} frames; {why})")
+    return CalibrationDoc(**plan.to_json(), fingerprint=canonical_sha256(plan.to_json()), counts=cal_counts)
+
+
+def _write_split_json(layout: DatasetLayout, info: SplitInfo, parts: dict[str, SplitJsonPart],
+                      cal_doc: CalibrationDoc | None) -> None:
+    """Step 6 of :func:`make_split`: ``split.json``, after removing the queues of a split this one no longer has."""
+    val, plan = list(info.val_buildings), info.calibration
+    doc = SplitJson(format_version=format_version(val, plan), tool_version=__version__,
+                    test_buildings=list(info.test_buildings), train_buildings=list(info.train_buildings),
+                    seed=info.seed, target_positives=info.target_positives, target_negatives=info.target_negatives,
+                    fingerprint=info.fingerprint, splits=parts)
     if val:
-        doc["val_buildings"] = list(val)
+        doc["val_buildings"] = val
     if cal_doc is not None:
         doc["calibration"] = cal_doc
-    for split in SPLITS:  # the queues of a split this one no longer has
+    for split in SPLITS:
         if split not in info.splits:
             for path in (layout.positives(split), layout.candidates(split)):
                 path.unlink(missing_ok=True)
     atomic_write_json(layout.split_json, doc)
-
-    changes: list[str] = []
-    if previous is not None:
-        changes = _describe_changes(layout, previous, info, old_queues, building_of, labelled)
-        if changes and (removed := _remove_stale_sets(layout)):
-            changes.append(f"removed {removed} materialised set file(s) of the old split; run `gonogo-data sets`")
-    if plan is not None:
-        in_cal = sorted(f for f, r in zip(frames.column("frame_id").to_pylist(), roles, strict=True)
-                        if r != "evaluation" and f in labelled)
-        if in_cal:
-            warnings.append(f"{len(in_cal)} hand-labelled frame(s) lie in a calibration part or its guard and are "
-                            f"in no queue or set (first: {', '.join(in_cal[:3])})")
-    return SplitReport(info, tuple(counts), tuple(warnings), tuple(changes),
-                       previous.fingerprint if previous else None)
 
 
 def _calibration_counts(frames: pa.Table, roles: Sequence[str], plan: CalibrationPlan) -> dict[str, dict[str, int]]:
