@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from pipeline.curation.queues import import_queue_labels
+from pipeline.curation.ranking import import_queue_labels
 from pipeline.curation.sets import read_queue
 from pipeline.dataset.directory import open_dataset
 from pipeline.dataset.manifest import read_frames

@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from pipeline.curation.queues import import_queue_labels
+from pipeline.curation.ranking import import_queue_labels
 from pipeline.curation.sets import materialise_sets
 from pipeline.curation.split import make_split
 from pipeline.curation.status import dataset_status

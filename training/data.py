@@ -271,7 +271,8 @@ def _labeled_go(layout: DatasetLayout) -> tuple[frozenset[str], frozenset[str]]:
     labels (to rank the NO GO candidates) leaves out the positives the labeled set will hold, as one trained after
     does (an auto-positive rejected since by a hand NO GO stays out of the pool too). Empty without a split or set.
     """
-    from pipeline.curation.split import load_split, read_queue_ids
+    from pipeline.curation.queues import read_queue_ids
+    from pipeline.curation.split import load_split
 
     ids: list[str] = []
     go: set[str] = set()

@@ -1,4 +1,4 @@
-"""Score NO GO candidates with a trained run and write the ranked queue through :mod:`pipeline.curation.queues`.
+"""Score NO GO candidates with a trained run and write the ranked queue through :mod:`pipeline.curation.ranking`.
 
 ``anomaly``: the unsupervised anomaly score A = (1 - lambda) R_s + lambda D_s (eq. 5) of the run's GAN and
 Gen^-1 (lambda and the saliency weights from the run's config), which need positives only and so exist before
@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
-from pipeline.curation.queues import RankReport, candidate_pool, restore_seeded_order, write_ranking
+from pipeline.curation.ranking import RankReport, candidate_pool, restore_seeded_order, write_ranking
 from pipeline.dataset.images import load_frame_image
 from schemas.layout import DatasetLayout, RunLayout
 from schemas.progress import report_progress

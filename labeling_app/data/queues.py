@@ -77,7 +77,7 @@ def load_queue(root: str, split: str, kind: str, signature: tuple[str, int, int]
 def load_scores(root: str, split: str, signature: tuple[str, int, int]) -> Mapping[str, float]:
     """A ranked candidate queue's scores (re-read when its file changes; empty in the seeded order)."""
     del signature
-    from pipeline.curation.split import read_candidate_scores
+    from pipeline.curation.queues import read_candidate_scores
 
     return MappingProxyType(read_candidate_scores(DatasetLayout(Path(root)), split))
 

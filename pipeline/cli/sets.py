@@ -79,7 +79,7 @@ def sets_cmd(
     Example: gonogo-data sets --dataset DIR
     Example: gonogo-data sets --dataset DIR --order random
     """
-    from pipeline.curation.queues import restore_seeded_order
+    from pipeline.curation.ranking import restore_seeded_order
     from pipeline.curation.sets import materialise_sets
     from pipeline.dataset.directory import open_dataset
 
@@ -133,7 +133,7 @@ def import_cmd(
     \b
     Example: gonogo-data labels import OUT/truth_labels.csv --dataset DIR --annotator sim --queue train
     """
-    from pipeline.curation.queues import import_queue_labels
+    from pipeline.curation.ranking import import_queue_labels
     from pipeline.dataset.directory import open_dataset
     from pipeline.labels.io import import_labels
 

@@ -1,215 +1,93 @@
-"""The candidate queues' orders and walks: ranked by a model's score, the seeded order back, a label file walked
-along a queue (:func:`import_queue_labels`).
+"""Every read and write of a split's queue files, ``sets/<split>/positives.parquet`` and ``candidates.parquet``.
 
-Ranked NO GO candidates: the train split's candidate queue ordered by a model's score, highest first.
-
-The GAN and Gen^-1 learn from positives only, so they can be trained before anyone labels; their anomaly score
-A (eq. 5) is high where a frame does not look like the driving they saw, i.e. where a NO GO frame is likely.
-`gonogo-train rank --model RUN --dataset DIR --order anomaly` scores every unlabelled frame of the train split
-and writes them all to ``sets/train/candidates.parquet`` in descending score (ties in the seeded order), each with
-its score; ``--order model`` does the same with an FC variant's P(NO GO); ``--order random`` (also
-`gonogo-data sets --order random`) puts the seeded order back.
-The scoring model (run, variant, a sha256 of its checkpoints) is recorded in ``split.json`` under ``ranking``
-(not part of the split's fingerprint: the split's frames and buildings are unchanged). The validation and test
-candidates always keep their seeded random order: a ranked evaluation set would be a biased one.
-
-The scores come from the training side (``training.ranking``, which calls this module); the data layer never
-imports it: this module only orders and writes.
+The orders themselves are made elsewhere in :mod:`pipeline.curation` (the seeded orders by
+:func:`pipeline.curation.split.make_split`, a longer queue by :func:`pipeline.curation.sets.extend_candidates`,
+a ranked one by :mod:`pipeline.curation.ranking`); they all read and write the files here, so the tables' shape
+and the queue length rule live in one place. This module imports no other curation module.
 """
 
 from __future__ import annotations
 
-import json
-from collections.abc import Mapping
-from dataclasses import dataclass
-from datetime import UTC, datetime
-from pathlib import Path
+from collections.abc import Mapping, Sequence
 
-import pyarrow.compute as pc
+import pyarrow as pa
 
-from pipeline.curation.sets import extend_candidates, read_queue
-from pipeline.curation.split import (
-    CANDIDATE_FACTOR,
-    RankingJson,
-    candidates_table,
-    check_split_current,
-    check_split_present,
-    hand_labelled,
-    initial_queue_length,
-    load_split,
-    order_key,
-    read_queue_ids,
-    seeded_order,
-    split_part,
-    unflipped_frames,
-)
 from pipeline.errors import SplitError
-from pipeline.labels.io import ImportReport, current_labels, resolve_file, write_labels
-from pipeline.labels.store import LabelStore, check_annotator
-from schemas.io import atomic_write_json, write_parquet
+from schemas.io import read_parquet, write_parquet
 from schemas.layout import DatasetLayout
-from schemas.tables import CANDIDATES
+from schemas.tables import CANDIDATES, POSITIVES, SPLITS
 
-ORDERS = ("random", "anomaly", "model")
-RANKED_SPLIT = "train"
-
-
-@dataclass(frozen=True)
-class CandidatePool:
-    """Every unlabelled frame of a split's evaluation part (what a ranking scores), sorted by ``frame_id``."""
-
-    split: str
-    frame_ids: tuple[str, ...]
-    image_paths: tuple[str, ...]
-    buildings: tuple[str, ...]
+CANDIDATE_FACTOR = 3  # initial candidate queue length, in multiples of the NO GO target
 
 
-@dataclass(frozen=True)
-class RankReport:
-    """What :func:`write_ranking` or :func:`restore_seeded_order` did."""
-
-    split: str
-    order: str
-    candidates: int
-    model: str | None = None
-    variant: str | None = None
-    fingerprint: str | None = None
-
-    def render(self) -> str:
-        if self.order == "random":
-            return f"{self.split} candidates: seeded random order, queue of {self.candidates}"
-        return (f"{self.split} candidates ranked by {self.order} ({self.variant} of {self.model}, "
-                f"{(self.fingerprint or '')[:12]}): all {self.candidates} unlabelled frames, highest score first; "
-                "val and test keep their seeded random order")
+def check_split_name(split: str) -> str:
+    """Refuse anything but ``train``, ``val`` and ``test``."""
+    if split not in SPLITS:
+        raise SplitError(repr(split), f"not a split (one of {', '.join(SPLITS)})", "use train, val or test")
+    return split
 
 
-def candidate_pool(layout: DatasetLayout, split: str = RANKED_SPLIT) -> CandidatePool:
-    """The frames a ranking of ``split`` scores.
-
-    Raises:
-        SplitError: no split, a split other than train, or the dataset changed since the split.
-    """
-    if split != RANKED_SPLIT:
-        raise SplitError(split, "only the train candidates can be ranked (a ranked evaluation set is biased)",
-                         "rank the train split; val and test keep their seeded random order")
-    info = load_split(layout)
-    frames = unflipped_frames(layout)
-    check_split_current(layout, info, frames)
-    part = split_part(frames, info, split)
-    part = part.filter(pc.equal(part.column("auto_label"), "unlabeled"))
-    return CandidatePool(split, tuple(str(f) for f in part.column("frame_id").to_pylist()),
-                         tuple(str(p) for p in part.column("image_path").to_pylist()),
-                         tuple(str(b) for b in part.column("building").to_pylist()))
+def positives_table(schema_rows: Sequence[str], building_of: Mapping[str, str]) -> pa.Table:
+    """A ``positives`` table of the ids in that order."""
+    return POSITIVES.from_columns({
+        "rank": pa.array(range(len(schema_rows)), pa.int32()),
+        "frame_id": pa.array(list(schema_rows), pa.string()),
+        "building": pa.array([building_of[f] for f in schema_rows], pa.string()),
+    })
 
 
-def _update_split_json(layout: DatasetLayout, ranking: RankingJson | None) -> None:
-    doc = json.loads(layout.split_json.read_text())
-    if ranking is None:
-        doc.pop("ranking", None)
-    else:
-        doc["ranking"] = ranking
-    atomic_write_json(layout.split_json, doc)
+def candidates_table(ids: Sequence[str], building_of: Mapping[str, str],
+                     scores: Sequence[float] | None = None) -> pa.Table:
+    """A ``candidates`` table of ``ids`` in that order, with their ranking scores (null in the seeded order)."""
+    return CANDIDATES.from_columns({
+        "rank": pa.array(range(len(ids)), pa.int32()), "frame_id": pa.array(list(ids), pa.string()),
+        "building": pa.array([building_of[f] for f in ids], pa.string()),
+        "score": pa.array(list(scores) if scores is not None else [None] * len(ids), pa.float64()),
+    })
 
 
-def write_ranking(layout: DatasetLayout, pool: CandidatePool, scores: Mapping[str, float], *, order: str,
-                  model: str, variant: str, fingerprint: str) -> RankReport:
-    """Write ``pool``'s frames as the split's candidate queue, highest score first, and record the scorer.
-
-    Raises:
-        SplitError: a bad order, a score missing or not finite, or the split changed since ``pool`` was read.
-    """
-    if order not in ORDERS or order == "random":
-        raise SplitError(order, "not a ranking order", "use anomaly or model (random: restore_seeded_order)")
-    missing = [f for f in pool.frame_ids if f not in scores]
-    bad = [f for f in pool.frame_ids if f in scores and scores[f] != scores[f]]  # NaN
-    if missing or bad:
-        raise SplitError(f"{len(missing)} unscored, {len(bad)} NaN candidate(s)",
-                         f"every candidate needs a score (first: {(missing or bad)[0]})", "re-run the ranking")
-    info = load_split(layout)
-    again = candidate_pool(layout, pool.split)
-    if again.frame_ids != pool.frame_ids:
-        raise SplitError(layout.split_json, "the split's frames changed while the candidates were scored",
-                         "run the ranking again")
-    ranked = sorted(pool.frame_ids, key=lambda f: (-scores[f], order_key(info.seed, "candidates", f), f))
-    building = dict(zip(pool.frame_ids, pool.buildings, strict=True))
-    write_parquet(CANDIDATES, candidates_table(ranked, building, [float(scores[f]) for f in ranked]),
-                  layout.candidates(pool.split))
-    _update_split_json(layout, RankingJson(
-        split=pool.split, order=order, model=model, variant=variant, fingerprint=fingerprint, scored=len(ranked),
-        ranked_at=datetime.now(UTC).isoformat(timespec="seconds")))
-    return RankReport(pool.split, order, len(ranked), model, variant, fingerprint)
+def initial_queue_length(order: Sequence[str], target_negatives: int, labelled: set[str]) -> int:
+    """Queue length: ``CANDIDATE_FACTOR`` x target, and long enough to hold every hand-labelled candidate."""
+    n = CANDIDATE_FACTOR * target_negatives
+    for rank, fid in enumerate(order):
+        if fid in labelled:
+            n = max(n, rank + 1)
+    return min(n, len(order))
 
 
-def restore_seeded_order(layout: DatasetLayout, split: str = RANKED_SPLIT) -> RankReport:
-    """Put a ranked candidate queue back in the seeded order (as `gonogo-data split` writes it: ``3 x`` the NO GO
-    target, long enough to hold every frame already labelled) and drop the ranking from ``split.json``; a queue
-    in the seeded order already is left as it is.
-
-    Raises:
-        SplitError: as :func:`candidate_pool`.
-    """
-    pool = candidate_pool(layout, split)
-    info = load_split(layout)
-    if info.ranking is None or info.ranking.split != split:  # already in the seeded order (perhaps extended)
-        return RankReport(split, "random", len(read_queue_ids(layout, split, "candidates")))
-    order = seeded_order(pool.frame_ids, info.seed, "candidates")
-    queue = order[: initial_queue_length(order, info.target_negatives, hand_labelled(layout))]
-    building = dict(zip(pool.frame_ids, pool.buildings, strict=True))
-    write_parquet(CANDIDATES, candidates_table(queue, building), layout.candidates(split))
-    _update_split_json(layout, None)
-    return RankReport(split, "random", len(queue))
+def write_positives(layout: DatasetLayout, split: str, ids: Sequence[str], building_of: Mapping[str, str]) -> None:
+    """Write ``split``'s positive order (atomically)."""
+    write_parquet(POSITIVES, positives_table(ids, building_of), layout.positives(split))
 
 
-def import_queue_labels(layout: DatasetLayout, file: Path, *, annotator: str | None, queue: str,
-                        strict: bool = False) -> ImportReport:
-    """``labels import --queue``: label only ``queue``'s (``train``, ``val`` or ``test``) candidate queue from a
-    label file, in order, until the split's NO GO target is met, extending the queue as needed (see
-    :mod:`pipeline.labels.io`).
+def write_candidates(layout: DatasetLayout, split: str, ids: Sequence[str], building_of: Mapping[str, str],
+                     scores: Sequence[float] | None = None) -> None:
+    """Write ``split``'s candidate queue (atomically), with its ranking scores when ranked."""
+    write_parquet(CANDIDATES, candidates_table(ids, building_of, scores), layout.candidates(split))
 
-    Raises:
-        LabelError: see :func:`pipeline.labels.io.resolve_file`; no annotator.
-        SplitError: no split yet, or ``queue`` is not a split of it (``val`` without validation buildings).
-    """
-    res = resolve_file(layout, file, annotator, strict=strict, one_annotator=True)
-    who, split = check_annotator(annotator or ""), queue  # resolve_file refused no annotator
-    store = LabelStore(layout.labels_db)
-    current = current_labels(store)
-    warnings: list[str] = []
-    info = load_split(layout)
-    check_split_present(info, split)
-    target = info.target_negatives
-    file_labels = {fid: lab for (_, fid), lab in res.labels.items()}
-    todo: dict[tuple[str, str], str] = {}
-    walked = not_in_file = extended = negatives = unchanged = 0
-    used: set[str] = set()
-    pos = 0
-    ids = read_queue(layout, split, "candidates")
-    while negatives < target:
-        if pos == len(ids):
-            added = extend_candidates(layout, split, CANDIDATE_FACTOR * max(1, target - negatives))
-            if added == 0:
-                break
-            extended += added
-            ids = read_queue(layout, split, "candidates")
-        fid = ids[pos]
-        pos += 1
-        walked += 1
-        have = current.get((who, fid))
-        new = file_labels.get(fid)
-        if new is not None:
-            used.add(fid)
-            if new == have or (new == "retract" and have is None):
-                unchanged += 1
-            else:
-                todo[(who, fid)] = new
-                have = None if new == "retract" else new
-        elif have is None:
-            not_in_file += 1
-        negatives += have == "no_go"
-    written = write_labels(store, todo, "import", f"{split}/candidates")
-    if negatives < target:
-        warnings.append(f"{split}: the whole candidate pool was walked and {negatives} NO GO found for a target of "
-                        f"{target}")
-    return ImportReport(file, res.rows, res.matched, len(res.labels), written, unchanged, res.superseded,
-                        res.problems, split, walked, not_in_file, extended, negatives, target,
-                        len(set(file_labels) - used), tuple(warnings), res.prelabels_unchanged)
+
+def read_queue_ids(layout: DatasetLayout, split: str, kind: str) -> list[str]:
+    """Frame ids of ``sets/<split>/<kind>.parquet`` in rank order (empty when the file does not exist)."""
+    check_split_name(split)
+    if kind not in ("positives", "candidates"):
+        raise SplitError(repr(kind), "not a queue (positives or candidates)", "use positives or candidates")
+    schema, path = (POSITIVES, layout.positives(split)) if kind == "positives" else \
+        (CANDIDATES, layout.candidates(split))
+    if not path.exists():
+        return []
+    table = read_parquet(schema, path, columns=["rank", "frame_id"]).sort_by("rank")
+    return [str(f) for f in table.column("frame_id").to_pylist()]
+
+
+def read_candidate_scores(layout: DatasetLayout, split: str) -> dict[str, float]:
+    """``frame_id -> score`` of a ranked candidate queue (empty in the seeded order, for a version-1 file, which
+    has no scores, or without a queue)."""
+    check_split_name(split)
+    path = layout.candidates(split)
+    if not path.exists():
+        return {}
+    table = read_parquet(CANDIDATES, path, columns=["frame_id", "score"])  # a missing column is left out
+    if "score" not in table.column_names:
+        return {}
+    return {str(f): float(v) for f, v in zip(table.column("frame_id").to_pylist(), table.column("score").to_pylist(),
+                                             strict=True) if v is not None}

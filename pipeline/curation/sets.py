@@ -31,15 +31,14 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from pipeline import __version__
+from pipeline.curation.queues import read_queue_ids, write_candidates
 from pipeline.curation.split import (
     SplitInfo,
-    candidates_table,
     check_split_current,
     check_split_present,
     frame_roles,
     load_split,
     order_key,
-    read_queue_ids,
     seeded_order,
     split_part,
     unflipped_frames,
@@ -50,7 +49,7 @@ from pipeline.labels.store import LabelEvent, LabelStore
 from schemas.digest import canonical_sha256
 from schemas.io import atomic_write_json, write_parquet
 from schemas.layout import DatasetLayout
-from schemas.tables import CANDIDATES, GAN_POOL, LABELED, SPLITS
+from schemas.tables import GAN_POOL, LABELED, SPLITS
 
 SETS_FORMAT_VERSION = 1
 REJECTING = ("no_go", "unsure")  # a primary label that removes an auto-positive from the set
@@ -166,7 +165,7 @@ def extend_candidates(layout: DatasetLayout, split: str, n: int) -> int:
     if len(new) == len(queue):
         return 0
     building = dict(zip(part.column("frame_id").to_pylist(), part.column("building").to_pylist(), strict=True))
-    write_parquet(CANDIDATES, candidates_table(new, building), layout.candidates(split))
+    write_candidates(layout, split, new, building)
     return len(new) - len(queue)
 
 

@@ -34,17 +34,23 @@ import pyarrow.compute as pc
 
 from pipeline import __version__
 from pipeline.curation.calibration import MIN_GUARD_S, CalibrationJson, CalibrationPlan, plan_calibration
+from pipeline.curation.queues import (
+    check_split_name,
+    initial_queue_length,
+    read_queue_ids,
+    write_candidates,
+    write_positives,
+)
 from pipeline.dataset.manifest import read_frames
 from pipeline.errors import SplitError
 from pipeline.labels.store import LabelStore, unflipped_id
 from schemas.digest import canonical_sha256
 from schemas.errors import GoNoGoError
-from schemas.io import atomic_write_json, read_parquet, write_parquet
+from schemas.io import atomic_write_json
 from schemas.layout import DatasetLayout
-from schemas.tables import CANDIDATES, POSITIVES, SPLITS
+from schemas.tables import SPLITS
 
 SPLIT_FORMAT_VERSION = 2  # 2: validation buildings and calibration parts (a split with neither is written as 1)
-CANDIDATE_FACTOR = 3  # initial candidate queue length, in multiples of the NO GO target
 _FRAME_COLUMNS = ["frame_id", "recording_id", "building", "flipped", "auto_label", "stamp_ns", "image_path"]
 
 
@@ -199,13 +205,6 @@ class SplitReport:
         return "\n".join(lines)
 
 
-def check_split_name(split: str) -> str:
-    """Refuse anything but ``train``, ``val`` and ``test``."""
-    if split not in SPLITS:
-        raise SplitError(repr(split), f"not a split (one of {', '.join(SPLITS)})", "use train, val or test")
-    return split
-
-
 def check_split_present(info: SplitInfo, split: str) -> str:
     """Refuse a split name this split does not have (``val`` without validation buildings).
 
@@ -304,33 +303,6 @@ def hand_labelled(layout: DatasetLayout) -> set[str]:
     if not layout.labels_db.exists():
         return set()
     return {e.frame_id for e in LabelStore(layout.labels_db).current()}
-
-
-def _queue_table(schema_rows: Sequence[str], building_of: dict[str, str]) -> pa.Table:
-    return POSITIVES.from_columns({
-        "rank": pa.array(range(len(schema_rows)), pa.int32()),
-        "frame_id": pa.array(list(schema_rows), pa.string()),
-        "building": pa.array([building_of[f] for f in schema_rows], pa.string()),
-    })
-
-
-def candidates_table(ids: Sequence[str], building_of: Mapping[str, str],
-                     scores: Sequence[float] | None = None) -> pa.Table:
-    """A ``candidates`` table of ``ids`` in that order, with their ranking scores (null in the seeded order)."""
-    return CANDIDATES.from_columns({
-        "rank": pa.array(range(len(ids)), pa.int32()), "frame_id": pa.array(list(ids), pa.string()),
-        "building": pa.array([building_of[f] for f in ids], pa.string()),
-        "score": pa.array(list(scores) if scores is not None else [None] * len(ids), pa.float64()),
-    })
-
-
-def initial_queue_length(order: Sequence[str], target_negatives: int, labelled: set[str]) -> int:
-    """Queue length: ``CANDIDATE_FACTOR`` x target, and long enough to hold every hand-labelled candidate."""
-    n = CANDIDATE_FACTOR * target_negatives
-    for rank, fid in enumerate(order):
-        if fid in labelled:
-            n = max(n, rank + 1)
-    return min(n, len(order))
 
 
 def _check_buildings(names: Sequence[str], known: Sequence[str]) -> list[str]:
@@ -468,8 +440,8 @@ def _write_queues(layout: DatasetLayout, frames: pa.Table, info: SplitInfo, spli
     pos_order = seeded_order(pos_ids, info.seed, "positives")
     cand_order = seeded_order(unl_ids, info.seed, "candidates")
     queue = cand_order[: initial_queue_length(cand_order, info.target_negatives, labelled)]
-    write_parquet(POSITIVES, _queue_table(pos_order, building_of), layout.positives(split))
-    write_parquet(CANDIDATES, candidates_table(queue, building_of), layout.candidates(split))
+    write_positives(layout, split, pos_order, building_of)
+    write_candidates(layout, split, queue, building_of)
     if len(pos_order) < info.target_positives:
         warnings.append(f"{split}: only {len(pos_order)} auto-positive frames for a target of "
                         f"{info.target_positives} (buildings {', '.join(buildings)})")
@@ -650,30 +622,3 @@ def split_of_building(info: SplitInfo, building: str) -> str:
         raise SplitError(building, f"building is {where} (ingested after the split?)",
                          "re-run `gonogo-data split`")
     return split
-
-
-def read_queue_ids(layout: DatasetLayout, split: str, kind: str) -> list[str]:
-    """Frame ids of ``sets/<split>/<kind>.parquet`` in rank order (empty when the file does not exist)."""
-    check_split_name(split)
-    if kind not in ("positives", "candidates"):
-        raise SplitError(repr(kind), "not a queue (positives or candidates)", "use positives or candidates")
-    schema, path = (POSITIVES, layout.positives(split)) if kind == "positives" else \
-        (CANDIDATES, layout.candidates(split))
-    if not path.exists():
-        return []
-    table = read_parquet(schema, path, columns=["rank", "frame_id"]).sort_by("rank")
-    return [str(f) for f in table.column("frame_id").to_pylist()]
-
-
-def read_candidate_scores(layout: DatasetLayout, split: str) -> dict[str, float]:
-    """``frame_id -> score`` of a ranked candidate queue (empty in the seeded order, for a version-1 file, which
-    has no scores, or without a queue)."""
-    check_split_name(split)
-    path = layout.candidates(split)
-    if not path.exists():
-        return {}
-    table = read_parquet(CANDIDATES, path, columns=["frame_id", "score"])  # a missing column is left out
-    if "score" not in table.column_names:
-        return {}
-    return {str(f): float(v) for f, v in zip(table.column("frame_id").to_pylist(), table.column("score").to_pylist(),
-                                             strict=True) if v is not None}

@@ -38,13 +38,13 @@ from rich.table import Table
 from rich.text import Text
 
 from pipeline.curation.progress import labels_by_annotator, tally
+from pipeline.curation.queues import read_queue_ids
 from pipeline.curation.sets import select_set
 from pipeline.curation.split import (
     SplitInfo,
     check_split_current,
     frame_roles,
     load_split,
-    read_queue_ids,
     split_part,
     unflipped_frames,
 )

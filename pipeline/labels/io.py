@@ -25,7 +25,7 @@ whole file then. Rows repeating an annotator's current label are not written aga
 several rows give one frame a label, the row nearest in time wins (for ``frame_id`` rows, the last one).
 
 With ``--queue`` (``train``, ``val`` or ``test``; ``val`` needs a split with validation buildings;
-:func:`pipeline.curation.queues.import_queue_labels`) only that split's candidate queue is labelled, in order, from
+:func:`pipeline.curation.ranking.import_queue_labels`) only that split's candidate queue is labelled, in order, from
 the rows of the file, until the split's NO GO target is met; the queue is extended as needed (never into a
 calibration part: queues hold only a split's evaluation part). This is how a file of true labels (the simulator's
 ``truth_labels.csv``) stands in for a person walking the queue in the labelling app.
@@ -390,7 +390,7 @@ def current_labels(store: LabelStore) -> dict[tuple[str, str], str]:
 def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = None,
                   strict: bool = False) -> ImportReport:
     """Import a label file into ``labels.sqlite`` (see the module docstring). Walking one split's candidate queue
-    with a file is :func:`pipeline.curation.queues.import_queue_labels`.
+    with a file is :func:`pipeline.curation.ranking.import_queue_labels`.
 
     Args:
         layout: the dataset.

@@ -70,7 +70,7 @@ def test_the_import_contracts_hold() -> None:
 
 
 @pytest.mark.parametrize(("module", "added", "broken"), [
-    ("pipeline/curation/queues.py", "import training.ranking", "Stages import down the data flow only"),
+    ("pipeline/curation/ranking.py", "import training.ranking", "Stages import down the data flow only"),
     ("schemas/tables.py", "import pipeline.errors", "Stages import down the data flow only"),
     ("training/data.py", "import labeling_app.data", "Stages import down the data flow only"),
     ("pipeline/curation/sets.py", "from clikit import make_progress", "Only command lines import the command-line kit"),

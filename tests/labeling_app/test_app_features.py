@@ -180,7 +180,7 @@ def test_token_gate_shows_nothing_without_the_token(dataset: FactoryDataset,
 
 def test_ranking_note_and_test_split_stays_random(dataset: FactoryDataset, app: AppFactory,
                                                   tmp_path: Path) -> None:
-    from pipeline.curation.queues import candidate_pool, write_ranking
+    from pipeline.curation.ranking import candidate_pool, write_ranking
 
     pool = candidate_pool(dataset.layout)
     # scores given here (a model's come from training.ranking, tested with a real run in tests/training)

@@ -18,9 +18,10 @@ import torch
 from typer.testing import CliRunner, Result
 
 from pipeline.cli import app as data_app
-from pipeline.curation.queues import import_queue_labels
+from pipeline.curation.queues import read_candidate_scores, read_queue_ids
+from pipeline.curation.ranking import import_queue_labels
 from pipeline.curation.sets import materialise_sets
-from pipeline.curation.split import load_split, make_split, read_candidate_scores, read_queue_ids, seeded_order
+from pipeline.curation.split import load_split, make_split, seeded_order
 from pipeline.labels.store import LabelStore
 from schemas.layout import RunLayout
 from tests.factories import FactoryDataset, make_dataset

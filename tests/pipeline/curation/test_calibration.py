@@ -10,7 +10,7 @@ import pyarrow as pa
 import pytest
 
 from pipeline.curation.calibration import CalibrationPlan, RecordingPart, plan_calibration
-from pipeline.curation.queues import import_queue_labels
+from pipeline.curation.ranking import import_queue_labels
 from pipeline.curation.sets import calibration_frames, extend_candidates, materialise_sets, read_queue
 from pipeline.curation.split import check_split_current, frame_roles, load_split, make_split, unflipped_frames
 from pipeline.errors import SplitError

@@ -9,9 +9,9 @@ from pathlib import Path
 import pyarrow as pa
 import pytest
 
+from pipeline.curation.queues import CANDIDATE_FACTOR
 from pipeline.curation.sets import read_queue
 from pipeline.curation.split import (
-    CANDIDATE_FACTOR,
     check_no_overlap,
     check_split_current,
     load_split,

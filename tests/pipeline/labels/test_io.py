@@ -11,9 +11,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pipeline.curation.queues import import_queue_labels
+from pipeline.curation.queues import CANDIDATE_FACTOR
+from pipeline.curation.ranking import import_queue_labels
 from pipeline.curation.sets import materialise_sets, read_queue
-from pipeline.curation.split import CANDIDATE_FACTOR, make_split, seeded_order
+from pipeline.curation.split import make_split, seeded_order
 from pipeline.dataset.manifest import read_recordings
 from pipeline.errors import LabelError
 from pipeline.labels.io import export_labels, import_labels, normalise_label
