@@ -62,98 +62,99 @@ def _warning_line(message: str) -> None:
     sys.stderr.flush()
 
 
+@handle_errors
+def ingest_command(
+    sources: Annotated[list[Path], typer.Argument(
+        help="Logs: ROS1 .bag, ROS2 bag folders or .db3, .mcap, videos (.mp4, .avi, .mkv ...) or folders "
+             "searched for them.", show_default=False)],
+    dataset: Annotated[Path, typer.Option("--dataset", help="Dataset directory (created if missing).")],
+    camera_topic: Annotated[str | None, typer.Option(
+        "--camera-topic", help="Camera topic (default: the only Image/CompressedImage topic).")] = None,
+    odom_topic: Annotated[str | None, typer.Option(
+        "--odom-topic", help="Motion topic: an Odometry, Twist or TwistStamped topic (default: the only Odometry "
+                             "topic).")] = None,
+    speed_source: Annotated[str, typer.Option(
+        "--speed-source", help="odometry: label from odometry only; cmd_vel: a log without odometry labels from "
+                               "its cmd_vel topic (commanded speed: a robot pushing against a wall gets GO "
+                               "labels).")] = "odometry",
+    odometry: Annotated[Path | None, typer.Option(
+        "--odometry", help="Odometry for a single video: a CSV or a bag holding odometry.")] = None,
+    odometry_columns: Annotated[str | None, typer.Option(
+        "--odometry-columns", help="CSV column mapping, e.g. 'time=t,vx=v' or 'sec=sec,nsec=nsec,vx=vx'.")] = None,
+    time_offset: Annotated[float | None, typer.Option(
+        "--time-offset", help="Seconds from the odometry's first message to the video's first frame.")] = None,
+    fps: Annotated[float, typer.Option("--fps", help="Sampling rate of the time grid.")] = 3.0,
+    camera: Annotated[str, typer.Option(
+        "--camera", help="Crop profile: auto, theta-s-1280, theta-s-1920, dual-fisheye, plain.")] = "auto",
+    lens: Annotated[str, typer.Option("--lens", help="Lens of a dual-fisheye camera: front or back.")] = "front",
+    lens_center: Annotated[str | None, typer.Option(
+        "--lens-center", help="dual-fisheye: centre 'x,y' (px, full frame) of the chosen lens.")] = None,
+    lens_radius: Annotated[float | None, typer.Option(
+        "--lens-radius", help="dual-fisheye: radius (px) of the chosen lens's image circle.")] = None,
+    rotate: Annotated[int | None, typer.Option(
+        "--rotate", help="Rotate the crop clockwise by 0, 90, 180 or 270 degrees (default: per profile).")] = None,
+    image_size: Annotated[int, typer.Option("--image-size", help="Side of the square output images (px).")] = 128,
+    v_th: Annotated[float, typer.Option("--v-th", help="Algorithm 1 speed threshold (m/s).")] = 0.3,
+    past: Annotated[int, typer.Option("--past", help="Algorithm 1: sampled frames before.")] = 5,
+    future: Annotated[int, typer.Option("--future", help="Algorithm 1: sampled frames after.")] = 3,
+    max_odom_gap: Annotated[float, typer.Option(
+        "--max-odom-gap", help="Longest motion gap (s) interpolated across; frames in longer gaps get NaN speed.")
+    ] = 0.5,
+    building: Annotated[str | None, typer.Option(
+        "--building", help="Building name (default: each source's parent folder name).")] = None,
+    workers: Annotated[int, typer.Option(
+        "--workers", help="Decode threads per source (0: 2 for one source at a time, else the cores divided "
+                          "among the --jobs).")] = 0,
+    jobs: Annotated[int, typer.Option(
+        "--jobs", help="Sources ingested at once, each in its own process (0: as many as cores are free; "
+                       "1: one after another in this process).")] = 0,
+    executor: Annotated[str, typer.Option(
+        "--executor", help="local: this machine (--jobs processes); dask: tasks on a dask cluster (needs "
+                           "gonogo-data[cluster]; a local one of --jobs workers unless --scheduler).")] = "local",
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="--executor dask: the address of a running dask scheduler, e.g. tcp://host:8786 "
+                            "(logs and dataset on a file system every worker shares, absolute paths).")] = None,
+    preview: Annotated[bool, typer.Option(
+        "--preview/--no-preview", help="Write a contact sheet + speed trace per recording into DIR/figures.")
+    ] = True,
+    dry_run: Annotated[bool, typer.Option(
+        "--dry-run", help="Show what would be ingested (topics, clock, camera profile); write nothing.")] = False,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Re-ingest even where hand labels cannot be re-attached to a new frame (they stay in "
+        "labels.sqlite, detached; without it such a re-ingest is refused and changes nothing).")] = False,
+) -> None:
+    """Ingest robot logs into a GoNoGo dataset: sample, crop, auto-label (Algorithm 1), write manifests.
+
+    Examples:
+        gonogo-data ingest logs/ --dataset ds --camera theta-s-1280
+
+        gonogo-data ingest walk.mp4 --odometry walk_odom.bag --time-offset 2.5 --dataset ds --camera plain
+
+        gonogo-data ingest logs/ --dataset ds --jobs 4
+
+        gonogo-data ingest /shared/logs --dataset /shared/ds --executor dask --scheduler tcp://head:8786
+    """
+    from pipeline.ingest.engine import IngestParams, ingest_paths
+
+    params = IngestParams(
+        camera_topic=camera_topic, odom_topic=odom_topic, fps=fps, camera=camera, lens=lens,
+        lens_center=_parse_center(lens_center), lens_radius=lens_radius, rotate=rotate, image_size=image_size,
+        v_th=v_th, past=past, future=future, max_odom_gap_s=max_odom_gap, building=building, workers=workers,
+        preview=preview, dry_run=dry_run, speed_source=speed_source, force=force,
+    )
+    results = ingest_paths(
+        sources, dataset, params, odometry=odometry, odometry_columns=odometry_columns,
+        time_offset_s=time_offset, on_error=error_line, on_warning=_warning_line, jobs=jobs,
+        executor=executor, scheduler=scheduler,
+    )
+    for res in results:
+        if res.ok:
+            typer.echo(res.summary())
+    typer.echo(summary_line(results))
+    if any(not r.ok for r in results) or not results:
+        raise typer.Exit(code=1)
+
+
 def register(app: typer.Typer) -> None:
     """Add the ``ingest`` command to the ``gonogo-data`` app."""
-
-    @app.command("ingest")
-    @handle_errors
-    def ingest_command(
-        sources: Annotated[list[Path], typer.Argument(
-            help="Logs: ROS1 .bag, ROS2 bag folders or .db3, .mcap, videos (.mp4, .avi, .mkv ...) or folders "
-                 "searched for them.", show_default=False)],
-        dataset: Annotated[Path, typer.Option("--dataset", help="Dataset directory (created if missing).")],
-        camera_topic: Annotated[str | None, typer.Option(
-            "--camera-topic", help="Camera topic (default: the only Image/CompressedImage topic).")] = None,
-        odom_topic: Annotated[str | None, typer.Option(
-            "--odom-topic", help="Motion topic: an Odometry, Twist or TwistStamped topic (default: the only Odometry "
-                                 "topic).")] = None,
-        speed_source: Annotated[str, typer.Option(
-            "--speed-source", help="odometry: label from odometry only; cmd_vel: a log without odometry labels from "
-                                   "its cmd_vel topic (commanded speed: a robot pushing against a wall gets GO "
-                                   "labels).")] = "odometry",
-        odometry: Annotated[Path | None, typer.Option(
-            "--odometry", help="Odometry for a single video: a CSV or a bag holding odometry.")] = None,
-        odometry_columns: Annotated[str | None, typer.Option(
-            "--odometry-columns", help="CSV column mapping, e.g. 'time=t,vx=v' or 'sec=sec,nsec=nsec,vx=vx'.")] = None,
-        time_offset: Annotated[float | None, typer.Option(
-            "--time-offset", help="Seconds from the odometry's first message to the video's first frame.")] = None,
-        fps: Annotated[float, typer.Option("--fps", help="Sampling rate of the time grid.")] = 3.0,
-        camera: Annotated[str, typer.Option(
-            "--camera", help="Crop profile: auto, theta-s-1280, theta-s-1920, dual-fisheye, plain.")] = "auto",
-        lens: Annotated[str, typer.Option("--lens", help="Lens of a dual-fisheye camera: front or back.")] = "front",
-        lens_center: Annotated[str | None, typer.Option(
-            "--lens-center", help="dual-fisheye: centre 'x,y' (px, full frame) of the chosen lens.")] = None,
-        lens_radius: Annotated[float | None, typer.Option(
-            "--lens-radius", help="dual-fisheye: radius (px) of the chosen lens's image circle.")] = None,
-        rotate: Annotated[int | None, typer.Option(
-            "--rotate", help="Rotate the crop clockwise by 0, 90, 180 or 270 degrees (default: per profile).")] = None,
-        image_size: Annotated[int, typer.Option("--image-size", help="Side of the square output images (px).")] = 128,
-        v_th: Annotated[float, typer.Option("--v-th", help="Algorithm 1 speed threshold (m/s).")] = 0.3,
-        past: Annotated[int, typer.Option("--past", help="Algorithm 1: sampled frames before.")] = 5,
-        future: Annotated[int, typer.Option("--future", help="Algorithm 1: sampled frames after.")] = 3,
-        max_odom_gap: Annotated[float, typer.Option(
-            "--max-odom-gap", help="Longest motion gap (s) interpolated across; frames in longer gaps get NaN speed.")
-        ] = 0.5,
-        building: Annotated[str | None, typer.Option(
-            "--building", help="Building name (default: each source's parent folder name).")] = None,
-        workers: Annotated[int, typer.Option(
-            "--workers", help="Decode threads per source (0: 2 for one source at a time, else the cores divided "
-                              "among the --jobs).")] = 0,
-        jobs: Annotated[int, typer.Option(
-            "--jobs", help="Sources ingested at once, each in its own process (0: as many as cores are free; "
-                           "1: one after another in this process).")] = 0,
-        executor: Annotated[str, typer.Option(
-            "--executor", help="local: this machine (--jobs processes); dask: tasks on a dask cluster (needs "
-                               "gonogo-data[cluster]; a local one of --jobs workers unless --scheduler).")] = "local",
-        scheduler: Annotated[str | None, typer.Option(
-            "--scheduler", help="--executor dask: the address of a running dask scheduler, e.g. tcp://host:8786 "
-                                "(logs and dataset on a file system every worker shares, absolute paths).")] = None,
-        preview: Annotated[bool, typer.Option(
-            "--preview/--no-preview", help="Write a contact sheet + speed trace per recording into DIR/figures.")
-        ] = True,
-        dry_run: Annotated[bool, typer.Option(
-            "--dry-run", help="Show what would be ingested (topics, clock, camera profile); write nothing.")] = False,
-        force: Annotated[bool, typer.Option(
-            "--force", help="Re-ingest even where hand labels cannot be re-attached to a new frame (they stay in "
-            "labels.sqlite, detached; without it such a re-ingest is refused and changes nothing).")] = False,
-    ) -> None:
-        """Ingest robot logs into a GoNoGo dataset: sample, crop, auto-label (Algorithm 1), write manifests.
-
-        Examples:
-            gonogo-data ingest logs/ --dataset ds --camera theta-s-1280
-
-            gonogo-data ingest walk.mp4 --odometry walk_odom.bag --time-offset 2.5 --dataset ds --camera plain
-
-            gonogo-data ingest logs/ --dataset ds --jobs 4
-
-            gonogo-data ingest /shared/logs --dataset /shared/ds --executor dask --scheduler tcp://head:8786
-        """
-        from pipeline.ingest.engine import IngestParams, ingest_paths
-
-        params = IngestParams(
-            camera_topic=camera_topic, odom_topic=odom_topic, fps=fps, camera=camera, lens=lens,
-            lens_center=_parse_center(lens_center), lens_radius=lens_radius, rotate=rotate, image_size=image_size,
-            v_th=v_th, past=past, future=future, max_odom_gap_s=max_odom_gap, building=building, workers=workers,
-            preview=preview, dry_run=dry_run, speed_source=speed_source, force=force,
-        )
-        results = ingest_paths(
-            sources, dataset, params, odometry=odometry, odometry_columns=odometry_columns,
-            time_offset_s=time_offset, on_error=error_line, on_warning=_warning_line, jobs=jobs,
-            executor=executor, scheduler=scheduler,
-        )
-        for res in results:
-            if res.ok:
-                typer.echo(res.summary())
-        typer.echo(summary_line(results))
-        if any(not r.ok for r in results) or not results:
-            raise typer.Exit(code=1)
+    app.command("ingest")(ingest_command)
