@@ -11,6 +11,7 @@ from typing import ParamSpec, TypeVar
 import typer
 
 from schemas.errors import GoNoGoError
+from schemas.safe_text import terminal_safe
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -24,8 +25,8 @@ def debug_enabled() -> bool:
 
 
 def error_line(message: str) -> None:
-    """Print one ``error: ...`` line on stderr."""
-    sys.stderr.write(f"error: {message}\n")
+    """Print one ``error: ...`` line on stderr (control characters from data shown as escapes, never acted on)."""
+    sys.stderr.write(f"error: {terminal_safe(message)}\n")
     sys.stderr.flush()
 
 

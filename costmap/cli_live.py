@@ -71,5 +71,6 @@ def register(app: typer.Typer) -> None:
             summary, layout = live_to_folder(req, on_prediction=on_prediction, on_event=on_event)
         for line in describe_summary(summary):
             typer.echo(line)
-        typer.echo(f"wrote {layout.costmap_yaml} (+ .pgm), {layout.live_parquet.name}, "
-                   + (f"{layout.live_mcap.name}, " if foxglove else "") + f"{layout.live_json.name} in {layout.root}")
+        wrote = [p.name for p in (layout.costmap_yaml, layout.live_parquet, layout.live_mcap, layout.live_json)
+                 if p.is_file() and (foxglove or p != layout.live_mcap)]
+        typer.echo(f"wrote {', '.join(wrote) or 'nothing'} in {layout.root}")

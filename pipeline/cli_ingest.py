@@ -17,6 +17,7 @@ import typer
 
 from clikit import error_line, handle_errors
 from pipeline.errors import IngestError
+from schemas.safe_text import terminal_safe
 
 if TYPE_CHECKING:
     from pipeline.ingest.engine import SourceResult
@@ -58,7 +59,7 @@ def summary_line(results: Sequence[SourceResult]) -> str:
 
 
 def _warning_line(message: str) -> None:
-    sys.stderr.write(f"warning: {message}\n")
+    sys.stderr.write(f"warning: {terminal_safe(message)}\n")
     sys.stderr.flush()
 
 
@@ -153,7 +154,7 @@ def register(app: typer.Typer) -> None:
         )
         for res in results:
             if res.ok:
-                typer.echo(res.summary())
+                typer.echo(terminal_safe(res.summary()))  # paths and building names from the file system
         typer.echo(summary_line(results))
         if any(not r.ok for r in results) or not results:
             raise typer.Exit(code=1)

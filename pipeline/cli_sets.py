@@ -8,8 +8,10 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
+from rich.text import Text
 
 from clikit import handle_errors, split_list
+from schemas.safe_text import terminal_safe
 
 if TYPE_CHECKING:
     from pipeline.ranking import RankReport
@@ -27,9 +29,14 @@ def _out() -> Console:
     return console
 
 
+def _print(text: str) -> None:
+    """A report's text as it is: names from data show their control characters as escapes, no Rich markup."""
+    _out().print(Text(terminal_safe(text, lines=True)))
+
+
 def _warn(lines: list[str]) -> None:
     for line in lines:
-        typer.echo(f"warning: {line}", err=True)
+        typer.echo(f"warning: {terminal_safe(line)}", err=True)
 
 
 @handle_errors
@@ -64,7 +71,7 @@ def split_cmd(
                         val_buildings=split_list(val_buildings), seed=seed, positives=positives, negatives=negatives,
                         calibration=calibration, guard_s=calibration_guard_s)
     _warn(list(report.warnings))
-    _out().print(report.render())
+    _print(report.render())
 
 
 @handle_errors
@@ -99,10 +106,10 @@ def sets_cmd(
         raise typer.BadParameter("--model is for --order anomaly or model", param_hint="--model")
     layout = open_dataset(dataset, write=True)
     if order is not None:
-        _out().print(_rank(layout, order, model, variant).render())
+        _print(_rank(layout, order, model, variant).render())
     report = materialise_sets(layout, annotator=annotator)
     _warn(list(report.warnings))
-    _out().print(report.render())
+    _print(report.render())
 
 
 def _rank(layout: DatasetLayout, order: str, model: Path | None, variant: str) -> RankReport:
@@ -161,7 +168,7 @@ def import_cmd(
 
     report = import_labels(open_dataset(dataset, write=True), file, annotator=annotator, queue=queue, strict=strict)
     _warn([*report.problem_lines(), *report.warnings])
-    _out().print(report.render())
+    _print(report.render())
 
 
 @handle_errors

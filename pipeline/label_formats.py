@@ -28,11 +28,14 @@ from typing import IO, Any
 from urllib.parse import parse_qs, unquote, urlparse
 from xml.etree import ElementTree
 
+from pipeline.bounded_xml import XmlLimitError, iter_elements
 from pipeline.errors import LabelError
 from pipeline.export.select import parse_export_name
-from pipeline.label_io import PRELABEL_SOURCE, PROBLEM_KEY, UNTAGGED_KEY, VALUE_KEY
+from pipeline.label_io import ORDER_KEY, PRELABEL_SOURCE, PROBLEM_KEY, UNTAGGED_KEY, VALUE_KEY
 
 CVAT_ANNOTATIONS = "annotations.xml"
+CVAT_MAX_BYTES = 256 << 20  # of annotations.xml, decompressed: about 1.5 million tagged images
+CVAT_MAX_ELEMENTS = 10_000_000
 
 
 def _key_from_name(name: str) -> dict[str, str]:
@@ -76,8 +79,15 @@ def _ls_task_key(data: dict[str, Any]) -> dict[str, str]:
 
 def _ls_choice(result: Any) -> tuple[str | None, str | None]:
     """(label, None) or (None, why not) for an annotation's ``result`` list."""
-    choices = [c for r in result or [] if isinstance(r, dict) and r.get("type") == "choices"
-               for c in (r.get("value") or {}).get("choices") or []]
+    if result is not None and not isinstance(result, list):
+        return None, "whose `result` is not a list"
+    values = [r.get("value") for r in result or [] if isinstance(r, dict) and r.get("type") == "choices"]
+    if any(not isinstance(v, dict) for v in values):
+        return None, "whose choices `value` is not an object"
+    lists = [v.get("choices") for v in values if isinstance(v, dict)]
+    if any(c is not None and not isinstance(c, list) for c in lists):
+        return None, "whose `choices` is not a list (Label Studio writes [\"GO\"])"
+    choices = [str(c) for cs in lists for c in cs or []]
     if not choices:
         return None, "without a choice (nothing selected)"
     if len(set(choices)) > 1:
@@ -90,7 +100,11 @@ def _ls_rows(doc: list[Any], path: Path) -> Iterator[dict[str, str]]:
         if not isinstance(task, dict):
             raise LabelError(path, f"item {n} is not a JSON object", "pass Label Studio's JSON or JSON-MIN export")
         if "data" in task or "annotations" in task or "predictions" in task:
-            key = _ls_task_key(task.get("data") or {})
+            data = task.get("data") or {}
+            if not isinstance(data, dict):
+                yield {PROBLEM_KEY: "of tasks whose `data` is not an object", VALUE_KEY: str(task.get("id", n))}
+                continue
+            key = _ls_task_key(data)
             anns = [a for a in task.get("annotations") or task.get("completions") or [] if isinstance(a, dict)]
             anns.sort(key=lambda a: (str(a.get("updated_at") or a.get("created_at") or ""), str(a.get("id", ""))))
             for ann in anns:
@@ -103,7 +117,9 @@ def _ls_rows(doc: list[Any], path: Path) -> Iterator[dict[str, str]]:
                     yield {PROBLEM_KEY: f"of annotations {why}", VALUE_KEY: key.get("frame_id", str(task.get("id")))}
                     continue
                 who = _ls_annotator(ann.get("completed_by"))
-                yield {**key, "label": label, **({"annotator": who} if who else {})}
+                when = str(ann.get("updated_at") or ann.get("created_at") or "")
+                yield {**key, "label": label, **({"annotator": who} if who else {}), **({ORDER_KEY: when} if when
+                                                                                         else {})}
         else:  # JSON-MIN: data fields and the choice flattened into one object per annotation
             key = _ls_task_key(task)
             value = task.get("label")
@@ -113,7 +129,8 @@ def _ls_rows(doc: list[Any], path: Path) -> Iterator[dict[str, str]]:
                 yield {PROBLEM_KEY: "of annotations without exactly one choice", VALUE_KEY: key.get("frame_id", "")}
                 continue
             who = _ls_annotator(task.get("annotator"))
-            yield {**key, "label": value, **({"annotator": who} if who else {})}
+            when = str(task.get("updated_at") or task.get("created_at") or "")
+            yield {**key, "label": value, **({"annotator": who} if who else {}), **({ORDER_KEY: when} if when else {})}
 
 
 def read_labelstudio(path: Path) -> list[dict[str, str]]:
@@ -124,21 +141,27 @@ def read_labelstudio(path: Path) -> list[dict[str, str]]:
     """
     try:
         doc = json.loads(path.read_text(encoding="utf-8-sig"))
+    except RecursionError as err:
+        raise LabelError(path, "JSON nested too deep to be a Label Studio export",
+                         "pass Label Studio's JSON export of the project") from err
     except (OSError, UnicodeDecodeError, ValueError) as err:
         raise LabelError(path, f"unreadable JSON ({err})", "pass Label Studio's JSON export of the project") from err
     if isinstance(doc, dict):
         doc = [doc]
     if not isinstance(doc, list):
         raise LabelError(path, "not a list of Label Studio tasks", "pass Label Studio's JSON or JSON-MIN export")
-    return list(_ls_rows(doc, path))
+    rows = list(_ls_rows(doc, path))
+    # the newest annotation last, across tasks too (two tasks of one frame): the import keeps a frame's last row
+    return sorted(rows, key=lambda r: r.get(ORDER_KEY, ""))
 
 
-def _cvat_rows(fh: IO[bytes], path: Path) -> list[dict[str, str]]:
+def _cvat_rows(fh: IO[bytes], path: Path, max_bytes: int, max_elements: int) -> list[dict[str, str]]:
     rows: list[dict[str, str]] = []
     assignee = owner = None
     tracks = 0
     try:
-        for _event, el in ElementTree.iterparse(fh, events=("end",)):
+        for el in iter_elements(fh, {"assignee", "owner", "track", "image"}, max_bytes=max_bytes,
+                                max_elements=max_elements):
             if el.tag in ("assignee", "owner"):
                 name = (el.findtext("username") or "").strip()
                 if name and el.tag == "assignee" and assignee is None:
@@ -147,7 +170,6 @@ def _cvat_rows(fh: IO[bytes], path: Path) -> list[dict[str, str]]:
                     owner = name
             elif el.tag == "track":
                 tracks += 1
-                el.clear()
             elif el.tag == "image":
                 key = _key_from_name(el.get("name", ""))
                 tags = el.findall("tag")
@@ -161,10 +183,12 @@ def _cvat_rows(fh: IO[bytes], path: Path) -> list[dict[str, str]]:
                     source = tag.get("source", "manual")
                     rows.append({**key, "label": tag.get("label", ""),
                                  **({"label_source": PRELABEL_SOURCE} if source != "manual" else {})})
-                el.clear()
     except ElementTree.ParseError as err:
         raise LabelError(path, f"unreadable CVAT XML ({err})", "export the annotations in CVAT for images 1.1") \
             from err
+    except XmlLimitError as err:
+        raise LabelError(path, f"{CVAT_ANNOTATIONS} holds {err} (the limit of a CVAT file read here)",
+                         "split the CVAT task into smaller jobs and import each export") from err
     if tracks and not rows:
         raise LabelError(path, "a CVAT for video export (tracks, no images)",
                          "export the annotations in CVAT for images 1.1")
@@ -175,11 +199,16 @@ def _cvat_rows(fh: IO[bytes], path: Path) -> list[dict[str, str]]:
     return rows
 
 
-def read_cvat(path: Path) -> list[dict[str, str]]:
+def read_cvat(path: Path, *, max_bytes: int = CVAT_MAX_BYTES, max_elements: int = CVAT_MAX_ELEMENTS
+              ) -> list[dict[str, str]]:
     """Rows of a CVAT for images 1.1 export: ``annotations.xml`` or a zip holding it (see the module docstring).
 
+    Memory stays bounded (:func:`pipeline.bounded_xml.iter_elements`): at most ``max_bytes`` of XML (decompressed,
+    counted as read) and ``max_elements`` elements are read.
+
     Raises:
-        LabelError: unreadable XML or zip, a zip without ``annotations.xml``, a video (track) export.
+        LabelError: unreadable XML or zip, a zip without ``annotations.xml``, a video (track) export, an XML over
+            the limits.
     """
     if path.suffix.lower() == ".zip":
         try:
@@ -189,11 +218,11 @@ def read_cvat(path: Path) -> list[dict[str, str]]:
                     raise LabelError(path, f"no {CVAT_ANNOTATIONS} in the zip",
                                      "export the annotations from CVAT in CVAT for images 1.1")
                 with zf.open(sorted(names, key=len)[0]) as fh:
-                    return _cvat_rows(fh, path)
+                    return _cvat_rows(fh, path, max_bytes, max_elements)
         except (zipfile.BadZipFile, OSError) as err:
             raise LabelError(path, f"unreadable zip ({err})", "re-download the CVAT export") from err
     try:
         with path.open("rb") as fh:
-            return _cvat_rows(fh, path)
+            return _cvat_rows(fh, path, max_bytes, max_elements)
     except OSError as err:
         raise LabelError(path, f"unreadable file ({err})", "check the path") from err

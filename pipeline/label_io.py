@@ -98,6 +98,7 @@ class ImportReport:
     unused: int = 0  # resolved labels not applied because they are outside the walked queue
     warnings: tuple[str, ...] = field(default=())  # other than refused rows (see ``problem_lines``)
     prelabels_unchanged: int = 0  # Algorithm 1 pre-labels given back unchanged (CVAT auto tags, imagefolder rows)
+    conflicts: int = 0  # frames one annotator's rows gave different labels: the nearest, else the newest, row won
 
     def render(self) -> str:
         """Human-readable summary."""
@@ -110,6 +111,9 @@ class ImportReport:
         if self.prelabels_unchanged:
             lines.append(f"  {self.prelabels_unchanged} Algorithm 1 pre-label(s) given back unchanged: not a "
                          "person's label, not written")
+        if self.conflicts:
+            lines.append(f"  {self.conflicts} frame(s) given conflicting labels by one annotator: resolved to the "
+                         "nearest row in time, else the newest (Label Studio updated_at), else the file's last")
         if self.problems:
             lines.append(f"  {sum(p.count for p in self.problems)} row(s) refused: "
                          + "; ".join(f"{p.count} {p.what}" for p in self.problems))
@@ -232,6 +236,7 @@ class _Resolved:
     superseded: int
     problems: tuple[Problem, ...]
     prelabels_unchanged: int = 0  # Algorithm 1 pre-labels the file gives back unchanged (not a person's label)
+    conflicts: int = 0  # (annotator, frame) pairs the file gives different labels (the nearest / newest row won)
 
 
 #: A row whose ``label_source`` is this carries a label an export wrote from Algorithm 1 (a CVAT ``auto`` tag, an
@@ -241,6 +246,9 @@ PRELABEL_SOURCE = "algorithm1"
 #: Row keys a reader (``pipeline.label_formats``) sets: ``_problem`` refuses the row for that reason (``_value``
 #: names it); ``_untagged`` is an image the file gives no label, worth a word only where Algorithm 1 had one.
 PROBLEM_KEY, VALUE_KEY, UNTAGGED_KEY = "_problem", "_value", "_untagged"
+#: When a reader's row was made (Label Studio's ``updated_at``): readers return rows oldest first, so where one
+#: annotator's rows disagree on a frame the newest wins, and the conflict is counted.
+ORDER_KEY = "_updated_at"
 
 
 class _Resolver:
@@ -324,6 +332,7 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
     res = _Resolver(layout)
     best: dict[tuple[str, str], tuple[int, int, str]] = {}  # key -> (distance, -row number, label)
     matched = unchanged = 0
+    given: dict[tuple[str, str], set[str]] = {}
     for n, row in enumerate(rows):
         if row.get(PROBLEM_KEY):
             problems.add(row[PROBLEM_KEY], row.get(VALUE_KEY, ""))
@@ -359,11 +368,12 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
             continue
         matched += 1
         key = (who, fid)
+        given.setdefault(key, set()).add(label)
         cand = (distance, -n, label)
         if key not in best or cand < best[key]:
             best[key] = cand
     return _Resolved({k: v[2] for k, v in best.items()}, len(rows), matched, matched - len(best), problems.frozen(),
-                     unchanged)
+                     unchanged, sum(len(v) > 1 for v in given.values()))
 
 
 def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = None, queue: str | None = None,
@@ -386,7 +396,8 @@ def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = 
     who = check_annotator(annotator) if annotator is not None else None
     if queue is not None and who is None:
         raise LabelError("--queue", "a queue is labelled by one annotator", "pass --annotator NAME")
-    if who is None and rows and not any("annotator" in r for r in rows):
+    labelled = [r for r in rows if not r.get(PROBLEM_KEY)]  # a file of refused rows reports them, not this
+    if who is None and labelled and not any("annotator" in r for r in labelled):
         raise LabelError(file, "no annotator given and the file has no `annotator` column", "pass --annotator NAME")
     res = resolve_rows(layout, rows, who)
     if strict and res.problems:
@@ -404,7 +415,7 @@ def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = 
         written = _write(store, todo, "import", None)
         return ImportReport(file, res.rows, res.matched, len(res.labels), written, len(res.labels) - written,
                             res.superseded, res.problems, warnings=tuple(warnings),
-                            prelabels_unchanged=res.prelabels_unchanged)
+                            prelabels_unchanged=res.prelabels_unchanged, conflicts=res.conflicts)
     assert who is not None
     return _import_queue(layout, store, file, res, who, queue, current, warnings)
 
@@ -458,7 +469,7 @@ def _import_queue(layout: DatasetLayout, store: LabelStore, file: Path, res: _Re
                         f"{target}")
     return ImportReport(file, res.rows, res.matched, len(res.labels), written, unchanged, res.superseded,
                         res.problems, split, walked, not_in_file, extended, negatives, target,
-                        len(set(file_labels) - used), tuple(warnings), res.prelabels_unchanged)
+                        len(set(file_labels) - used), tuple(warnings), res.prelabels_unchanged, res.conflicts)
 
 
 def export_labels(layout: DatasetLayout, out: Path, *, events: bool = False) -> int:

@@ -53,6 +53,7 @@ from pipeline.split import (
     unflipped_frames,
 )
 from schemas.layout import DatasetLayout
+from schemas.safe_text import rich_safe
 
 
 def _building_stats(frames: pa.Table, labelled: set[str]) -> dict[str, dict[str, int]]:
@@ -189,7 +190,7 @@ def cmd_vel_line(buildings: dict[str, dict[str, int]]) -> str:
     """The note under the buildings table when some recordings label from commanded speed (cmd_vel)."""
     n = sum(b["cmd_vel_recordings"] for b in buildings.values())
     frames = sum(b["cmd_vel_frames"] for b in buildings.values())
-    where = ", ".join(f"{name} ({b['cmd_vel_recordings']})" for name, b in buildings.items())
+    where = ", ".join(f"{rich_safe(name)} ({b['cmd_vel_recordings']})" for name, b in buildings.items())
     return (f"[bold yellow]{n} recording{'s' if n != 1 else ''} label{'' if n != 1 else 's'} from commanded speed "
             f"(cmd_vel)[/], not odometry: {frames:,} frames in {where}; a robot pushing against a wall gets GO "
             "labels from its commands")
@@ -246,9 +247,10 @@ def render_status(status: dict[str, object]) -> Group:
                     "evaluation"):
             ct.add_column(col, justify="right" if col in ("frames", "auto-pos", "guard", "evaluation") else "left")
         for name, b in cal["buildings"].items():
-            ct.add_row(name, b["split"], b["mode"], ", ".join(b["recordings"]) or "-", str(b["calibration_frames"]),
+            ct.add_row(_plain(name), b["split"], b["mode"], _plain(", ".join(b["recordings"]) or "-"),
+                       str(b["calibration_frames"]),
                        str(b["calibration_auto_positive"]), str(b["guard_frames"]), str(b["evaluation_frames"]))
         parts.append(ct)
     if split_doc.get("stale"):
-        parts.append(f"[bold red]split is stale:[/] {split_doc['stale']}; re-run `gonogo-data split`")
+        parts.append(f"[bold red]split is stale:[/] {rich_safe(split_doc['stale'])}; re-run `gonogo-data split`")
     return Group(*parts)  # type: ignore[arg-type]

@@ -30,10 +30,25 @@ from schemas.errors import SchemaError
 from schemas.table import TableSchema
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def _umask(status: Path = Path("/proc/self/status")) -> int:
+    """The process's umask, read without changing it (``Umask:`` of ``/proc/self/status``, Linux 4.7+).
+
+    Without ``/proc`` it is the mode a new file actually gets: a probe file created with 0o666 in the temporary
+    folder. Setting the umask to read it back (``os.umask(0)``) would give a thread creating a file at that moment
+    mode 0666.
+    """
+    try:
+        for line in status.read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        probe = Path(d) / "umask-probe"
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        return 0o666 & ~probe.stat().st_mode & 0o777
 
 
 _FILE_MODE = 0o666 & ~_umask()  # what open() would give; mkstemp alone makes 0600 files other users cannot read

@@ -1,5 +1,8 @@
 """Run an exported model file under its own runtime: ``onnxruntime`` for ``.onnx``, ``torch.export.load`` for ``.pt2``.
 
+A ``.pt2`` is checked first (:func:`training.archive_check.check_pt2_archive`): one whose archive would be
+unpickled or run native code is refused before torch reads it. ONNX is the format to take from others.
+
 >>> model = open_exported(Path("fc-RDF.onnx"))            # doctest: +SKIP
 >>> p_go = model.predict(images_u8)  # N x 3 x S x S uint8 RGB -> N float32 probabilities of GO   # doctest: +SKIP
 
@@ -18,6 +21,7 @@ import numpy.typing as npt
 
 from schemas.layout import export_manifest_path
 from schemas.model_contract import INPUT_NAME, METADATA_KEY, PT2_EXTRA_FILE, ContractError, ExportManifest
+from training.archive_check import check_pt2_archive
 
 SUFFIXES = {".onnx": "onnx", ".pt2": "pt2"}
 
@@ -66,7 +70,8 @@ def open_exported(path: Path, threads: int = 0) -> ExportedModel:
         threads: intra-op threads of the runtime (0: the runtime's default).
 
     Raises:
-        ContractError: not an exported model, unreadable, or without a manifest.
+        ContractError: not an exported model, unreadable, without a manifest, or a .pt2 whose loading would run
+            code from the file (pickles, native code).
     """
     path = Path(path)
     fmt = format_of(path)
@@ -94,6 +99,7 @@ def open_exported(path: Path, threads: int = 0) -> ExportedModel:
             raise ContractError(path, "holds no gonogo manifest (metadata and JSON beside it missing)",
                                 "re-export the model with `gonogo-train export`")
         return ExportedModel(path, manifest, _session=session)
+    check_pt2_archive(path)  # torch.export.load unpickles what the archive asks: refuse such a file unread
     import torch
 
     if threads:

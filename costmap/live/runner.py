@@ -220,6 +220,11 @@ class LiveRunner:
             self._abort()
             raise
         ended = ended or str(getattr(self.source, "ended", "")) or "end"
+        if not self.camera_messages and ended != "interrupted":  # an empty or 6-byte file is no log: say so
+            self._abort()
+            where = getattr(self.source, "path", self.source.name)
+            raise SourceError(where, f"no camera message in it (stream ended: {ended}); too short or not a log",
+                              "pass a recorded log (.bag, ROS2 bag folder, .mcap) with a camera topic")
         return self._close(ended)
 
     def _abort(self) -> None:

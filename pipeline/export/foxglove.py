@@ -20,6 +20,7 @@ The hand label's ``name`` is its annotator. In Foxglove: an Image panel on ``/go
 from __future__ import annotations
 
 import math
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -99,7 +100,7 @@ def is_export_mcap(path: Path) -> bool:
     try:
         with path.open("rb") as fh:
             return make_reader(fh).get_header().library.startswith("gonogo-data")
-    except (McapError, OSError, ValueError):
+    except (McapError, OSError, ValueError, struct.error, EOFError):  # a short or foreign file is not ours
         return False
 
 

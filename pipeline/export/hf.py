@@ -22,9 +22,11 @@ import pyarrow.parquet as pq
 import yaml
 
 from clikit import make_progress
+from pipeline.errors import ExportError
 from pipeline.export.output import ExportReport, folder_size, marker_doc, staged_folder, write_bytes, write_json
 from pipeline.export.select import BATCH_ROWS, CLASS_NAMES, ExportFrame, Selection
 from schemas.layout import ExportLayout
+from schemas.safe_text import markdown_safe
 from schemas.tables import HF_EXPORT
 
 ROWS_PER_SHARD = 5000  # about 100-200 MB of 128x128 PNGs: under the Hub's advice of 500 MB per Parquet file
@@ -87,6 +89,11 @@ def _size_category(n: int) -> str:
     return "n>1T"
 
 
+def _names(names: tuple[str, ...] | list[str]) -> str:
+    """Building names for the card's Markdown: as written, never a link, HTML or a control character."""
+    return ", ".join(markdown_safe(n) for n in names)
+
+
 def dataset_card(sel: Selection, shards: dict[str, int], license_id: str, num_bytes: dict[str, int]) -> str:
     """``README.md``: the YAML header the Hub reads, then what the data is, how it was labelled and split."""
     meta: dict[str, object] = {
@@ -122,20 +129,21 @@ def dataset_card(sel: Selection, shards: dict[str, int], license_id: str, num_by
     if info is None:
         lines.append("The dataset had no split when exported: every frame is in split `unsplit`.")
     else:
-        lines.append(f"By building (a building's frames are all in one split): test {', '.join(info.test_buildings)}"
-                     + (f"; validation {', '.join(info.val_buildings)}" if info.val_buildings else "")
-                     + f"; train {', '.join(info.train_buildings)}. Seed {info.seed}, split fingerprint "
+        lines.append(f"By building (a building's frames are all in one split): test {_names(info.test_buildings)}"
+                     + (f"; validation {_names(info.val_buildings)}" if info.val_buildings else "")
+                     + f"; train {_names(info.train_buildings)}. Seed {info.seed}, split fingerprint "
                      f"`{info.fingerprint[:16]}`. A validation or test building's calibration part (column `part`) "
                      "is in its split, marked `calibration` (or `guard`).")
     opts = sel.options
     lines += ["", f"Exported with `--split {opts.split} --include {opts.include}`"
-              + (" --flipped" if opts.flipped else "") + (f" --annotator {opts.annotator}" if opts.annotator else "")
+              + (" --flipped" if opts.flipped else "")
+              + (f" --annotator {markdown_safe(opts.annotator)}" if opts.annotator else "")
               + ".", "", "| split | frames | go | no_go | no class | from Algorithm 1 | from a person | annotator | "
               "shards |", "|---|---|---|---|---|---|---|---|---|"]
     lines += [f"| {c.split} | {c.frames} | {c.go} | {c.no_go} | {c.no_class} | {c.algorithm1} | {c.hand} | "
-              f"{c.annotator or '-'} | {shards.get(c.split, 0)} |" for c in sel.counts]
+              f"{markdown_safe(c.annotator or '-')} | {shards.get(c.split, 0)} |" for c in sel.counts]
     left = sel.left_out.lines()
-    lines += ["", "Left out: " + ("; ".join(left) if left else "nothing") + ".", "",
+    lines += ["", "Left out: " + ("; ".join(markdown_safe(x) for x in left) if left else "nothing") + ".", "",
               "## Loading", "", "```python", "from datasets import load_dataset",
               'ds = load_dataset("path/to/this/folder")  # or the Hub repository id', "```", ""]
     return "\n".join(lines)
@@ -146,8 +154,13 @@ def write_hf(sel: Selection, out: Path, *, license_id: str = "unknown", rows_per
     """Write the ``hf`` export of ``sel`` to the folder ``out`` (see the module docstring).
 
     Raises:
-        ExportError: ``out`` exists and is not an earlier export, or an image is missing.
+        ExportError: ``out`` exists and is not an earlier export, an image is missing, or no frame is selected.
     """
+    if not len(sel):  # `load_dataset` cannot read a card without data files: refuse, nothing written
+        why = "; ".join(sel.left_out.lines()) or "nothing left out"
+        raise ExportError(out, f"no frame to export with --split {sel.options.split} --include "
+                          f"{sel.options.include} ({why})", "label frames first (gonogo-data label), or choose "
+                          "another --include / --split")
     schema = _schema()
     shards = {c.split: max(1, math.ceil(c.frames / rows_per_shard)) for c in sel.counts if c.frames}
     with staged_folder(out) as tmp, make_progress() as prog:

@@ -1,9 +1,11 @@
 """Writing an export: staged (never half-visible), deterministic, and replacing only an earlier export.
 
-A folder export is built in a hidden temporary folder beside ``--out`` and renamed into place when complete; a
-file export (``.zip``, ``.mcap``) is written to a hidden temporary file and renamed. An existing ``--out`` is
-replaced only when it is an earlier export (a folder with ``gonogo_export.json``, a zip with this tool's comment, an
-MCAP written by this tool); anything else is refused, so a mistyped path never deletes a user's files.
+A folder export is built in a hidden temporary folder beside ``--out`` and put in place when complete (an atomic
+exchange with an earlier export: :mod:`pipeline.export.staging`); a file export (``.zip``, ``.mcap``) is written to
+a hidden temporary file and renamed. The temporaries of killed exports to the same ``--out`` are removed first.
+An existing ``--out`` is replaced only when it is an earlier export (a folder with ``gonogo_export.json``, a zip
+with this tool's comment, an MCAP written by this tool); anything else is refused, so a mistyped path never deletes
+a user's files.
 
 Same inputs give the same bytes: rows in a fixed order, no clock anywhere in the output, zip entries with pinned
 times, permissions and order.
@@ -24,6 +26,7 @@ from typing import IO
 from pipeline import __version__
 from pipeline.errors import ExportError
 from pipeline.export.select import Algorithm1Params, LeftOut, Selection, SplitCounts
+from pipeline.export.staging import prepare_out, replace_folder
 from schemas.io import temp_path
 from schemas.layout import ExportLayout
 
@@ -119,20 +122,14 @@ def staged_folder(out: Path) -> Iterator[Path]:
     Raises:
         ExportError: ``out`` exists and is not an earlier export.
     """
+    prepare_out(out)
     _check_replaceable(out, is_export_folder, "gonogo-data export (no gonogo_export.json in it)")
-    out.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_path(out)
     tmp.mkdir()
     try:
         yield tmp
         os.sync()  # every file of the export on disk before the rename makes it visible
-        if out.exists():
-            old = temp_path(out)
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
+        replace_folder(tmp, out)  # the old export or the new one at `out`, whenever a kill comes
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -145,8 +142,8 @@ def staged_file(out: Path, ours: Callable[[Path], bool], what: str) -> Iterator[
     Raises:
         ExportError: ``out`` exists and is not an earlier export (``ours`` says which are).
     """
+    prepare_out(out)
     _check_replaceable(out, ours, what)
-    out.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_path(out)
     try:
         with open(tmp, "wb") as fh:

@@ -131,6 +131,42 @@ def looks_dual_fisheye(image: RGB) -> bool:
     return bool(gray[outside].mean() < 24 and gray[inside].mean() > gray[outside].mean() + 8)
 
 
+DARK_LEVEL = 40  # of 255: a pixel this dark or darker counts as the black around a lens circle
+DARK_SHARE_MIN = 0.6  # of the pixels outside the lens circle, near it: a fisheye frame has most of them dark
+DUAL_ASPECT = 2.0  # two lens circles side by side fill a 2:1 frame
+
+
+def fisheye_fit_problem(spec: CropSpec, image: RGB) -> str | None:
+    """Why a fisheye crop (a THETA S profile or ``dual-fisheye``) does not seem to fit ``image`` (full size), else
+    None: a lens circle has black around it, so most pixels of the crop square outside the circle (beyond 1.06
+    radius) must be dark; for ``dual-fisheye`` with its default geometry the frame should also be about 2:1 (two
+    circles side by side). The reason gives what was measured. ``plain`` always fits.
+    """
+    if spec.profile == "plain":
+        return None
+    h, w = image.shape[:2]
+    radius = spec.mask_radius if spec.profile == "dual-fisheye" else theta_s_for_width(w).lens_radius
+    x0, x1 = max(0, int(spec.cx - spec.half)), min(w, int(spec.cx + spec.half))
+    y0, y1 = max(0, int(spec.cy - spec.half)), min(h, int(spec.cy + spec.half))
+    gray = cv2.cvtColor(np.ascontiguousarray(image[y0:y1, x0:x1]), cv2.COLOR_RGB2GRAY)
+    yy, xx = np.mgrid[y0:y1, x0:x1] + 0.5
+    outside = np.hypot(xx - spec.cx, yy - spec.cy) > 1.06 * float(radius or spec.half)
+    reasons = []
+    if outside.sum() >= 16:
+        dark = float((gray[outside] <= DARK_LEVEL).mean())
+        if dark < DARK_SHARE_MIN:
+            reasons.append(f"no dark border around the {spec.lens} lens circle (centre ({spec.cx:g}, {spec.cy:g}), "
+                           f"radius {float(radius or spec.half):g}): {100 * dark:.0f}% of the pixels just outside "
+                           f"it are dark, a fisheye frame has over {100 * DARK_SHARE_MIN:.0f}%")
+    aspect = w / h
+    if spec.profile == "dual-fisheye" and abs(aspect - DUAL_ASPECT) > 0.15 and reasons:
+        reasons.append(f"the frame is {w}x{h} (aspect {aspect:.2f}; two lens circles side by side are 2:1)")
+    if not reasons:
+        return None
+    return (f"--camera {spec.profile} does not seem to fit these frames: " + "; and ".join(reasons)
+            + ". A flat camera is cropped with --camera plain; a dual-fisheye one with --lens-center/--lens-radius")
+
+
 def resolve_crop(
     profile: str, width: int, height: int, *, lens: str = "front", out_size: int = 128,
     lens_center: tuple[float, float] | None = None, lens_radius: float | None = None, rotate: int | None = None,
@@ -164,9 +200,11 @@ def resolve_crop(
     if profile in THETA_SIZES:
         ew, eh = THETA_SIZES[profile]
         if width != ew or height < ew // 2:
+            fits = [n for n, (w, _h) in THETA_SIZES.items() if w == width and height >= w // 2]
             raise IngestError(
                 "--camera", f"frames are {width}x{height} but {profile} expects {ew}x{eh}",
-                "pick the profile of this size (theta-s-1280, theta-s-1920), dual-fisheye or plain",
+                (f"pick {' or '.join(fits)} (this frame size), or " if fits else "pick ")
+                + "dual-fisheye (with --lens-center and --lens-radius) or plain (an ordinary camera)",
             )
         g = THETA_S_PROFILES[profile].lens(lens)
         return CropSpec(profile, lens, width, height, g.cx, g.cy, g.crop_half, g.mask_radius,

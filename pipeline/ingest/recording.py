@@ -57,6 +57,7 @@ from pipeline.readers.identity import content_digest, recording_identity
 from pipeline.readers.sources import open_source
 from schemas.io import read_parquet
 from schemas.layout import DatasetLayout
+from schemas.safe_text import name_problem
 from schemas.tables import FRAMES
 
 
@@ -92,6 +93,11 @@ class RecordingIngest:
         identity = recording_identity(self.spec)
         rid = identity.recording_id
         building = p.building or default_building(self.path)
+        bad_name = name_problem(building, "building name")
+        if bad_name is not None:  # names are stored and shown as given: refuse one a terminal would act on
+            raise SourceError(self.path, bad_name + ("" if p.building else " (its folder's name)"),
+                              "pass --building NAME with a printable name" + ("" if p.building else
+                                                                                " or rename the folder"))
         with open_source(self.spec) as reader:
             choice = choose_topics(self.path, reader.topics(), p.camera_topic, p.odom_topic, p.speed_source)
             key = {**p.output_key(), "building": building, "camera_topic": choice.camera.topic,

@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from pipeline.errors import IngestError, SourceError
 from pipeline.images import encode_png
-from pipeline.ingest.crop import CropSpec, resolve_crop
+from pipeline.ingest.crop import CropSpec, fisheye_fit_problem, resolve_crop
 from pipeline.ingest.params import IngestParams, ProgressBoard, Report
 from pipeline.ingest.sampling import NATIVE_BELOW, REORDER_FRAMES, RateSampler, Sampled, SamplingReport, estimate_period
 from pipeline.ingest.timebase import PREFIX_FRAMES, CameraClock, decide_time_base
@@ -33,6 +33,7 @@ from pipeline.readers.decode import decode_frame
 from pipeline.readers.errors import CorruptImageError
 from schemas.io import temp_path
 from schemas.layout import DatasetLayout
+from schemas.safe_text import rich_safe
 
 
 @dataclass
@@ -125,7 +126,8 @@ def stream_camera(reader: Any, choice: TopicChoice, rid: str, video: bool, *, pa
         IngestError: a frame image cannot be written.
     """
     p = params
-    task = progress.add_task(f"{path.parent.name}/{path.name}", total=choice.camera.count or None, info="")
+    task = progress.add_task(rich_safe(f"{path.parent.name}/{path.name}"), total=choice.camera.count or None,
+                             info="")
     sampler: RateSampler[RawFrame] = RateSampler(p.fps)
     samples: list[Sample] = []
     inflight: deque[tuple[Sample, Future[bool]]] = deque()
@@ -155,6 +157,9 @@ def stream_camera(reader: Any, choice: TopicChoice, rid: str, video: bool, *, pa
                 s.ok = False
                 return
             crop = first_crop(p, full)
+            misfit = fisheye_fit_problem(crop, full)
+            if misfit is not None:
+                warn(misfit)
         s.relpath = layout.image_relpath(rid, id_ns, crop.lens, crop.key)
         reduce = crop.reduce_for(raw.encoding)
         inflight.append((s, pool.submit(_decode_crop_write, raw, crop, reduce, layout.resolve(s.relpath))))
