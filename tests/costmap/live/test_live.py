@@ -228,3 +228,27 @@ def test_a_calibrated_variant_calibrates_online_from_the_auto_positives_it_sees(
     assert "calibration: features on 10 auto-positive frames seen live" in out
     layout = LiveLayout(tmp_path / "live")
     assert json.loads(layout.live_json.read_text())["calibration"].startswith("features on 10")
+
+
+@pytest.mark.parametrize(("name", "content"), [("notes.mcap", b"hello\n"), ("empty.mcap", b"")])
+def test_a_source_too_short_to_be_a_log_is_an_error_and_nothing_is_said_written(
+        model: tuple[Path, Path], tmp_path: Path, name: str, content: bytes) -> None:
+    _, onnx = model
+    src = tmp_path / name
+    src.write_bytes(content)
+    out = tmp_path / "live"
+    code, stdout, err = _live(src, onnx, out)
+    assert code == 1, stdout + err
+    assert err.startswith(f"error: {src}: no camera message in it ({len(content)} bytes, stream ended: ")
+    assert "); too short or not a log; pass a recorded log" in err
+    assert "wrote" not in stdout and not (out / "costmap.yaml").exists()
+
+
+def test_wrote_names_only_the_files_that_exist(model: tuple[Path, Path], tmp_path: Path) -> None:
+    _, onnx = model
+    truth = _log(tmp_path / "rec.mcap", "mcap", n_frames=60)
+    code, stdout, err = _live(truth.path, onnx, tmp_path / "live", "--no-mcap")
+    assert code == 0, stdout + err
+    (wrote,) = [line for line in stdout.splitlines() if line.startswith("wrote ")]
+    names = wrote.removeprefix("wrote ").split(" in ")[0].split(", ")
+    assert names and all((tmp_path / "live" / n).is_file() for n in names) and "live.mcap" not in names
