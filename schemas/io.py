@@ -33,7 +33,7 @@ from schemas.table import TableSchema
 def _umask(status: Path = Path("/proc/self/status")) -> int:
     """The process's umask, read without changing it (``Umask:`` of ``/proc/self/status``, Linux 4.7+).
 
-    Without ``/proc`` it is the mode a new file actually gets: a probe file created with 0o666 in the temporary
+    Without ``/proc`` it is what a new folder actually gets: a probe folder made with 0o777 in the temporary
     folder. Setting the umask to read it back (``os.umask(0)``) would give a thread creating a file at that moment
     mode 0666.
     """
@@ -47,8 +47,8 @@ def _umask(status: Path = Path("/proc/self/status")) -> int:
 
     with tempfile.TemporaryDirectory() as d:
         probe = Path(d) / "umask-probe"
-        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-        return 0o666 & ~probe.stat().st_mode & 0o777
+        probe.mkdir(0o777)  # a folder: the umask's execute bits show too
+        return 0o777 & ~probe.stat().st_mode
 
 
 _FILE_MODE = 0o666 & ~_umask()  # what open() would give; mkstemp alone makes 0600 files other users cannot read

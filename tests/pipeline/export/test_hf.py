@@ -108,3 +108,42 @@ def test_hf_flipped_twins_are_mirrored(labelled_template: Labelled, tmp_path: Pa
     by_id = {r["frame_id"]: np.asarray(Image.open(io.BytesIO(r["image"]["bytes"])).convert("RGB")) for r in rows}
     twins = [f for f in by_id if f.endswith(":flip")]
     assert twins and all(np.array_equal(by_id[f], by_id[f[:-5]][:, ::-1]) for f in twins)
+
+
+def test_hf_card_shows_hostile_building_and_annotator_names_as_text(tmp_path: Path) -> None:
+    from markdown_it import MarkdownIt
+
+    from pipeline.labels import LabelStore
+    from pipeline.manifest import read_frames
+    from pipeline.split import make_split
+    from tests.factories import make_dataset
+
+    link, html, esc = "[x](https://evil.example)", "<img src=x onerror=alert(1)>", "hall\x1b]0;t\x07"
+    ds = make_dataset(tmp_path / "ds", buildings=(link, html, esc))  # a dataset from before names were checked
+    make_split(ds.layout, [html], positives=3, negatives=3)
+    fid = next(r["frame_id"] for r in read_frames(ds.layout, columns=["frame_id", "flipped"]).to_pylist()
+               if not r["flipped"])
+    LabelStore(ds.layout.labels_db).add(fid, "no_go", "<b>ann</b>|x")
+    out = tmp_path / "hf"
+    export_dataset(ds.layout, "hf", out, ExportOptions(annotator="<b>ann</b>|x"))
+    card = (out / "README.md").read_text()
+    assert "\x1b" not in card and "\x07" not in card and "hall\\\\x1b\\]0;t\\\\x07" in card
+    rendered = MarkdownIt("commonmark").enable("table").render(card.split("---", 2)[2])
+    assert "<img" not in rendered and "<a " not in rendered and "<b>" not in rendered
+    assert "&lt;img src=x onerror=alert(1)&gt;" in rendered and "[x](https://evil.example)" in rendered
+    assert "&lt;b&gt;ann&lt;/b&gt;|x" in rendered  # one table cell, the bar escaped
+
+
+def test_hf_export_of_no_frame_is_refused_and_writes_nothing(tmp_path: Path) -> None:
+    from pipeline.split import make_split
+    from tests.factories import make_dataset
+
+    ds = make_dataset(tmp_path / "ds", buildings=("alpha", "beta"), frames_per_recording=24)
+    make_split(ds.layout, ["beta"], positives=3, negatives=3)  # no hand label anywhere
+    labeled = ExportOptions(include="labeled")
+    assert len(select_frames(ds.layout, labeled)) == 0
+    out = tmp_path / "hf"
+    with pytest.raises(ExportError, match=r"hf: no frame to export with --split all --include labeled .*; label "
+                                          r"frames first"):
+        export_dataset(ds.layout, "hf", out, labeled)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]
