@@ -224,8 +224,8 @@ class LiveRunner:
         if not self.camera_messages and ended != "interrupted":  # an empty or 6-byte file is no log: say so
             self._abort()
             where = getattr(self.source, "path", self.source.name)
-            size = f"{where.stat().st_size:,} bytes, " if isinstance(where, Path) and where.is_file() else ""
-            raise SourceError(where, f"no camera message in it ({size}stream ended: {ended}); too short or not a log",
+            nbytes = f"{where.stat().st_size:,} bytes, " if isinstance(where, Path) and where.is_file() else ""
+            raise SourceError(where, f"no camera message in it ({nbytes}stream ended: {ended}); too short or not a log",
                               "pass a recorded log (.bag, ROS2 bag folder, .mcap) with a camera topic")
         return self._close(ended)
 

@@ -159,6 +159,6 @@ print(calls, oct(sio._FILE_MODE), oct(sio._umask(sio.Path(sys.argv[1]))))
 def test_the_umask_is_read_without_ever_being_changed(tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, "-c", _UMASK_WATCH, str(tmp_path / "no-proc-status")], cwd=REPO,
                           env={**os.environ, "PYTHONPATH": str(REPO)}, check=True, capture_output=True, text=True)
-    calls, mode, fallback = proc.stdout.split()[-3:]
+    _, mode, fallback = proc.stdout.split()[-3:]
     assert proc.stdout.startswith("[] "), proc.stdout  # os.umask(0) at import gave a racing thread 0666 files
     assert (mode, fallback) == ("0o640", "0o27")  # from /proc/self/status, and from a probe file without it

@@ -70,7 +70,7 @@ def _pickled_weight(good: Path, dst: Path, marker: Path) -> Path:
     with zipfile.ZipFile(good) as zf:
         cfg_name = next(n for n in zf.namelist() if n.endswith("data/weights/model_weights_config.json"))
         cfg = json.loads(zf.read(cfg_name))
-    fqn, meta = sorted(cfg["config"].items())[0]
+    _, meta = sorted(cfg["config"].items())[0]
     meta["use_pickle"] = True
     _rewrite(good, dst, {"data/weights/model_weights_config.json": json.dumps(cfg).encode(),
                          f"data/weights/{meta['path_name']}": _pickle_of(_Touch(marker))})
@@ -81,7 +81,7 @@ def test_a_weight_marked_use_pickle_runs_code_under_torch_and_is_refused_here(go
                                                                               ) -> None:
     marker = tmp_path / "pwned"
     bad = _pickled_weight(good_pt2, tmp_path / "m.pt2", marker)
-    with pytest.raises(Exception):  # noqa: B017, PT011 - torch itself runs the command, then fails
+    with pytest.raises(Exception):  # noqa: B017 - torch itself runs the command, then fails
         torch.export.load(str(bad))
     assert marker.exists(), "the test archive must really run code under torch.export.load"
     marker.unlink()

@@ -42,7 +42,8 @@ if hook == "sync":
     os.sync = die
 elif hook == "rmtree":
     real_rmtree = shutil.rmtree
-    shutil.rmtree = lambda p, *a, **k: die() if Path(p).name.startswith("." + Path(out).name) else real_rmtree(p, *a, **k)
+    ours = lambda p: Path(p).name.startswith("." + Path(out).name)
+    shutil.rmtree = lambda p, *a, **k: die() if ours(p) else real_rmtree(p, *a, **k)
 else:
     real_replace, calls = os.replace, []
     def replace(src, dst):
@@ -94,7 +95,7 @@ def test_a_kill_at_any_step_of_the_replace_leaves_the_old_or_the_new_export(
 
 def test_without_an_atomic_exchange_the_next_export_puts_the_old_one_back(
         labelled_template: Labelled, references: tuple[dict, dict], tmp_path: Path) -> None:
-    old, new = references
+    old, _ = references
     layout = labelled_template.ds.layout
     out = tmp_path / "ls"
     export_dataset(layout, "labelstudio", out, ExportOptions(include="all"))
