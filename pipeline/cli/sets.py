@@ -8,8 +8,10 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.text import Text
 
 from clikit import handle_errors, split_list
+from schemas.safe_text import terminal_safe
 
 DatasetOpt = Annotated[Path, typer.Option("--dataset", "-d", help="Dataset directory.")]
 
@@ -23,9 +25,14 @@ def _out() -> Console:
     return console
 
 
+def _print(text: str) -> None:
+    """A report's text as it is: names from data show their control characters as escapes, no Rich markup."""
+    _out().print(Text(terminal_safe(text, lines=True)))
+
+
 def _warn(lines: list[str]) -> None:
     for line in lines:
-        typer.echo(f"warning: {line}", err=True)
+        typer.echo(f"warning: {terminal_safe(line)}", err=True)
 
 
 @handle_errors
@@ -60,7 +67,7 @@ def split_cmd(
                         val_buildings=split_list(val_buildings), seed=seed, positives=positives, negatives=negatives,
                         calibration=calibration, guard_s=calibration_guard_s)
     _warn(list(report.warnings))
-    _out().print(report.render())
+    _print(report.render())
 
 
 @handle_errors
@@ -89,10 +96,10 @@ def sets_cmd(
                                  f"{order}`", param_hint="--order")
     layout = open_dataset(dataset, write=True)
     if order is not None:
-        _out().print(restore_seeded_order(layout).render())
+        _print(restore_seeded_order(layout).render())
     report = materialise_sets(layout, annotator=annotator)
     _warn(list(report.warnings))
-    _out().print(report.render())
+    _print(report.render())
 
 
 @handle_errors
@@ -141,7 +148,7 @@ def import_cmd(
     report = (import_labels(layout, file, annotator=annotator, strict=strict) if queue is None else
               import_queue_labels(layout, file, annotator=annotator, queue=queue, strict=strict))
     _warn([*report.problem_lines(), *report.warnings])
-    _out().print(report.render())
+    _print(report.render())
 
 
 @handle_errors

@@ -207,4 +207,5 @@ def import_queue_labels(layout: DatasetLayout, file: Path, *, annotator: str | N
                         f"{target}")
     return ImportReport(file, res.rows, res.matched, len(res.labels), written, unchanged, res.superseded,
                         res.problems, split, walked, not_in_file, extended, negatives, target,
-                        len(set(file_labels) - used), tuple(warnings), res.prelabels_unchanged)
+                        len(set(file_labels) - used), tuple(warnings), res.prelabels_unchanged,
+                        res.conflicts)

@@ -99,6 +99,7 @@ class ImportReport:
     unused: int = 0  # resolved labels not applied because they are outside the walked queue
     warnings: tuple[str, ...] = field(default=())  # other than refused rows (see ``problem_lines``)
     prelabels_unchanged: int = 0  # Algorithm 1 pre-labels given back unchanged (CVAT auto tags, imagefolder rows)
+    conflicts: int = 0  # frames one annotator's rows gave different labels: the nearest, else the newest, row won
 
     def render(self) -> str:
         """Human-readable summary."""
@@ -111,6 +112,9 @@ class ImportReport:
         if self.prelabels_unchanged:
             lines.append(f"  {self.prelabels_unchanged} Algorithm 1 pre-label(s) given back unchanged: not a "
                          "person's label, not written")
+        if self.conflicts:
+            lines.append(f"  {self.conflicts} frame(s) given conflicting labels by one annotator: resolved to the "
+                         "nearest row in time, else the newest (Label Studio updated_at), else the file's last")
         if self.problems:
             lines.append(f"  {sum(p.count for p in self.problems)} row(s) refused: "
                          + "; ".join(f"{p.count} {p.what}" for p in self.problems))
@@ -233,6 +237,7 @@ class ResolvedLabels:
     superseded: int
     problems: tuple[Problem, ...]
     prelabels_unchanged: int = 0  # Algorithm 1 pre-labels the file gives back unchanged (not a person's label)
+    conflicts: int = 0  # (annotator, frame) pairs the file gives different labels (the nearest / newest row won)
 
 
 class _Resolver:
@@ -316,6 +321,7 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
     res = _Resolver(layout)
     best: dict[tuple[str, str], tuple[int, int, str]] = {}  # key -> (distance, -row number, label)
     matched = unchanged = 0
+    given: dict[tuple[str, str], set[str]] = {}
     for n, row in enumerate(rows):
         if row.get(PROBLEM_KEY):
             problems.add(row[PROBLEM_KEY], row.get(VALUE_KEY, ""))
@@ -351,11 +357,12 @@ def resolve_rows(layout: DatasetLayout, rows: Sequence[Mapping[str, str]], annot
             continue
         matched += 1
         key = (who, fid)
+        given.setdefault(key, set()).add(label)
         cand = (distance, -n, label)
         if key not in best or cand < best[key]:
             best[key] = cand
     return ResolvedLabels({k: v[2] for k, v in best.items()}, len(rows), matched, matched - len(best),
-                          problems.frozen(), unchanged)
+                          problems.frozen(), unchanged, sum(len(v) > 1 for v in given.values()))
 
 
 def resolve_file(layout: DatasetLayout, file: Path, annotator: str | None, *, strict: bool = False,
@@ -370,7 +377,8 @@ def resolve_file(layout: DatasetLayout, file: Path, annotator: str | None, *, st
     who = check_annotator(annotator) if annotator is not None else None
     if one_annotator and who is None:
         raise LabelError("--queue", "a queue is labelled by one annotator", "pass --annotator NAME")
-    if who is None and rows and not any("annotator" in r for r in rows):
+    labelled = [r for r in rows if not r.get(PROBLEM_KEY)]  # a file of refused rows reports them, not this
+    if who is None and labelled and not any("annotator" in r for r in labelled):
         raise LabelError(file, "no annotator given and the file has no `annotator` column", "pass --annotator NAME")
     res = resolve_rows(layout, rows, who)
     if strict and res.problems:
@@ -408,7 +416,8 @@ def import_labels(layout: DatasetLayout, file: Path, *, annotator: str | None = 
             if current.get(k) != v and not (v == "retract" and k not in current)}
     written = write_labels(store, todo, "import", None)
     return ImportReport(file, res.rows, res.matched, len(res.labels), written, len(res.labels) - written,
-                        res.superseded, res.problems, prelabels_unchanged=res.prelabels_unchanged)
+                        res.superseded, res.problems, prelabels_unchanged=res.prelabels_unchanged,
+                        conflicts=res.conflicts)
 
 
 def write_labels(store: LabelStore, todo: Mapping[tuple[str, str], str], source: str, queue: str | None) -> int:

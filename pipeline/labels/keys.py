@@ -23,6 +23,9 @@ PRELABEL_SOURCE: Final = "algorithm1"
 PROBLEM_KEY: Final = "_problem"
 VALUE_KEY: Final = "_value"
 UNTAGGED_KEY: Final = "_untagged"
+#: When a reader's row was made (Label Studio's ``updated_at``): readers return rows oldest first, so where one
+#: annotator's rows disagree on a frame the newest wins, and the conflict is counted.
+ORDER_KEY: Final = "_updated_at"
 
 
 class LabelRow(TypedDict, total=False):
@@ -39,6 +42,7 @@ class LabelRow(TypedDict, total=False):
     _problem: str
     _value: str
     _untagged: str
+    _updated_at: str
 
 
 def export_name(frame_id: str) -> str:
