@@ -104,6 +104,16 @@ def register(app: typer.Typer) -> None:
         max_odom_gap: Annotated[float, typer.Option(
             "--max-odom-gap", help="Longest motion gap (s) interpolated across; frames in longer gaps get NaN speed.")
         ] = 0.5,
+        pose_source: Annotated[str, typer.Option(
+            "--pose-source", help="Map-frame poses from: auto (the first the log has of trajectory, tf, amcl), "
+                                  "odometry (none), tf (map -> odom on /tf), amcl (/amcl_pose), trajectory "
+                                  "(--trajectory FILE).")] = "auto",
+        trajectory: Annotated[Path | None, typer.Option(
+            "--trajectory", help="A TUM trajectory file (t x y z qx qy qz qw, map frame, seconds on the log's "
+                                 "clock) of the one source given.")] = None,
+        max_pose_gap: Annotated[float, typer.Option(
+            "--max-pose-gap", help="Longest time (s) a localisation correction is held without an update; "
+                                   "frames further from one have no map-frame pose.")] = 1.0,
         building: Annotated[str | None, typer.Option(
             "--building", help="Building name (default: each source's parent folder name).")] = None,
         workers: Annotated[int, typer.Option(
@@ -140,11 +150,16 @@ def register(app: typer.Typer) -> None:
         """
         from pipeline.ingest.engine import IngestParams, ingest_paths
 
+        if trajectory is not None and (len(sources) != 1 or Path(sources[0]).is_dir() and
+                                       not (Path(sources[0]) / "metadata.yaml").exists()):
+            raise typer.BadParameter("--trajectory belongs to one recording: pass exactly one source log",
+                                     param_hint="--trajectory")
         params = IngestParams(
             camera_topic=camera_topic, odom_topic=odom_topic, fps=fps, camera=camera, lens=lens,
             lens_center=_parse_center(lens_center), lens_radius=lens_radius, rotate=rotate, image_size=image_size,
             v_th=v_th, past=past, future=future, max_odom_gap_s=max_odom_gap, building=building, workers=workers,
-            preview=preview, dry_run=dry_run, speed_source=speed_source, force=force,
+            preview=preview, dry_run=dry_run, speed_source=speed_source, force=force, pose_source=pose_source,
+            trajectory=trajectory.resolve() if trajectory is not None else None, max_pose_gap_s=max_pose_gap,
         )
         results = ingest_paths(
             sources, dataset, params, odometry=odometry, odometry_columns=odometry_columns,

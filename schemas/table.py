@@ -100,8 +100,18 @@ class TableSchema:
         return self.validate(table, where)
 
     def conform(self, table: pa.Table, where: object) -> pa.Table:
-        """Select and cast ``table``'s columns to this schema, then validate."""
-        missing = [n for n in self.names if n not in table.column_names]
+        """Select and cast ``table``'s columns to this schema, then validate.
+
+        A nullable column the table lacks (a file of an older version, written before the column was added) reads
+        as nulls; a missing required column is an error.
+        """
+        absent = {c.name for c in self.columns if c.nullable and c.name not in table.column_names}
+        missing = [n for n in self.names if n not in table.column_names and n not in absent]
+        if absent:
+            table = table.select([n for n in table.column_names])
+            for c in self.columns:
+                if c.name in absent:
+                    table = table.append_column(c.name, pa.nulls(table.num_rows, c.type))
         if missing:
             raise SchemaError(
                 where,

@@ -19,10 +19,13 @@ ROLES = ("positive", "negative")
 SPLITS = ("train", "val", "test")  # val only in a split with validation buildings
 LABEL_SOURCES = ("app", "import", "reattach")
 TIME_BASES = ("header", "log", "video")
+#: Where a recording's map-frame poses came from (``odometry``: none, the map columns are NaN).
+POSE_SOURCES = ("odometry", "tf", "amcl", "trajectory")
 
 FRAMES = TableSchema(
     name="frames",
-    version=1,
+    # 1: the odometry pose; 2: + map_x_m, map_y_m, map_yaw_rad (the localisation's pose; null in version 1 parts)
+    version=2,
     path="frames/<recording_id>.parquet",
     description="One row per sampled frame and lens, plus its horizontally flipped twin.",
     columns=(
@@ -44,12 +47,19 @@ FRAMES = TableSchema(
         Column("y_m", pa.float64(), "odometry y at the frame time; NaN when unknown", unit="m"),
         Column("yaw_rad", pa.float64(), "odometry heading at the frame time; NaN when unknown", unit="rad"),
         Column("auto_label", pa.string(), "Algorithm 1 result", allowed=AUTO_LABELS),
+        # version 2: map-frame poses (recordings.pose_source says from what)
+        Column("map_x_m", pa.float64(), "map-frame x at the frame time from the recording's pose source "
+               "(recordings.pose_source); NaN when unknown or the source is odometry; null before version 2",
+               unit="m", nullable=True),
+        Column("map_y_m", pa.float64(), "map-frame y, as map_x_m", unit="m", nullable=True),
+        Column("map_yaw_rad", pa.float64(), "map-frame heading, as map_x_m", unit="rad", nullable=True),
     ),
 )
 
 RECORDINGS = TableSchema(
     name="recordings",
-    version=3,
+    # 4: + pose_source, pose_topic, pose_frames_missing, pose_jumps (map-frame poses)
+    version=4,
     path="recordings.parquet",
     description="One row per ingested source recording, with the parameters used to ingest it.",
     columns=(
@@ -89,6 +99,14 @@ RECORDINGS = TableSchema(
         Column("tool_version", pa.string(), "gonogo-data version that ingested it"),
         Column("params", pa.string(), "JSON of every ingest parameter (topics, crop, sampling, Algorithm 1, "
                "odometry options); a re-ingest with equal params and content is a no-op", nullable=True),
+        Column("pose_source", pa.string(), "where the frames' map-frame poses came from (`odometry`: none, map "
+               "columns NaN); null before version 4", nullable=True, allowed=POSE_SOURCES),
+        Column("pose_topic", pa.string(), "the localisation's topic or file (`/tf map->odom`, `/amcl_pose`, a TUM "
+               "file name); null for odometry and before version 4", nullable=True),
+        Column("pose_frames_missing", pa.int64(), "sampled frames (unflipped) without a map-frame pose (a "
+               "localisation gap, or outside its time span); null before version 4", nullable=True),
+        Column("pose_jumps", pa.int64(), "jumps of the map -> odom correction between two updates (not "
+               "interpolated across); null before version 4", nullable=True),
     ),
 )
 

@@ -4,7 +4,10 @@
 
 - ``<building>/<recording>.<ext>`` (a ROS2 bag is a folder ``<building>/<recording>/``): camera (THETA S
   dual-fisheye, 15 fps, JPEG ``CompressedImage`` or raw ``Image``), ``/odom`` (``nav_msgs/Odometry``, 20-50 Hz)
-  and ``/cmd_vel`` (``geometry_msgs/Twist``, 10 Hz); video is an ``.mp4`` plus ``<recording>.odometry.csv``;
+  and ``/cmd_vel`` (``geometry_msgs/Twist``, 10 Hz), ``/tf`` (``odom -> base_link`` with each odometry message,
+  ``map -> odom`` from a noisy localiser at 5 Hz, :mod:`simulator.localiser`) and ``/amcl_pose``
+  (``geometry_msgs/PoseWithCovarianceStamped``); video is an ``.mp4`` plus ``<recording>.odometry.csv`` and the
+  localiser's poses as a TUM trajectory ``<recording>.localisation.tum``;
 - ``<building>/<recording>.truth.parquet``, ``<building>/map.pgm`` + ``map.yaml``, ``<building>/odom_to_map.yaml``;
 - ``truth_labels.csv``, ``contact_sheet.png`` and ``world.json`` (config, seed, buildings, recordings, counts).
 
@@ -31,10 +34,11 @@ from schemas.layout import SimLayout
 from simulator.camera import FOV_DEG, RENDER_LENS, Renderer, camera_profile, front_crop
 from simulator.contact_sheet import SheetTile, pick_frames, write_sheet
 from simulator.errors import SimulatorError
+from simulator.localiser import Localisation, localise
 from simulator.robot import SIM_HZ, Trajectory, drive, message_times
 from simulator.truth import FrameTruth, write_map, write_odom_to_map, write_truth, write_truth_labels
 from simulator.world import FOOTPRINT_WIDTH_M, KINDS, LOOKAHEAD_M, Building, generate_building, traversability
-from simulator.writers import LOG_FORMATS, CameraSample, LogWriter, OdomSample, TwistSample
+from simulator.writers import LOG_FORMATS, CameraSample, LogWriter, OdomSample, PoseSample, TfSample, TwistSample
 
 FORMAT_EXT = {"rosbag1": ".bag", "rosbag2-sqlite3": "", "rosbag2-mcap": "", "mcap": ".mcap", "video": ".mp4"}
 IMAGES = ("jpeg", "raw")
@@ -111,6 +115,9 @@ class RecordingSummary:
     no_go_candidates_3fps: int
     start_pose: tuple[float, float, float]
     odom_end_error_m: float
+    localiser_updates: int = 0
+    localiser_jumps: int = 0
+    localiser_error_mean_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -225,6 +232,7 @@ class _Planned:
     cmd_t: npt.NDArray[np.float64]
     cmd_log: npt.NDArray[np.int64]
     odom_hz: float
+    loc: Localisation
 
 
 def _plan(building: Building, bi: int, ri: int, config: SimConfig) -> _Planned:
@@ -246,6 +254,7 @@ def _plan(building: Building, bi: int, ri: int, config: SimConfig) -> _Planned:
         name=recording_filename(ri, config.fmt), seed=seed, traj=traj, truth=truth, cam_t=mt.camera_t,
         dropped=n_grid - len(truth), odom_t=mt.odom_t, odom_stamp=mt.odom_stamp_ns, odom_log=mt.odom_log_ns,
         cmd_t=mt.cmd_t, cmd_log=mt.cmd_log_ns, odom_hz=mt.odom_hz,
+        loc=localise(traj, duration, t0_ns, seed + 2),
     )
 
 
@@ -260,10 +269,12 @@ def _write_recording(path: Path, plan: _Planned, renderer: Renderer, config: Sim
     ow = np.interp(plan.odom_t, traj.t, traj.odom_w)
     step = np.clip(np.round(plan.cmd_t * SIM_HZ).astype(np.int64), 0, traj.t.size - 1)
     cv, cw = traj.cmd_v[step], traj.cmd_w[step]
-    n_cam, n_odom, n_cmd = len(truth), plan.odom_t.size, plan.cmd_t.size
-    logs = np.concatenate([truth.log_time_ns, plan.odom_log, plan.cmd_log])
-    kinds = np.concatenate([np.zeros(n_cam, np.int64), np.ones(n_odom, np.int64), np.full(n_cmd, 2, np.int64)])
-    index = np.concatenate([np.arange(n_cam), np.arange(n_odom), np.arange(n_cmd)])
+    n_cam, n_odom, n_cmd, n_loc = len(truth), plan.odom_t.size, plan.cmd_t.size, len(plan.loc)
+    loc = plan.loc
+    logs = np.concatenate([truth.log_time_ns, plan.odom_log, plan.cmd_log, loc.log_ns])
+    kinds = np.concatenate([np.zeros(n_cam, np.int64), np.ones(n_odom, np.int64), np.full(n_cmd, 2, np.int64),
+                            np.full(n_loc, 3, np.int64)])
+    index = np.concatenate([np.arange(n_cam), np.arange(n_odom), np.arange(n_cmd), np.arange(n_loc)])
     order = np.lexsort((index, kinds, logs))
     poses = [(float(truth.x[i]), float(truth.y[i]), float(truth.yaw[i]), (plan.seed + int(i) * 7) % 4)
              for i in range(n_cam)]
@@ -283,6 +294,14 @@ def _write_recording(path: Path, plan: _Planned, renderer: Renderer, config: Sim
             elif k == 1:
                 writer.write_odom(OdomSample(int(plan.odom_log[i]), int(plan.odom_stamp[i]), float(ox[i]),
                                              float(oy[i]), float(oyaw[i]), float(ov[i]), float(ow[i])))
+                writer.write_tf(TfSample(int(plan.odom_log[i]), int(plan.odom_stamp[i]), "odom", "base_link",
+                                         float(ox[i]), float(oy[i]), float(oyaw[i])))
+            elif k == 3:
+                stamp, log = int(loc.stamp_ns[i]), int(loc.log_ns[i])
+                writer.write_tf(TfSample(log, stamp, "map", "odom", float(loc.corr_x[i]), float(loc.corr_y[i]),
+                                         float(loc.corr_yaw[i])))
+                writer.write_pose(PoseSample(log, stamp, float(loc.est_x[i]), float(loc.est_y[i]),
+                                             float(loc.est_yaw[i])))
             else:
                 writer.write_cmd_vel(TwistSample(int(plan.cmd_log[i]), int(plan.cmd_log[i]), float(cv[i]),
                                                  float(cw[i])))
@@ -370,6 +389,8 @@ def simulate(out: Path, config: SimConfig, *, progress: bool = True) -> SimRepor
                     reasons=dict(sorted(Counter(r for r in truth.reason if r != "clear").items())),
                     samples_3fps=n3, auto_positive_3fps=pos3, no_go_candidates_3fps=cand3,
                     start_pose=plan.traj.start, odom_end_error_m=_odom_end_error(plan.traj),
+                    localiser_updates=len(plan.loc), localiser_jumps=plan.loc.jumps,
+                    localiser_error_mean_m=float(plan.loc.err_m.mean()) if len(plan.loc) else 0.0,
                 ))
             write_odom_to_map(layout.odom_to_map(bname), starts)
     write_truth_labels(layout.truth_labels_csv, label_rows)

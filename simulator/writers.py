@@ -16,6 +16,12 @@ A :class:`LogWriter` streams camera frames, odometry and cmd_vel into one of :da
   sidecar starts exactly at the first video frame's stamp (odometry before it is dropped and one row is
   interpolated at that instant). Frames are spaced ``1/video_fps`` apart whatever their stamps.
 
+Localisation (:meth:`LogWriter.write_tf`, :meth:`LogWriter.write_pose`): ``/tf`` as ``tf2_msgs/TFMessage`` (one
+transform per message: ``map -> odom`` from a localiser, ``odom -> base_link`` from the odometry) and
+``/amcl_pose`` as ``geometry_msgs/PoseWithCovarianceStamped`` in the ``map`` frame. A video has no topics: its
+poses go to a TUM trajectory ``<stem>.localisation.tum`` beside it (``t x y z qx qy qz qw``, ``t`` in seconds on the
+odometry clock, like the odometry CSV) and its transforms are not written.
+
 Camera frames are ``sensor_msgs/CompressedImage`` (``image="jpeg"`` or ``"png"``) or ``sensor_msgs/Image``
 (``image="raw"`` = ``bgr8``, or any encoding of :data:`RAW_ENCODINGS`, converted from the BGR input).
 Header stamps and log (receive) times are written exactly as given; a stamp of 0 writes a zero header.
@@ -60,6 +66,9 @@ IMAGE_TYPE = "sensor_msgs/msg/Image"
 COMPRESSED_TYPE = "sensor_msgs/msg/CompressedImage"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 TWIST_TYPE = "geometry_msgs/msg/Twist"
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+POSE_COV_TYPE = "geometry_msgs/msg/PoseWithCovarianceStamped"
+TUM_SUFFIX = ".localisation.tum"
 
 DEFAULT_CSV_HEADER = ("time", "vx", "wz", "x", "y", "yaw")
 
@@ -98,6 +107,33 @@ class TwistSample:
     stamp_ns: int
     vx: float
     wz: float
+
+
+@dataclass(frozen=True)
+class TfSample:
+    """One transform ``parent -> child`` (a ``tf2_msgs/TFMessage`` with one ``TransformStamped``)."""
+
+    log_time_ns: int
+    stamp_ns: int
+    parent: str
+    child: str
+    x: float
+    y: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class PoseSample:
+    """One localisation pose (``geometry_msgs/PoseWithCovarianceStamped``): pose in ``frame``, std devs."""
+
+    log_time_ns: int
+    stamp_ns: int
+    x: float
+    y: float
+    yaw: float
+    frame: str = "map"
+    std_xy_m: float = 0.05
+    std_yaw_rad: float = 0.02
 
 
 def bgr_to_encoding(image_bgr: npt.NDArray[np.uint8], encoding: str) -> tuple[bytes, int]:
@@ -235,6 +271,37 @@ class _RosMessages:
         )
         return self.serialize(msg, ODOMETRY_TYPE)
 
+    def tf(self, s: TfSample) -> bytes:
+        T = self.T
+        qx, qy, qz, qw = _quat_from_yaw(float(s.yaw))
+        transform = T["geometry_msgs/msg/TransformStamped"](
+            header=self.header(s.stamp_ns, s.parent),
+            child_frame_id=s.child,
+            transform=T["geometry_msgs/msg/Transform"](
+                translation=T["geometry_msgs/msg/Vector3"](x=float(s.x), y=float(s.y), z=0.0),
+                rotation=T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
+            ),
+        )
+        return self.serialize(T[TF_TYPE](transforms=[transform]), TF_TYPE)
+
+    def pose(self, s: PoseSample) -> bytes:
+        T = self.T
+        qx, qy, qz, qw = _quat_from_yaw(float(s.yaw))
+        cov = np.zeros(36)
+        cov[0] = cov[7] = s.std_xy_m**2
+        cov[35] = s.std_yaw_rad**2
+        msg = T[POSE_COV_TYPE](
+            header=self.header(s.stamp_ns, s.frame),
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=T["geometry_msgs/msg/Pose"](
+                    position=T["geometry_msgs/msg/Point"](x=float(s.x), y=float(s.y), z=0.0),
+                    orientation=T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
+                ),
+                covariance=cov,
+            ),
+        )
+        return self.serialize(msg, POSE_COV_TYPE)
+
     def twist(self, s: TwistSample) -> bytes:
         V3 = self.T["geometry_msgs/msg/Vector3"]
         msg = self.T[TWIST_TYPE](linear=V3(x=float(s.vx), y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=float(s.wz)))
@@ -353,8 +420,9 @@ class _VideoBackend:
             raise WriterError(path, f"unknown video odometry sidecar {odometry!r}", "use csv or bag")
         self.path, self.fps, self.fourcc = path, fps, fourcc
         self.sidecar = path.with_name(f"{path.stem}.odometry.{odometry}")
-        if self.sidecar.exists():
-            raise WriterError(self.sidecar, "exists already, not overwriting", "remove it or choose another name")
+        for side in (self.sidecar, path.with_name(f"{path.stem}{TUM_SUFFIX}")):
+            if side.exists():
+                raise WriterError(side, "exists already, not overwriting", "remove it or choose another name")
         self._video: Any = None
         self._size: tuple[int, int] | None = None
         self.first_stamp_ns: int | None = None
@@ -366,6 +434,8 @@ class _VideoBackend:
         self._csv_file: IO[str] | None = None
         self._csv: Any = None
         self._bag: _BagBackend | None = None
+        self.tum = path.with_name(f"{path.stem}{TUM_SUFFIX}")
+        self._tum_file: IO[str] | None = None
         if odometry == "csv":
             self._csv_file = self.sidecar.open("x", newline="")
             self._csv = csv.writer(self._csv_file)
@@ -416,6 +486,14 @@ class _VideoBackend:
         elif self._bag is not None:
             self._bag.write(self.odom_topic, ODOMETRY_TYPE, s.stamp_ns, self._bag.msgs.odometry(s))
 
+    def write_pose(self, s: PoseSample) -> None:
+        """A TUM row (``t x y z qx qy qz qw``) of the localisation sidecar; created at the first pose."""
+        if self._tum_file is None:
+            self._tum_file = self.tum.open("x", newline="")
+            self._tum_file.write("# timestamp x y z qx qy qz qw (map frame; odometry clock)\n")
+        qx, qy, qz, qw = _quat_from_yaw(float(s.yaw))
+        self._tum_file.write(f"{_seconds_text(s.stamp_ns)} {s.x!r} {s.y!r} 0.0 {qx!r} {qy!r} {qz!r} {qw!r}\n")
+
     def write_cmd_vel(self, s: TwistSample) -> None:
         if self._bag is not None and self.cmd_vel_topic is not None:
             self._bag.write(self.cmd_vel_topic, TWIST_TYPE, s.log_time_ns, self._bag.msgs.twist(s))
@@ -428,6 +506,8 @@ class _VideoBackend:
             if self._video is not None:
                 self._video.release()
         finally:
+            if self._tum_file is not None:
+                self._tum_file.close()
             if self._csv_file is not None:
                 self._csv_file.close()
             if self._bag is not None:
@@ -473,6 +553,8 @@ class LogWriter:
             :data:`RAW_ENCODINGS`. Ignored for video.
         camera_topic: Defaults to ``/camera/image_raw`` (Image) or ``/camera/image_raw/compressed``.
         odom_topic: Odometry topic.
+        tf_topic: Topic of :meth:`write_tf`.
+        pose_topic: Topic of :meth:`write_pose`.
         cmd_vel_topic: cmd_vel topic, or ``None`` to drop cmd_vel.
         jpeg_quality: JPEG quality for ``image="jpeg"``.
         video_fps: Frame rate written into the video container.
@@ -495,6 +577,8 @@ class LogWriter:
         camera_topic: str | None = None,
         odom_topic: str = "/odom",
         cmd_vel_topic: str | None = "/cmd_vel",
+        tf_topic: str = "/tf",
+        pose_topic: str = "/amcl_pose",
         jpeg_quality: int = 90,
         video_fps: float = 15.0,
         mcap_profile: str = "ros2",
@@ -516,7 +600,8 @@ class LogWriter:
         self.camera_topic = camera_topic or default_topic
         self.odom_topic, self.cmd_vel_topic = odom_topic, cmd_vel_topic
         self.jpeg_quality = int(jpeg_quality)
-        self.counts = {"camera": 0, "odom": 0, "cmd_vel": 0}
+        self.tf_topic, self.pose_topic = tf_topic, pose_topic
+        self.counts = {"camera": 0, "odom": 0, "cmd_vel": 0, "tf": 0, "pose": 0}
         self._backend: _BagBackend | _McapBackend | _VideoBackend
         path.parent.mkdir(parents=True, exist_ok=True)
         if fmt == "video":
@@ -608,3 +693,18 @@ class LogWriter:
         else:
             self._backend.write(self.cmd_vel_topic, TWIST_TYPE, s.log_time_ns, self._backend.msgs.twist(s))
         self.counts["cmd_vel"] += 1
+
+    def write_tf(self, s: TfSample) -> None:
+        """Write one ``tf2_msgs/TFMessage`` (one transform) on the tf topic; a video has none (not written)."""
+        if isinstance(self._backend, _VideoBackend):
+            return
+        self._backend.write(self.tf_topic, TF_TYPE, s.log_time_ns, self._backend.msgs.tf(s))
+        self.counts["tf"] += 1
+
+    def write_pose(self, s: PoseSample) -> None:
+        """Write one ``PoseWithCovarianceStamped`` on the pose topic (a video: a row of its TUM sidecar)."""
+        if isinstance(self._backend, _VideoBackend):
+            self._backend.write_pose(s)
+        else:
+            self._backend.write(self.pose_topic, POSE_COV_TYPE, s.log_time_ns, self._backend.msgs.pose(s))
+        self.counts["pose"] += 1

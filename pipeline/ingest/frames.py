@@ -15,6 +15,7 @@ import pyarrow as pa
 
 from pipeline.ingest.algorithm1 import POSITIVE, UNLABELED, auto_labels, gap_broken
 from pipeline.ingest.params import IngestParams, Report
+from pipeline.ingest.poses import LocalisationInput, MapPoses, map_poses
 from pipeline.ingest.speed import build_track, motion_at
 from pipeline.ingest.stream import Sample
 from pipeline.ingest.timebase import TimeBase, motion_times
@@ -29,12 +30,15 @@ class FramesTable(NamedTuple):
     table: pa.Table
     positives: int
     speed_source: str
+    poses: MapPoses
 
 
 def frames_table(layout: DatasetLayout, params: IngestParams, rid: str, building: str, good: Sequence[Sample],
-                 n_slots: int, motion: MotionSeries, base: TimeBase, lens: str, warn: Report) -> FramesTable:
+                 n_slots: int, motion: MotionSeries, base: TimeBase, lens: str, warn: Report,
+                 localisation: LocalisationInput | None = None) -> FramesTable:
     """The frames table of the decoded samples ``good`` of recording ``rid`` (``n_slots``: the sampled sequence's
-    length, gaps included), labelled from ``motion`` on the time base ``base``."""
+    length, gaps included), labelled from ``motion`` on the time base ``base``, with map-frame poses from
+    ``localisation`` (None: odometry only, see :mod:`pipeline.ingest.poses`)."""
     p = params
     stamps = np.array([s.stamp_ns for s in good], np.int64)
     mclock = motion_times(motion.log_time_ns, motion.header_stamp_ns, base)
@@ -46,6 +50,9 @@ def frames_table(layout: DatasetLayout, params: IngestParams, rid: str, building
     for w in track.warnings:
         warn(w)
     fm = motion_at(track, stamps)
+    mp = map_poses(localisation, track, base, stamps, fm, p.max_pose_gap_s)
+    for w in mp.warnings:
+        warn(w)
     slots = np.array([s.slot for s in good], np.int64)
     pos = auto_labels(slots, fm.speed, v_th=p.v_th, past=p.past, future=p.future, n_slots=n_slots)
     broken = gap_broken(slots, fm.speed, v_th=p.v_th, past=p.past, future=p.future, n_slots=n_slots)
@@ -74,8 +81,11 @@ def frames_table(layout: DatasetLayout, params: IngestParams, rid: str, building
             cols["y_m"].append(float(fm.y[k]))
             cols["yaw_rad"].append(float(fm.yaw[k]))
             cols["auto_label"].append(POSITIVE if pos[k] else UNLABELED)
+            cols["map_x_m"].append(float(mp.x[k]))
+            cols["map_y_m"].append(float(mp.y[k]))
+            cols["map_yaw_rad"].append(float(mp.yaw[k]))
     table = FRAMES.from_columns(cols, layout.frames_part(rid)) if n else FRAMES.empty()
-    return FramesTable(table, int(pos.sum()), track.source)
+    return FramesTable(table, int(pos.sum()), track.source, mp)
 
 
 def id_stamp(frame_id: str) -> int:

@@ -39,7 +39,10 @@ class ProgressBoard(Protocol):
 ALGORITHM_VERSION = 2 * 1000 + SAMPLING_VERSION
 
 #: Parameters whose change only relabels a recording (speed, pose and Algorithm 1 on the frames it has).
-LABEL_KEYS = frozenset({"v_th", "past", "future", "max_odom_gap_s", "building"})
+#: The pose options (map-frame poses, :mod:`pipeline.ingest.poses`) count as such: no image changes with them.
+LABEL_KEYS = frozenset({"v_th", "past", "future", "max_odom_gap_s", "building", "pose_source", "trajectory",
+                        "max_pose_gap_s", "trajectory_digest"})
+POSE_SOURCE_CHOICES = ("auto", "odometry", "tf", "amcl", "trajectory")
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,9 @@ class IngestParams:
     dry_run: bool = False
     speed_source: str = "odometry"  # or cmd_vel: allowed where a log has no odometry (keyed by motion_topic)
     force: bool = False  # ingest even where hand labels cannot be re-attached (they stay in labels.sqlite)
+    pose_source: str = "auto"  # map-frame poses from: auto, odometry, tf, amcl, trajectory (pipeline.ingest.poses)
+    trajectory: Path | None = None  # a TUM trajectory file (--trajectory)
+    max_pose_gap_s: float = 1.0  # longest time a localisation correction is held without an update
 
     def validate(self) -> None:
         """Raise :class:`IngestError` for an option out of range."""
@@ -82,6 +88,9 @@ class IngestParams:
              "pass --speed-source odometry or --speed-source cmd_vel"),
             (self.rotate in (None, 0, 90, 180, 270), "--rotate", f"{self.rotate} is not 0, 90, 180 or 270",
              "pass a multiple of 90"),
+            (self.pose_source in POSE_SOURCE_CHOICES, "--pose-source", f"unknown source {self.pose_source!r}",
+             f"use one of {', '.join(POSE_SOURCE_CHOICES)}"),
+            (self.max_pose_gap_s > 0, "--max-pose-gap", f"{self.max_pose_gap_s:g} is not positive", "use e.g. 1.0"),
             (self.lens_radius is None or self.lens_radius > 0, "--lens-radius", f"{self.lens_radius} is not positive",
              "give the image circle's radius in pixels"),
         ]
@@ -116,6 +125,7 @@ class SourceResult:
     warnings: tuple[str, ...] = field(default=())
     camera_topic: str = ""
     motion_topic: str = ""
+    pose_source: str = ""  # where the map-frame poses came from (odometry: none)
 
     @property
     def ok(self) -> bool:
@@ -132,7 +142,10 @@ class SourceResult:
         pct = f" ({100 * self.positives / self.frames:.0f}%)" if self.frames else ""
         return (f"{self.path}: {self.status}: {self.frames} frames, {self.positives} positive{pct}, "
                 f"time base {self.time_base}, speed {self.speed_source}, camera {self.camera_profile}, "
-                f"building {self.building}, recording {self.recording_id}")
+                f"building {self.building}, recording {self.recording_id}"
+                + (f", poses {self.pose_source}" + (" (no localisation: odometry frame)"
+                                                     if self.pose_source == "odometry" else "")
+                   if self.pose_source else ""))
 
 
 def default_building(path: Path) -> str:

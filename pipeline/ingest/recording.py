@@ -27,6 +27,7 @@ from pipeline import __version__
 from pipeline.errors import SourceError
 from pipeline.ingest.crop import CropSpec
 from pipeline.ingest.frames import frames_table, id_stamp
+from pipeline.ingest.poses import LocalisationInput, MapPoses, read_localisation, trajectory_file
 from pipeline.ingest.params import (
     ALGORITHM_VERSION,
     IngestParams,
@@ -99,6 +100,9 @@ class RecordingIngest:
                    "algorithm": ALGORITHM_VERSION}
             if getattr(self.spec, "odometry", None) is not None:  # a video's id hashes the video alone
                 key["odometry_digest"] = content_digest(Path(self.spec.odometry))
+            tum = trajectory_file(self.path, p, reader.format == "video")
+            if tum is not None and tum.exists():
+                key["trajectory_digest"] = content_digest(tum)
             params_json = json.dumps(key, sort_keys=True, default=json_default)
             self.store.check_one_building(rid, building)
             current = self.store.up_to_date(rid, params_json, dry_run=p.dry_run)
@@ -109,12 +113,13 @@ class RecordingIngest:
             if len(motion) < 2:
                 raise SourceError(self.path, f"motion topic {choice.motion.topic} has {len(motion)} messages",
                                   "record odometry (at least two messages) or choose another with --odom-topic")
+            loc = read_localisation(self.path, reader, reader.topics(), motion, p, reader.format == "video")
             self.store.note_upgrade(rid)
             relabel_row = self.store.relabel_candidate(rid, key, video)
             if p.dry_run:
                 return Ingested(self._plan(reader, choice, rid, building, motion, relabel_row is not None, video), None)
             if relabel_row is not None:
-                return self._relabel(rid, relabel_row, motion, choice, building, params_json, started)
+                return self._relabel(rid, relabel_row, motion, choice, building, params_json, started, loc)
             cam = stream_camera(reader, choice, rid, video, path=self.path, layout=self.layout, params=p,
                                 progress=self.progress, warn=self.warn)
             for w in getattr(reader, "warnings", []):
@@ -137,8 +142,8 @@ class RecordingIngest:
         base = clock.base
         if base.kind == "header" and np.isfinite(offset_s):
             base = TimeBase("header", round(offset_s * 1e9))
-        table, positives, source = frames_table(self.layout, p, rid, building, good, n_slots, motion, base,
-                                                crop.lens, self.warn)
+        table, positives, source, poses = frames_table(self.layout, p, rid, building, good, n_slots, motion, base,
+                                                       crop.lens, self.warn, loc)
         if good and not np.isfinite(table.column("speed_mps").to_numpy()[0::2]).any():
             self.warn(f"no sampled frame lies within the motion's time span ({choice.motion.topic}); every frame "
                       "is unlabeled: check the clocks (or --time-offset for a video)")
@@ -157,11 +162,12 @@ class RecordingIngest:
             "sample_hz": sampling.sample_hz, "sampling_mode": sampling.mode, "v_th": p.v_th, "past": p.past,
             "future": p.future, "building": building, "frames": len(good), "auto_positive": positives,
             "ingested_at": datetime.now(UTC).isoformat(timespec="seconds"), "tool_version": __version__,
-            "params": params_json,
+            "params": params_json, **_pose_row(poses),
         }
         self._preview(rid, table)
         return Ingested(SourceResult(self.path, "ingested", rid, building, len(good), positives, base.kind, source,
-                                     crop.profile, time.monotonic() - started, warnings=tuple(self.warnings)),
+                                     crop.profile, time.monotonic() - started, warnings=tuple(self.warnings),
+                                     pose_source=poses.source),
                         self.store.commit(rid, row, {s.relpath for s in good}))
 
     def _plan(self, reader: Any, choice: TopicChoice, rid: str, building: str, motion: MotionSeries,
@@ -193,7 +199,7 @@ class RecordingIngest:
                             camera_topic=choice.camera.topic, motion_topic=choice.motion.topic)
 
     def _relabel(self, rid: str, row: dict[str, Any], motion: MotionSeries, choice: TopicChoice, building: str,
-                 params_json: str, started: float) -> Ingested:
+                 params_json: str, started: float, loc: LocalisationInput | None) -> Ingested:
         """Recompute speed, pose and Algorithm 1 on the recording's existing frames (no decoding)."""
         p = self.params
         part = read_parquet(FRAMES, self.layout.frames_part(rid))
@@ -205,17 +211,17 @@ class RecordingIngest:
         base = TimeBase(str(row["time_base"]), round(offset * 1e9) if np.isfinite(offset) else 0)
         n_slots = slot_count(good)
         lens = unflipped[0]["lens"] if unflipped else str(row["lens"])
-        table, positives, source = frames_table(self.layout, p, rid, building, good, n_slots, motion, base, lens,
-                                                self.warn)
+        table, positives, source, poses = frames_table(self.layout, p, rid, building, good, n_slots, motion, base,
+                                                       lens, self.warn, loc)
         write_frames_part(self.layout, rid, table)
-        row = {**row, "building": building, "v_th": p.v_th, "past": p.past, "future": p.future,
+        row = {**row, **_pose_row(poses), "building": building, "v_th": p.v_th, "past": p.past, "future": p.future,
                "motion_topic": choice.motion.topic, "motion_type": choice.motion.msgtype,
                "motion_messages": len(motion), "auto_positive": positives, "params": params_json,
                "ingested_at": datetime.now(UTC).isoformat(timespec="seconds"), "tool_version": __version__}
         self._preview(rid, table)
         return Ingested(SourceResult(self.path, "relabelled", rid, building, len(good), positives, base.kind, source,
                                      str(row["camera_profile"]), time.monotonic() - started,
-                                     warnings=tuple(self.warnings)),
+                                     warnings=tuple(self.warnings), pose_source=poses.source),
                         self.store.commit(rid, row, {s.relpath for s in good}))
 
     def _preview(self, rid: str, table: pa.Table) -> None:
@@ -224,6 +230,12 @@ class RecordingIngest:
             from pipeline.ingest.preview import write_preview
 
             write_preview(self.layout, rid, table, self.params.v_th)
+
+
+def _pose_row(poses: MapPoses) -> dict[str, Any]:
+    """The ``recordings`` columns that say where the map-frame poses came from."""
+    return {"pose_source": poses.source, "pose_topic": poses.topic, "pose_frames_missing": poses.missing,
+            "pose_jumps": poses.jumps}
 
 
 def _spec_key(spec: object) -> dict[str, Any]:

@@ -218,6 +218,21 @@ class McapReader:
                 raise explain(self.path, err, fmt=self.format, reading=f"a {ch.msgtype} message") from err
             yield (t_ns, *motion_record(ch.msgtype, msg))
 
+    def iter_messages(self, topic: str, types: tuple[str, ...]) -> Iterator[tuple[int, str, Any]]:
+        """``(log_time_ns, msgtype, message)`` of ``topic`` deserialised, in log-time order (localisation topics)."""
+        self._check(topic, types)
+        return guard(self.path, self._deserialised(topic), fmt=self.format, what=f"topic {topic}")
+
+    def _deserialised(self, topic: str) -> Iterator[tuple[int, str, Any]]:
+        for ch, t_ns, data in self._messages(topic):
+            ros1 = ch.encoding == "ros1"
+            ts = typestore(ros1)
+            try:
+                msg = ts.deserialize_ros1(data, ch.msgtype) if ros1 else ts.deserialize_cdr(data, ch.msgtype)
+            except Exception as err:
+                raise explain(self.path, err, fmt=self.format, reading=f"a {ch.msgtype} message") from err
+            yield t_ns, ch.msgtype, msg
+
 
 def fmt_is_default(fmt: str) -> bool:
     """Whether the reader's format was not forced (plain ``mcap``)."""

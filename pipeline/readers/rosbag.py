@@ -204,3 +204,12 @@ class RosbagReader:
     def _motion(self, conns: list[Any]) -> Iterator[MotionRow]:
         for conn, t_ns, raw in self._r.messages(connections=conns):
             yield (int(t_ns), *motion_record(conn.msgtype, self._r.deserialize(raw, conn.msgtype)))
+
+    def iter_messages(self, topic: str, types: tuple[str, ...]) -> Iterator[tuple[int, str, Any]]:
+        """``(log_time_ns, msgtype, message)`` of ``topic`` deserialised, in log-time order (localisation topics)."""
+        conns = self._connections(topic, types)
+        return guard(self.path, self._deserialised(conns), fmt=self.format, what=f"topic {topic}")
+
+    def _deserialised(self, conns: list[Any]) -> Iterator[tuple[int, str, Any]]:
+        for conn, t_ns, raw in self._r.messages(connections=conns):
+            yield int(t_ns), str(conn.msgtype), self._r.deserialize(raw, conn.msgtype)
