@@ -5,8 +5,12 @@ frame, distances from the pose, i.e. the robot's centre; ``w = footprint_width_m
 
 - **GO** (``p_go >= decision_threshold``): free-space evidence (``p_miss``) over the robot's swept footprint ahead,
   ``0 <= u <= L``, ``|v| <= w / 2``: the classifier says the robot can drive the next ``L`` metres.
-- **NO GO**: obstacle evidence (``p_hit``) over the band ``L - hit_depth_m <= u <= L``, ``|v| <= w / 2``: something
-  blocks the path, placed at the look-ahead distance, where a robot driving forward first sees it. The default
+- **NO GO**: something blocks the path within ``L``. By default (``projection="nearest"``,
+  :mod:`costmap.projection`) the obstacle evidence (``p_hit``) goes to the nearest cells of the labelling rule's
+  rectangle ``0 <= u <= L``, ``|v| <= nogo_width_m / 2`` that are not known free (free: seen by a GO frame or under
+  the robot's body), ``hit_depth_m`` deep; ``projection="band"`` (before) marks the band
+  ``L - hit_depth_m <= u <= L``, ``|v| <= w / 2``, placed at the look-ahead distance, where a robot driving forward
+  first sees it. The default
   ``L`` 1.0 m is the look-ahead of the simulator's labelling rule (a view is NO GO when a non-floor cell lies in the
   swept rectangle 1.0 m ahead, 0.40 m wide); set it to your data's rule. A robot that stays in front of an
   obstacle (turning in place) places later bands behind it; the evaluation counts those against precision.
@@ -46,6 +50,7 @@ from costmap.inflation import (
     InflationParams,
     inflate,
 )
+from costmap.projection import PROJECTIONS, build_nearest, nearest_cells
 
 #: heading of each lens relative to the robot's (the back lens of a dual-fisheye camera looks behind)
 LENS_HEADING = {"front": 0.0, "plain": 0.0, "back": math.pi}
@@ -66,6 +71,8 @@ class CostmapParams:
     cost_scaling_factor: float = 10.0
     inflate_unknown: bool = False
     log_odds: LogOddsParams = field(default_factory=LogOddsParams)
+    projection: str = "nearest"  # where a NO GO frame's obstacle goes (costmap.projection)
+    nogo_width_m: float = 0.40  # width of the rectangle a NO GO view speaks of (the labelling rule's)
 
     def __post_init__(self) -> None:
         for name in ("resolution", "footprint_width_m", "look_ahead_m", "hit_depth_m"):
@@ -76,6 +83,11 @@ class CostmapParams:
                                "fix --threshold")
         if self.robot_radius_m < 0:
             raise CostmapError("robot_radius_m", "must be >= 0", "fix --robot-radius")
+        if self.projection not in PROJECTIONS:
+            raise CostmapError("projection", f"unknown projection {self.projection!r}",
+                               f"use one of {', '.join(PROJECTIONS)}")
+        if not self.nogo_width_m > 0:
+            raise CostmapError("nogo_width_m", f"must be > 0, got {self.nogo_width_m}", "fix --nogo-width")
         if self.hit_depth_m > self.look_ahead_m:
             raise CostmapError("hit_depth_m", f"{self.hit_depth_m} exceeds the look-ahead {self.look_ahead_m}",
                                "use a thinner band or a longer look-ahead")
@@ -98,7 +110,7 @@ class CostmapParams:
     @property
     def margin_m(self) -> float:
         """Room around the trajectory so every evidence cell and its inflation fit in the grid."""
-        reach = math.hypot(self.look_ahead_m, self.footprint_width_m / 2)
+        reach = math.hypot(self.look_ahead_m, max(self.footprint_width_m, self.nogo_width_m) / 2)
         return max(reach, self.robot_radius_m) + self.inflation_radius_m + 2 * self.resolution
 
     def to_dict(self) -> dict[str, Any]:
@@ -108,6 +120,7 @@ class CostmapParams:
     def from_dict(cls, data: dict[str, Any]) -> CostmapParams:
         try:
             values = dict(data)
+            values.setdefault("projection", "band")  # a costmap.json from before the nearest projection
             values["log_odds"] = LogOddsParams(**values.get("log_odds", {}))
             return cls(**values)
         except TypeError as err:
@@ -208,6 +221,14 @@ class CostmapBuilder:
         if go:
             rows, cols = self.geometry.rectangle_cells(x, y, yaw, (0.0, p.look_ahead_m), half)
             self.grid.miss(rows, cols)
+        elif p.projection == "nearest":  # against the evidence so far: the body first, then the obstacle
+            if p.free_footprint and p.robot_radius_m > 0:
+                self.grid.add(*self.geometry.disc_cells(x, y, p.robot_radius_m), p.log_odds.l_body)
+            self.grid.hit(*nearest_cells(self.geometry, self.grid.log_odds, x, y, yaw, p.look_ahead_m,
+                                         p.nogo_width_m / 2, p.hit_depth_m))
+            self.no_go += 1
+            self.frames += 1
+            return go
         else:
             rows, cols = self.geometry.rectangle_cells(x, y, yaw, p.hit_band, half)
             self.grid.hit(rows, cols)
@@ -268,6 +289,13 @@ def build_costmap(frames: Trajectory | pa.Table, p_go: npt.ArrayLike, params: Co
     trajectory = frames if isinstance(frames, Trajectory) else Trajectory.from_frames(frames)
     scores = check_scores(trajectory, p_go)
     builder = CostmapBuilder(geometry or geometry_for(trajectory, params), params)
+    if params.projection == "nearest":  # two passes: every frame's free evidence, then the NO GO frames
+        poses = [(float(x), float(y), float(yaw)) for x, y, yaw in zip(trajectory.x, trajectory.y, trajectory.yaw,
+                                                                        strict=True)]
+        go = [bool(p >= params.decision_threshold) for p in scores]
+        build_nearest(builder.grid, poses, go, params.look_ahead_m, params.footprint_width_m / 2,
+                      params.nogo_width_m / 2, params.hit_depth_m, params.robot_radius_m, params.free_footprint)
+        return builder.costmap()
     for x, y, yaw, p in zip(trajectory.x, trajectory.y, trajectory.yaw, scores, strict=True):
         builder.update(float(x), float(y), float(yaw), float(p))
     return builder.costmap()

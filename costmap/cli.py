@@ -66,7 +66,7 @@ def costmap_cmd(
     variant: Annotated[str, typer.Option(help="Trained variant to run.")] = "fc-RDF",
     replay_: Annotated[bool, typer.Option("--replay", help="Also write the frame-by-frame replay (replay.gif).")]
     = False,
-    goal: Annotated[str | None, typer.Option(help="Goal x,y (m, odometry frame) of the plan and the replay; "
+    goal: Annotated[str | None, typer.Option(help="Goal x,y (m, the costmap's frame) of the plan and the replay; "
                                              "default: the last pose.")] = None,
     replay_every: Annotated[int | None, typer.Option(help="Re-plan every N frames in the replay (default: at most "
                                                      "90 animation frames).", min=1)] = None,
@@ -89,6 +89,8 @@ def costmap_cmd(
     chunk_size: Annotated[int, typer.Option(help="Frames loaded into memory at once.", min=1)] = 256,
     batch_size: Annotated[int, typer.Option(help="Frames per forward pass.", min=1)] = 64,
     force: Annotated[bool, typer.Option(help="Rebuild even if MAP_DIR holds this costmap already.")] = False,
+    poses: Annotated[str, typer.Option(help="Poses to draw at: auto (the recording's map-frame poses when it has "
+                                       "them, else odometry), map, odometry.")] = "auto",
 ) -> None:
     """Run the model on a recording's frames and build its costmap (map_server PGM + YAML, .npy, PNG, plan).
 
@@ -115,8 +117,9 @@ def costmap_cmd(
                            planner=PlannerParams(algorithm=algorithm, allow_unknown=plan_unknown), goal=goal_xy,
                            with_replay=replay_,
                            replay_every=replay_every, device=device, chunk_size=chunk_size, batch_size=batch_size,
-                           force=force, hooks=Hooks(stage=stage, advance=advance))
+                           force=force, hooks=Hooks(stage=stage, advance=advance), poses=poses)
     layout = run.layout
+    typer.echo(run.poses.describe())
     if run.skipped:
         typer.echo(f"{layout.root}: up to date (same recording, model and parameters); --force rebuilds")
         return
@@ -146,7 +149,7 @@ def costmap_cmd(
 @handle_errors
 def plan_cmd(
     map_dir: MapOpt,
-    start: Annotated[str, typer.Option(help="Start x,y (m, the costmap's odometry frame).")],
+    start: Annotated[str, typer.Option(help="Start x,y (m, in the costmap's frame: map, or odometry).")],
     goal: Annotated[str, typer.Option(help="Goal x,y (m).")],
     algorithm: Annotated[str, typer.Option(help="astar or dijkstra.", callback=_algorithm)] = "astar",
     allow_unknown: Annotated[bool, typer.Option("--allow-unknown/--known-only",
@@ -163,6 +166,11 @@ def plan_cmd(
 
     start_xy, goal_xy = _xy(start, "--start"), _xy(goal, "--goal")
     plan = plan_on_map(map_dir, start_xy, goal_xy, PlannerParams(algorithm=algorithm, allow_unknown=allow_unknown))
+    from costmap.make import stored_choice
+    from costmap.store import MapSource, read_meta
+
+    typer.echo(stored_choice(MapSource(**read_meta(map_dir).get("source", {}))).describe()
+               + " (start and goal are in this frame)")
     typer.echo(f"path length {plan.length_m:.2f} m, cost {plan.cost:.0f}, {len(plan.x)} waypoints, "
                f"highest cell cost {plan.max_cell_cost} ({plan.algorithm}, {plan.expanded} cells expanded)")
     layout = MapLayout(map_dir)
@@ -214,13 +222,16 @@ def evaluate_cmd(
         return
     typer.echo(f"recording {result.recording} vs {result.truth} (tolerance {result.tolerance_m:.2f} m, "
                f"robot radius {result.robot_radius_m:.2f} m)")
-    _print_scores("as built (odometry poses)", result.as_built)
+    used = (f"map-frame poses from {result.pose_source}" if result.poses == "map"
+            else "odometry poses" + (" (no localisation in the recording)" if result.pose_source == "odometry" else ""))
+    _print_scores(f"as built, at the poses used ({used})", result.as_built)
     for check in result.paths:
         _print_path(check)
     if not result.paths:
         typer.echo("  paths: none checked (no path.csv)")
     if result.true_poses is not None:
-        drift = (f"odometry drift up to {result.drift_max_m:.2f} m, {result.drift_final_m:.2f} m at the end"
+        what = "localisation error" if result.poses == "map" else "odometry drift"
+        drift = (f"{what} up to {result.drift_max_m:.2f} m, {result.drift_final_m:.2f} m at the end"
                  if result.drift_max_m is not None and result.drift_final_m is not None else "")
         _print_scores(f"true poses ({result.frames_matched} frames; {drift})", result.true_poses)
         if result.true_pose_path is not None:

@@ -7,9 +7,11 @@ Inputs: ``MAP_DIR`` (its ``costmap.json`` names the recording) and ``SIM_OUT/<bu
 
 Two evaluations:
 
-- **as built**: the costmap itself, in the recording's odometry frame, placed in the map with ``odom_to_map``. It
-  carries the odometry's drift (the simulated odometry drifts like a real one), so it measures what a robot would
-  get from this costmap.
+- **as built** (at the poses used): the costmap itself. A costmap drawn at map-frame poses (the recording's
+  localisation, :mod:`costmap.poses`) is compared with the true map directly and carries the localisation's
+  error; one in the recording's odometry frame is placed in the map with ``odom_to_map`` and carries the odometry's
+  drift (the simulated odometry drifts like a real one). Either way it measures what a robot would get from this
+  costmap. ``poses`` says which.
 - **true poses**: the same predictions re-placed at the simulator's true poses (matched by ``stamp_ns``) and the
   costmap rebuilt with the same parameters in the map frame: the classifier and the sensor model without the
   drift. The drift itself is reported (distance between each odometry pose placed in the map and the true pose).
@@ -120,6 +122,8 @@ class Evaluation:
     frames_matched: int = 0
     drift_max_m: float | None = None
     drift_final_m: float | None = None
+    poses: str = "odom"  # the frame of the poses used: map (localisation) or odom (odometry)
+    pose_source: str = "odometry"  # tf, amcl, trajectory or odometry
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -328,7 +332,8 @@ def evaluate_map(map_dir: Path, truth_dir: Path, tolerance_m: float | None = Non
         raise EvaluateError(truth_dir, "no true map (map.yaml) in this folder",
                             "pass --truth SIM_OUT/<building> of `gonogo-data simulate`")
     truth = read_map_server(sim.map_yaml(building))
-    to_map = read_odom_to_map(sim.odom_to_map(building), recording)
+    in_map = stored.source.pose_frame == "map"
+    to_map = Transform2D(0.0, 0.0, 0.0) if in_map else read_odom_to_map(sim.odom_to_map(building), recording)
     cm = stored.costmap
     params = cm.params
     tol = params.robot_radius_m if tolerance_m is None else tolerance_m
@@ -341,7 +346,8 @@ def evaluate_map(map_dir: Path, truth_dir: Path, tolerance_m: float | None = Non
     path_files = paths if paths is not None else ([stored.layout.path_csv] if stored.layout.path_csv.exists() else [])
     checks = tuple(check_path(p, truth, to_map, params.robot_radius_m) for p in path_files)
     result = Evaluation(recording=recording, truth=str(truth_dir), tolerance_m=tol,
-                        robot_radius_m=params.robot_radius_m, as_built=as_built, paths=checks)
+                        robot_radius_m=params.robot_radius_m, as_built=as_built, paths=checks,
+                        poses="map" if in_map else "odom", pose_source=stored.source.pose_source or "odometry")
     truth_file = sim.truth(building, _recording_stem(recording))
     if truth_file.exists():
         result = _with_true_poses(result, stored, truth, truth_file, to_map, tol)

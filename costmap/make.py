@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import pyarrow.dataset as ds
 
 from costmap.build import Costmap, CostmapParams, Trajectory, build_costmap, geometry_for
 from costmap.errors import CostmapError, MapFormatError
 from costmap.planner import Plan, PlannerParams, plan_path, plan_with_fallback
+from costmap.poses import ODOM, ODOMETRY_POSES, PoseChoice, load_posed_frames
 from costmap.predict import GoClassifier, load_model, predict_trajectory
 from costmap.render import render_costmap
 from costmap.replay import ReplayResult, replay
@@ -30,7 +30,7 @@ from costmap.store import MapSource, load_map, read_meta, save_map
 from pipeline import __version__
 from pipeline.dataset import open_dataset
 from pipeline.images import write_png
-from pipeline.manifest import read_frames, read_recordings
+from pipeline.manifest import read_recordings
 from schemas.io import write_csv
 from schemas.layout import DatasetLayout, MapLayout, RunLayout
 from schemas.tables import PLAN_PATH
@@ -68,6 +68,7 @@ class CostmapRun:
     replay: ReplayResult | None
     skipped: bool = False
     plan_note: str | None = None  # e.g. the plan had to cross unknown space
+    poses: PoseChoice = ODOMETRY_POSES  # which poses the costmap was drawn at
 
 
 def resolve_recording(layout: DatasetLayout, recording: str) -> RecordingRef:
@@ -92,14 +93,16 @@ def resolve_recording(layout: DatasetLayout, recording: str) -> RecordingRef:
     return RecordingRef(str(r["recording_id"]), str(r["name"]), str(r["building"]))
 
 
-def load_trajectory(layout: DatasetLayout, recording_id: str) -> Trajectory:
-    """The recording's unflipped frames with poses, in time order."""
-    frames = read_frames(layout, columns=["frame_id", "recording_id", "stamp_ns", "lens", "flipped", "image_path",
-                                          "x_m", "y_m", "yaw_rad"],
-                         filter_expr=ds.field("recording_id") == recording_id)
-    if frames.num_rows == 0:
-        raise CostmapError(f"recording {recording_id}", "has no frames", "re-run `gonogo-data ingest`")
-    return Trajectory.from_frames(frames)
+def load_trajectory(layout: DatasetLayout, recording_id: str, poses: str = "auto") -> Trajectory:
+    """The recording's unflipped frames with poses (map frame when it has them, see :mod:`costmap.poses`)."""
+    return load_posed_trajectory(layout, recording_id, poses)[0]
+
+
+def load_posed_trajectory(layout: DatasetLayout, recording_id: str,
+                          poses: str = "auto") -> tuple[Trajectory, PoseChoice]:
+    """The recording's unflipped frames with poses in time order, and which poses they are."""
+    frames, choice = load_posed_frames(layout, recording_id, poses)
+    return Trajectory.from_frames(frames), choice
 
 
 def _advancer(hooks: Hooks, stage: str) -> Callable[[int], None] | None:
@@ -148,7 +151,8 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
                  params: CostmapParams | None = None, planner: PlannerParams | None = None,
                  goal: tuple[float, float] | None = None, with_replay: bool = False,
                  replay_every: int | None = None, device: str | None = None, chunk_size: int = 256,
-                 batch_size: int = 64, force: bool = False, hooks: Hooks | None = None) -> CostmapRun:
+                 batch_size: int = 64, force: bool = False, hooks: Hooks | None = None,
+                 poses: str = "auto") -> CostmapRun:
     """Run a model over a recording and write its costmap folder.
 
     Args:
@@ -169,6 +173,8 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
         batch_size: frames per forward pass.
         force: rebuild even when ``out`` already holds this exact costmap.
         hooks: progress callbacks.
+        poses: ``auto`` (map-frame poses when the recording has them), ``map`` or ``odometry``
+            (:mod:`costmap.poses`).
 
     Raises:
         CostmapError: unknown recording, no poses, no model, or ``out`` holds another recording's costmap.
@@ -183,7 +189,8 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
     inputs = {"recording_id": ref.recording_id, "variant": variant, "params": params.to_dict(),
               "model": str(model_run.resolve()) if model_run else None,
               "checkpoint": _checkpoint_stamp(model_run, variant) if model_run else None,
-              "goal": goal, "planner": asdict(planner), "replay": with_replay, "replay_every": replay_every}
+              "goal": goal, "planner": asdict(planner), "replay": with_replay, "replay_every": replay_every,
+              "poses": poses}
     fingerprint = _fingerprint(inputs)
     map_layout = MapLayout(out)
     if map_layout.meta_json.exists():
@@ -199,8 +206,8 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
                 and (not with_replay or map_layout.replay_gif.exists())):
             stored = load_map(out)
             return CostmapRun(map_layout, stored.costmap, stored.trajectory, stored.p_go, stored.source, None,
-                              None, None, skipped=True)
-    trajectory = load_trajectory(layout, ref.recording_id)
+                              None, None, skipped=True, poses=stored_choice(stored.source))
+    trajectory, choice = load_posed_trajectory(layout, ref.recording_id, poses)
     model = classifier if classifier is not None else load_model(
         model_run, variant, device, building=ref.building)  # type: ignore[arg-type]
     if hooks.stage:
@@ -212,7 +219,8 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
     source = MapSource(recording_id=ref.recording_id, recording_name=ref.name, building=ref.building,
                        dataset=str(Path(dataset).resolve()), model_run=str(model_run.resolve()) if model_run else None,
                        variant=variant, inputs_fingerprint=fingerprint,
-                       created_at=datetime.now(UTC).isoformat(timespec="seconds"), tool_version=__version__)
+                       created_at=datetime.now(UTC).isoformat(timespec="seconds"), tool_version=__version__,
+                       pose_frame=choice.frame, pose_source=choice.source, pose_topic=choice.topic)
     start = (float(trajectory.x[0]), float(trajectory.y[0]))
     goal = goal or (float(trajectory.x[-1]), float(trajectory.y[-1]))
     plan, plan_note, plan_error = plan_with_fallback(costmap.costs, geometry, start, goal, planner)
@@ -239,7 +247,12 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
         render_map_png(map_layout.plan_png, costmap, trajectory, p_go, plan=plan, start=start, goal=goal,
                        title=f"{title}: path {plan.length_m:.2f} m")
     return CostmapRun(map_layout, costmap, trajectory, p_go, source, plan, plan_error, result_replay,
-                      plan_note=plan_note)
+                      plan_note=plan_note, poses=choice)
+
+
+def stored_choice(source: MapSource) -> PoseChoice:
+    """The poses a stored costmap was drawn at (an older costmap: the odometry frame)."""
+    return PoseChoice(source.pose_frame or ODOM, source.pose_source or "odometry", source.pose_topic)
 
 
 def plan_on_map(map_dir: Path, start: tuple[float, float], goal: tuple[float, float],

@@ -12,7 +12,9 @@
 | ``replay.gif`` | the Fig. 11 animation (``--replay``) |
 | ``evaluation.json`` | what `gonogo-map evaluate` measured |
 
-All coordinates are in the recording's odometry frame (the frames' ``x_m``, ``y_m``, ``yaw_rad``).
+All coordinates are in the frame ``costmap.json`` names (``frame``, ``source.pose_frame``): the map frame of the
+recording's localisation when it has one (the frames' ``map_x_m``, ``map_y_m``, ``map_yaw_rad``), else its odometry
+frame (``x_m``, ``y_m``, ``yaw_rad``); see :mod:`costmap.poses`.
 """
 
 from __future__ import annotations
@@ -51,6 +53,9 @@ class MapSource:
     inputs_fingerprint: str | None = None
     created_at: str | None = None
     tool_version: str | None = None
+    pose_frame: str | None = None  # map or odom (None: written before map-frame poses, so odom)
+    pose_source: str | None = None  # tf, amcl, trajectory, odometry (costmap.poses)
+    pose_topic: str | None = None
 
 
 @dataclass(frozen=True)
@@ -120,7 +125,8 @@ def save_map(root: Path, costmap: Costmap, trajectory: Trajectory, p_go: np.ndar
     go = p_go >= costmap.params.decision_threshold
     meta: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
-        "frame": "odometry frame of the recording (frames.x_m, y_m, yaw_rad)",
+        "frame": ("map frame of the recording's localisation (frames.map_x_m, map_y_m, map_yaw_rad)"
+                  if source.pose_frame == "map" else "odometry frame of the recording (frames.x_m, y_m, yaw_rad)"),
         "source": asdict(source),
         "params": costmap.params.to_dict(),
         "geometry": costmap.geometry.to_dict(),

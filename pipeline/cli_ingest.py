@@ -150,8 +150,8 @@ def register(app: typer.Typer) -> None:
         """
         from pipeline.ingest.engine import IngestParams, ingest_paths
 
-        if trajectory is not None and (len(sources) != 1 or Path(sources[0]).is_dir() and
-                                       not (Path(sources[0]) / "metadata.yaml").exists()):
+        if trajectory is not None and (len(sources) != 1 or (Path(sources[0]).is_dir() and
+                                       not (Path(sources[0]) / "metadata.yaml").exists())):
             raise typer.BadParameter("--trajectory belongs to one recording: pass exactly one source log",
                                      param_hint="--trajectory")
         params = IngestParams(

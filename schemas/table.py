@@ -108,7 +108,6 @@ class TableSchema:
         absent = {c.name for c in self.columns if c.nullable and c.name not in table.column_names}
         missing = [n for n in self.names if n not in table.column_names and n not in absent]
         if absent:
-            table = table.select([n for n in table.column_names])
             for c in self.columns:
                 if c.name in absent:
                     table = table.append_column(c.name, pa.nulls(table.num_rows, c.type))

@@ -105,7 +105,8 @@ def localise(traj: Trajectory, duration_s: float, t0_ns: int, seed: int) -> Loca
     """The localiser's updates over a drive (``t0_ns``: the robot clock at ``t = 0``)."""
     rng = np.random.default_rng(seed)
     period = 1.0 / RATE_HZ
-    t = np.arange(0.0, duration_s, period) + rng.uniform(-0.2, 0.2, int(math.ceil(duration_s * RATE_HZ))) * period
+    grid = np.arange(0.0, duration_s, period)
+    t = grid + rng.uniform(-0.2, 0.2, grid.size) * period
     t = np.clip(np.sort(t), 0.0, duration_s)
     n = t.size
     dt = np.diff(t) if n > 1 else np.zeros(0)

@@ -69,6 +69,7 @@ TWIST_TYPE = "geometry_msgs/msg/Twist"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 POSE_COV_TYPE = "geometry_msgs/msg/PoseWithCovarianceStamped"
 TUM_SUFFIX = ".localisation.tum"
+TF_DEFINITION = "geometry_msgs/TransformStamped[] transforms"  # tf2_msgs/TFMessage (ROS1 md5 94810edd...)
 
 DEFAULT_CSV_HEADER = ("time", "vx", "wz", "x", "y", "yaw")
 
@@ -211,6 +212,10 @@ class _RosMessages:
 
         self.ros1 = ros1
         self.ts: Any = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+        if TF_TYPE not in self.ts.types:  # Noetic's store lacks tf2_msgs: its one-line definition
+            from rosbags.typesys import get_types_from_msg
+
+            self.ts.register(get_types_from_msg(TF_DEFINITION, TF_TYPE))
         self.T: Any = self.ts.types
         self._has_seq = ros1  # a ROS1 Header has seq, a ROS2 one does not
         self._seq: dict[str, int] = {}

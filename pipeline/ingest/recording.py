@@ -27,7 +27,6 @@ from pipeline import __version__
 from pipeline.errors import SourceError
 from pipeline.ingest.crop import CropSpec
 from pipeline.ingest.frames import frames_table, id_stamp
-from pipeline.ingest.poses import LocalisationInput, MapPoses, read_localisation, trajectory_file
 from pipeline.ingest.params import (
     ALGORITHM_VERSION,
     IngestParams,
@@ -37,6 +36,7 @@ from pipeline.ingest.params import (
     default_building,
     json_default,
 )
+from pipeline.ingest.poses import LocalisationInput, MapPoses, read_localisation, trajectory_file
 from pipeline.ingest.speed import build_track
 from pipeline.ingest.store import RecordingStore, RowCommit
 from pipeline.ingest.stream import (

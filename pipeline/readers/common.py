@@ -14,10 +14,14 @@ T = TypeVar("T")
 
 @functools.cache
 def typestore(ros1: bool) -> Any:
-    """The rosbags typestore used where a log carries no (usable) definitions: Noetic or Humble."""
-    from rosbags.typesys import Stores, get_typestore
+    """The rosbags typestore used where a log carries no (usable) definitions: Noetic or Humble (Noetic's with
+    ``tf2_msgs/TFMessage`` added: rosbags' Noetic store lacks it)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    return get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    if "tf2_msgs/msg/TFMessage" not in store.types:
+        store.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
+    return store
 
 
 def ros2_type_name(name: str) -> str:
