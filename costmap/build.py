@@ -8,7 +8,8 @@ frame, distances from the pose, i.e. the robot's centre; ``w = footprint_width_m
 - **NO GO**: something blocks the path within ``L``. By default (``projection="nearest"``,
   :mod:`costmap.projection`) the obstacle evidence (``p_hit``) goes to the nearest cells of the labelling rule's
   rectangle ``0 <= u <= L``, ``|v| <= nogo_width_m / 2`` that are not known free (free: seen by a GO frame or under
-  the robot's body), ``hit_depth_m`` deep; ``projection="band"`` (before) marks the band
+  the robot's body), ``hit_depth_m`` deep, and a GO frame's free evidence covers that whole rectangle (what a GO
+  view says); ``projection="band"`` (before) marks the band
   ``L - hit_depth_m <= u <= L``, ``|v| <= w / 2``, placed at the look-ahead distance, where a robot driving forward
   first sees it. The default
   ``L`` 1.0 m is the look-ahead of the simulator's labelling rule (a view is NO GO when a non-floor cell lies in the
@@ -219,6 +220,8 @@ class CostmapBuilder:
         half = p.footprint_width_m / 2
         go = bool(p_go >= p.decision_threshold)
         if go:
+            if p.projection == "nearest":  # a GO view says the labelling rule's whole rectangle is free
+                half = p.nogo_width_m / 2
             rows, cols = self.geometry.rectangle_cells(x, y, yaw, (0.0, p.look_ahead_m), half)
             self.grid.miss(rows, cols)
         elif p.projection == "nearest":  # against the evidence so far: the body first, then the obstacle
@@ -293,7 +296,7 @@ def build_costmap(frames: Trajectory | pa.Table, p_go: npt.ArrayLike, params: Co
         poses = [(float(x), float(y), float(yaw)) for x, y, yaw in zip(trajectory.x, trajectory.y, trajectory.yaw,
                                                                         strict=True)]
         go = [bool(p >= params.decision_threshold) for p in scores]
-        build_nearest(builder.grid, poses, go, params.look_ahead_m, params.footprint_width_m / 2,
+        build_nearest(builder.grid, poses, go, params.look_ahead_m, params.nogo_width_m / 2,
                       params.nogo_width_m / 2, params.hit_depth_m, params.robot_radius_m, params.free_footprint)
         return builder.costmap()
     for x, y, yaw, p in zip(trajectory.x, trajectory.y, trajectory.yaw, scores, strict=True):

@@ -497,7 +497,8 @@ class _VideoBackend:
             self._tum_file = self.tum.open("x", newline="")
             self._tum_file.write("# timestamp x y z qx qy qz qw (map frame; odometry clock)\n")
         qx, qy, qz, qw = _quat_from_yaw(float(s.yaw))
-        self._tum_file.write(f"{_seconds_text(s.stamp_ns)} {s.x!r} {s.y!r} 0.0 {qx!r} {qy!r} {qz!r} {qw!r}\n")
+        values = " ".join(repr(float(v)) for v in (s.x, s.y, 0.0, qx, qy, qz, qw))
+        self._tum_file.write(f"{_seconds_text(int(s.stamp_ns))} {values}\n")
 
     def write_cmd_vel(self, s: TwistSample) -> None:
         if self._bag is not None and self.cmd_vel_topic is not None:

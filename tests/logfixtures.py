@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from simulator.writers import CameraSample, LogWriter, OdomSample, TwistSample
+from simulator.writers import CameraSample, LogWriter, OdomSample, PoseSample, TfSample, TwistSample
 
 T0_NS = 1_700_000_000_000_000_000
 SpeedProfile = Callable[[float], float] | Sequence[float] | npt.NDArray[np.float64] | None
@@ -53,6 +53,11 @@ class FixtureTruth:
     odom_y: npt.NDArray[np.float64]
     odom_yaw: npt.NDArray[np.float64]
     dropped: tuple[int, ...] = field(default=())  # indices on the fps grid that were not written
+    # localisation (``localisation=`` of write_log): the map -> odom corrections written, at their stamps
+    loc_stamp_ns: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    loc_x: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    loc_y: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    loc_yaw: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_frames(self) -> int:
@@ -64,7 +69,7 @@ class FixtureTruth:
         if self.path.is_dir():
             return sorted(p for p in self.path.iterdir() if p.is_file())
         files = [self.path]
-        for suffix in (".odometry.csv", ".odometry.bag"):
+        for suffix in (".odometry.csv", ".odometry.bag", ".localisation.tum"):
             side = self.path.with_name(self.path.stem + suffix)
             if side.exists():
                 files.append(side)
@@ -134,6 +139,10 @@ def write_log(
     seed: int = 0,
     odom_edit: Callable[[int, OdomSample], OdomSample] | None = None,
     odom_child_frame: str = "base_link",
+    localisation: Callable[[float], tuple[float, float, float]] | None = None,
+    loc_hz: float = 5.0,
+    loc_skip: tuple[float, float] | None = None,
+    loc_topics: tuple[str, ...] = ("tf", "amcl"),
     **writer_kwargs: object,
 ) -> FixtureTruth:
     """Write a small robot log of ``fmt`` at ``path`` and return its truth.
@@ -166,6 +175,13 @@ def write_log(
         odom_edit: ``(k, sample) -> sample`` applied to odometry message ``k`` before it is written (NaN values, a
             world-frame or inverted twist); the truth keeps the true motion.
         odom_child_frame: The Odometry ``child_frame_id`` (the frame of its twist; not for video).
+        localisation: The ``map -> odom`` correction ``(x, y, yaw)`` as a callable of seconds since the first
+            frame: written at ``loc_hz`` over the odometry's span as ``/tf`` ``map -> odom`` (with ``odom ->
+            base_link`` beside each odometry message) and ``/amcl_pose`` (the correction times the odometry),
+            as ``loc_topics`` says (``tf``, ``amcl``); a video gets its TUM sidecar.
+        loc_hz: Localisation rate.
+        loc_skip: ``(start_s, end_s)``: no localisation update in this span (a gap).
+        loc_topics: Which of ``tf`` and ``amcl`` to write.
         **writer_kwargs: Passed to :class:`simulator.writers.LogWriter` (``compression``, ``mcap_profile`` ...).
 
     Returns:
@@ -206,6 +222,14 @@ def write_log(
         events += [(int(odom_log[k]), 1, k) for k in range(n_odom)]
     if with_cmd_vel:
         events += [(int(odom_stamp[k] + 1_000_000), 2, k) for k in range(0, n_odom, 2)]
+    loc_t = np.zeros(0)
+    if localisation is not None:
+        loc_t = odom_t_s[0] + np.arange(math.floor((odom_t_s[-1] - odom_t_s[0]) * loc_hz) + 1) / loc_hz
+        if loc_skip is not None:
+            loc_t = loc_t[(loc_t < loc_skip[0]) | (loc_t > loc_skip[1])]
+        events += [(int(t0_ns + round(t * 1e9) + 2_000_000), 3, j) for j, t in enumerate(loc_t)]
+    loc = np.array([localisation(float(t)) for t in loc_t]).reshape(-1, 3) if localisation else np.zeros((0, 3))
+    loc_stamp = t0_ns + np.rint(loc_t * 1e9).astype(np.int64)
     events.sort()
     with writer:
         for log_ns, kind, idx in events:
@@ -229,6 +253,21 @@ def write_log(
                     _write_odometry_in(writer, sample, odom_child_frame)
                 else:
                     writer.write_odom(sample)
+                if localisation is not None and "tf" in loc_topics:
+                    writer.write_tf(TfSample(log_ns, sample.stamp_ns, "odom", "base_link", sample.x, sample.y,
+                                             sample.yaw))
+            elif kind == 3:
+                cx, cy, cyaw = (float(v) for v in loc[idx])
+                stamp = int(loc_stamp[idx])
+                if "tf" in loc_topics:
+                    writer.write_tf(TfSample(log_ns, stamp, "map", "odom", cx, cy, cyaw))
+                if "amcl" in loc_topics or fmt == "video":
+                    ts = float(loc_t[idx])
+                    ox, oy = np.interp(ts, odom_t_s, x), np.interp(ts, odom_t_s, y)
+                    oyaw = float(np.interp(ts, odom_t_s, yaw))
+                    c, s_ = math.cos(cyaw), math.sin(cyaw)
+                    writer.write_pose(PoseSample(log_ns, stamp, cx + c * ox - s_ * oy, cy + s_ * ox + c * oy,
+                                                 cyaw + oyaw))
             else:
                 writer.write_cmd_vel(TwistSample(log_ns, int(odom_stamp[idx]), float(vx[idx]), float(wz[idx])))
 
@@ -255,6 +294,7 @@ def write_log(
         odom_y=y,
         odom_yaw=yaw,
         dropped=tuple(int(i) for i in drop) if fmt != "video" else (),
+        loc_stamp_ns=loc_stamp, loc_x=loc[:, 0].copy(), loc_y=loc[:, 1].copy(), loc_yaw=loc[:, 2].copy(),
     )
 
 
@@ -297,7 +337,7 @@ def copy_log(src: Path, dst: Path) -> Path:
     else:
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(src, dst)
-        for suffix in (".odometry.csv", ".odometry.bag"):
+        for suffix in (".odometry.csv", ".odometry.bag", ".localisation.tum"):
             side = src.with_name(src.stem + suffix)
             if side.exists():
                 shutil.copy2(side, dst.with_name(dst.stem + suffix))

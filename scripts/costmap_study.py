@@ -1,0 +1,233 @@
+"""Costmaps in the map frame, measured: recall and precision per pose source and NO GO projection.
+
+For every recording of a dataset ingested from simulated logs, the costmap is built from GO / NO GO predictions
+(the simulator's truth labels as predictions, which isolates the costmap from the classifier; or a trained model's,
+with ``--model``), at the poses each choice gives (``auto``: the recording's map-frame poses; ``odometry``), with
+each NO GO projection, then planned (first -> last pose) and evaluated by ``gonogo-map evaluate``'s library
+against the simulator's true map: recall and precision at the poses used (as built) and at the true poses, and
+whether the plan is collision-free in the true map.
+
+Where the false marks come from: at the true poses (no pose error) with truth labels (no classifier error), every
+false lethal cell is the projection's. The study rebuilds those maps with the NO GO band placed at the *true*
+obstacle distance of each frame (``oracle-depth``, from the true map) and with the band as wide as the labelling
+rule (``band-rule-width``): what the depth assumption and the view cone cost, against ``band`` (today) and
+``nearest`` (what one NO GO frame says). Inflation never makes a lethal cell, so it costs no precision; its cost is
+free cells made impassable, reported as ``free kept``.
+
+    python -m scripts.costmap_study --sim SIM_OUT --dataset DS --out OUT [--model RUN_DIR] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from costmap.build import CostmapBuilder, CostmapParams, Trajectory, build_costmap, geometry_for
+from costmap.evaluate import Transform2D, evaluate_map, score_costmap, seen_mask, truth_on_grid
+from costmap.make import load_posed_trajectory, write_plan
+from costmap.mapio import OccupancyMap, read_map_server
+from costmap.planner import PlannerParams, plan_with_fallback
+from costmap.store import MapSource, save_map
+from pipeline.dataset import open_dataset
+from pipeline.manifest import read_recordings
+from schemas.io import read_parquet
+from schemas.layout import DatasetLayout, SimLayout
+from schemas.tables import TRUTH
+
+F64 = npt.NDArray[np.float64]
+PROJECTIONS = ("band", "nearest")
+
+
+def truth_p_go(sim: SimLayout, building: str, stem: str, stamps: npt.NDArray[np.int64]) -> F64:
+    """The simulator's label of each frame (nearest truth row in time) as a probability of GO: 0.95 or 0.05."""
+    table = read_parquet(TRUTH, sim.truth(building, stem))
+    t = table["stamp_ns"].to_numpy()
+    order = np.argsort(t)
+    t, go = t[order], table["traversable"].to_numpy()[order]
+    j = np.clip(np.searchsorted(t, stamps), 1, len(t) - 1)
+    nearest = np.where(np.abs(t[j - 1] - stamps) <= np.abs(t[j] - stamps), j - 1, j)
+    return np.where(go[nearest], 0.95, 0.05)
+
+
+def true_poses(sim: SimLayout, building: str, stem: str, traj: Trajectory) -> Trajectory:
+    """The trajectory's frames at the simulator's true poses (nearest stamp)."""
+    table = read_parquet(TRUTH, sim.truth(building, stem))
+    t = table["stamp_ns"].to_numpy()
+    order = np.argsort(t)
+    t = t[order]
+    j = np.clip(np.searchsorted(t, traj.stamp_ns), 1, len(t) - 1)
+    k = np.where(np.abs(t[j - 1] - traj.stamp_ns) <= np.abs(t[j] - traj.stamp_ns), j - 1, j)
+    x, y, yaw = (table[c].to_numpy()[order][k] for c in ("x_m", "y_m", "yaw_rad"))
+    return Trajectory(traj.frame_id, traj.stamp_ns, x, y, yaw)
+
+
+def obstacle_distance(truth: OccupancyMap, x: float, y: float, yaw: float, look_ahead: float,
+                      half: float) -> float:
+    """Distance ahead of the nearest true obstacle cell in the rule's rectangle (inf when none)."""
+    g = truth.geometry
+    rows, cols = g.rectangle_cells(x, y, yaw, (0.0, look_ahead), half)
+    occ = truth.data[rows, cols] == 100
+    if not occ.any():
+        return math.inf
+    wx, wy = g.cell_to_world(rows[occ], cols[occ])
+    return float(((wx - x) * math.cos(yaw) + (wy - y) * math.sin(yaw)).min())
+
+
+def oracle_costmap(traj: Trajectory, p_go: F64, params: CostmapParams, truth: OccupancyMap):  # type: ignore[no-untyped-def]
+    """The band costmap with each NO GO band at the frame's true obstacle distance (needs true poses)."""
+    band = replace(params, projection="band")
+    builder = CostmapBuilder(geometry_for(traj, band), band)
+    half_rule = params.nogo_width_m / 2
+    for x, y, yaw, p in zip(traj.x, traj.y, traj.yaw, p_go, strict=True):
+        if p >= params.decision_threshold:
+            builder.update(float(x), float(y), float(yaw), float(p))
+            continue
+        d = obstacle_distance(truth, float(x), float(y), float(yaw), params.look_ahead_m, half_rule)
+        if math.isfinite(d):
+            rows, cols = builder.geometry.rectangle_cells(float(x), float(y), float(yaw),
+                                                          (d, d + params.hit_depth_m), params.footprint_width_m / 2)
+            builder.grid.hit(rows, cols)
+        builder.grid.add(*builder.geometry.disc_cells(float(x), float(y), params.robot_radius_m),
+                         params.log_odds.l_body)
+    return builder.costmap()
+
+
+def attribution(traj_true: Trajectory, p_go: F64, truth: OccupancyMap, tol: float) -> dict[str, dict[str, Any]]:
+    """Precision / recall at the true poses for the projection variants (see the module docstring)."""
+    base = CostmapParams()
+    variants = {
+        "band": build_costmap(traj_true, p_go, replace(base, projection="band")),
+        "band-rule-width": build_costmap(traj_true, p_go, replace(base, projection="band", footprint_width_m=0.40)),
+        "oracle-depth": oracle_costmap(traj_true, p_go, base, truth),
+        "nearest": build_costmap(traj_true, p_go, base),
+    }
+    out = {}
+    identity = Transform2D(0.0, 0.0, 0.0)
+    for name, cm in variants.items():
+        obstacle, free = truth_on_grid(truth, identity, cm.geometry)
+        s = score_costmap(cm.costs, cm.geometry, seen_mask(traj_true, base, cm.geometry), obstacle, free, tol)
+        out[name] = {"recall": s.recall, "precision": s.precision, "free_kept": s.free_kept,
+                     "lethal": s.lethal_cells}
+    return out
+
+
+def run_recording(layout: DatasetLayout, sim: SimLayout, row: dict[str, Any], out: Path, tol: float,
+                  classifier: Any) -> list[dict[str, Any]]:
+    rid, name, building = str(row["recording_id"]), str(row["name"]), str(row["building"])
+    stem = name.split(".")[0]
+    truth = read_map_server(sim.map_yaml(building))
+    rows: list[dict[str, Any]] = []
+    for poses in ("auto", "odometry"):
+        traj, choice = load_posed_trajectory(layout, rid, poses)
+        if classifier is None:
+            p_go = truth_p_go(sim, building, stem, traj.stamp_ns)
+        else:
+            from costmap.predict import predict_trajectory
+
+            p_go = predict_trajectory(layout, traj, classifier)
+        for projection in PROJECTIONS:
+            params = CostmapParams(projection=projection)
+            cm = build_costmap(traj, p_go, params)
+            folder = out / f"{building}-{stem}-{choice.frame}-{projection}"
+            save_map(folder, cm, traj, p_go, MapSource(recording_id=rid, recording_name=name, building=building,
+                                                       pose_frame=choice.frame, pose_source=choice.source))
+            plan, _note, _err = plan_with_fallback(cm.costs, cm.geometry, (float(traj.x[0]), float(traj.y[0])),
+                                                   (float(traj.x[-1]), float(traj.y[-1])),
+                                                   PlannerParams(allow_unknown=False))
+            if plan is not None:
+                write_plan(folder_layout(folder), plan)
+            ev = evaluate_map(folder, sim.root / building, tolerance_m=tol)
+            rows.append({
+                "recording": f"{building}/{name}", "poses": choice.frame, "pose_source": choice.source,
+                "projection": projection, "recall": ev.as_built.recall, "precision": ev.as_built.precision,
+                "true_recall": ev.true_poses.recall if ev.true_poses else None,
+                "true_precision": ev.true_poses.precision if ev.true_poses else None,
+                "free_kept": ev.as_built.free_kept,
+                "path_ok": all(p.collision_free for p in ev.paths) if ev.paths else None,
+                "pose_error_max_m": ev.drift_max_m, "frames": len(traj)})
+    traj, _ = load_posed_trajectory(layout, rid, "odometry")
+    p_go = truth_p_go(sim, building, stem, traj.stamp_ns) if classifier is None else \
+        __import__("costmap.predict", fromlist=["x"]).predict_trajectory(layout, traj, classifier)
+    rows.append({"recording": f"{building}/{name}", "attribution": attribution(
+        true_poses(sim, building, stem, traj), p_go, truth, tol)})
+    return rows
+
+
+def folder_layout(folder: Path):  # type: ignore[no-untyped-def]
+    from schemas.layout import MapLayout
+
+    return MapLayout(folder)
+
+
+def _stats(values: list[float]) -> str:
+    if not values:
+        return "n/a"
+    sd = statistics.pstdev(values) if len(values) > 1 else 0.0
+    return f"{statistics.mean(values):.3f} +- {sd:.3f} (min {min(values):.3f})"
+
+
+def summarise(rows: list[dict[str, Any]]) -> list[str]:
+    lines = ["| poses | projection | recall (poses used) | precision (poses used) | recall (true) | "
+             "precision (true) | paths collision-free |", "|---|---|---|---|---|---|---|"]
+    for poses in ("map", "odom"):
+        for projection in PROJECTIONS:
+            sel = [r for r in rows if r.get("poses") == poses and r.get("projection") == projection]
+            if not sel:
+                continue
+            ok = [r["path_ok"] for r in sel if r["path_ok"] is not None]
+
+            def col(key: str, sel: list[dict[str, Any]] = sel) -> str:
+                return _stats([float(r[key]) for r in sel if r[key] is not None])
+
+            lines.append(f"| {poses} | {projection} | {col('recall')} | {col('precision')} | {col('true_recall')} | "
+                         f"{col('true_precision')} | {sum(ok)}/{len(ok)} |")
+    attr = [r["attribution"] for r in rows if "attribution" in r]
+    if attr:
+        lines += ["", "| at true poses, truth labels | recall | precision | free kept |", "|---|---|---|---|"]
+        for name in attr[0]:
+            vals = {k: [float(a[name][k]) for a in attr if a[name][k] is not None]
+                    for k in ("recall", "precision", "free_kept")}
+            lines.append(f"| {name} | {_stats(vals['recall'])} | {_stats(vals['precision'])} | "
+                         f"{_stats(vals['free_kept'])} |")
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--sim", type=Path, required=True)
+    ap.add_argument("--dataset", type=Path, required=True)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--tolerance", type=float, default=0.18)
+    ap.add_argument("--model", type=Path, default=None)
+    ap.add_argument("--variant", default="fc-RDF")
+    ap.add_argument("--recordings", default="", help="comma-separated recording names (default: all)")
+    args = ap.parse_args()
+    layout = open_dataset(args.dataset)
+    sim = SimLayout(args.sim)
+    classifier = None
+    if args.model is not None:
+        from costmap.predict import load_model
+
+        classifier = load_model(args.model, args.variant)
+    wanted = {s for s in args.recordings.split(",") if s}
+    rows: list[dict[str, Any]] = []
+    for rec in read_recordings(layout).sort_by("name").to_pylist():
+        if wanted and f"{rec['building']}/{rec['name']}" not in wanted:
+            continue
+        rows += run_recording(layout, sim, rec, args.out, args.tolerance, classifier)
+        print(json.dumps(rows[-1]), flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "study.json").write_text(json.dumps(rows, indent=1))
+    print("\n".join(summarise(rows)))
+
+
+if __name__ == "__main__":
+    main()
