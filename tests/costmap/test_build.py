@@ -22,7 +22,7 @@ def _approach(n_go: int = 12, n_nogo: int = 5) -> tuple[Trajectory, np.ndarray]:
 
 def test_no_go_puts_lethal_cells_at_the_look_ahead_across_the_footprint() -> None:
     traj, p_go = _approach()
-    params = CostmapParams()
+    params = CostmapParams(projection="band")
     cm = build_costmap(traj, p_go, params)
     g = cm.geometry
     rows, cols = np.nonzero(cm.lethal)
@@ -62,9 +62,15 @@ def test_build_from_factory_frames_uses_unflipped_rows_in_time_order(tmp_path: P
     assert (p_go < 0.5).sum() > 0 and not cm.lethal.any()
     ended_blocked = p_go.copy()
     ended_blocked[-4:] = 0.1  # had the log ended facing an obstacle, it would stay in the map
-    cm2 = build_costmap(frames, ended_blocked, CostmapParams())
+    cm2 = build_costmap(frames, ended_blocked, CostmapParams(projection="band"))
     r, c = cm2.geometry.world_to_cell(traj.x[-1] + 0.9, 0.0)
     assert cm2.costs[int(r), int(c)] == LETHAL_OBSTACLE
+    # nearest: where the last GO frame's footprint ended (x[-5] + 1.0 m), the first cells nobody saw free
+    cm3 = build_costmap(frames, ended_blocked, CostmapParams())
+    r, c = cm3.geometry.world_to_cell(traj.x[-5] + 1.0 + 0.05, 0.0)
+    assert cm3.costs[int(r), int(c)] == LETHAL_OBSTACLE
+    r, c = cm3.geometry.world_to_cell(traj.x[-5] + 1.0 - 0.05, 0.0)
+    assert cm3.lethal.sum() > 0 and cm3.costs[int(r), int(c)] != LETHAL_OBSTACLE
     assert (cm.costs[cm.observations == 0] != 0).all()  # never observed cells are never free
 
 
@@ -95,3 +101,24 @@ def test_build_rejects_scores_of_wrong_length_or_range() -> None:
 def test_params_round_trip_through_a_dict() -> None:
     params = CostmapParams(look_ahead_m=0.8, robot_radius_m=0.2)
     assert CostmapParams.from_dict(params.to_dict()) == params
+
+
+def test_nearest_projection_marks_the_face_a_robot_drove_up_to() -> None:
+    """GO frames free the floor up to a wall 0.6 m past the last GO frame's footprint; the robot stops 0.5 m before
+    the wall with NO GO frames: the mark is the wall's face, not the band 0.8..1.0 m ahead (on the wall's far side
+    or on floor); cells seen free are never marked."""
+    wall = 3.0
+    go_x = np.arange(0.0, wall - 1.0 - 0.01, 0.1)  # GO while the wall is over 1 m ahead
+    stop = wall - 0.5
+    xs = np.concatenate([go_x, np.arange(go_x[-1] + 0.1, stop + 1e-9, 0.1), np.full(4, stop)])
+    n_go = len(go_x)
+    traj = Trajectory.from_arrays(xs, np.zeros_like(xs), np.zeros_like(xs))
+    p_go = np.where(np.arange(len(xs)) < n_go, 0.95, 0.05)
+    near = build_costmap(traj, p_go, CostmapParams())
+    band = build_costmap(traj, p_go, CostmapParams(projection="band"))
+    x_near = near.geometry.cell_to_world(*np.nonzero(near.lethal))[0]
+    x_band = band.geometry.cell_to_world(*np.nonzero(band.lethal))[0]
+    assert x_near.min() >= go_x[-1] + 1.0 - 1e-9  # nothing on the floor the GO frames saw
+    assert x_near.max() <= go_x[-1] + 1.0 + 0.2 + 0.05 + 1e-9  # hit_depth (and a cell) beyond the first unseen
+    assert x_band.max() > stop + 0.9  # the band lands up to 1.0 m ahead of the stop, past the face
+    assert near.lethal.sum() < band.lethal.sum()

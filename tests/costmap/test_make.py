@@ -14,10 +14,12 @@ from tests.factories import make_dataset
 
 def test_plan_falls_back_to_unknown_space_when_observed_cells_are_blocked() -> None:
     # a first pass along +x frees the corridor to x = 4; back at x = 0.5, five NO GO frames block it at 1.3..1.5 m
+    # (the band projection: the nearest one marks nothing in a rectangle its GO frames saw free everywhere)
     xs = np.concatenate([np.arange(31) * 0.1, np.full(5, 0.5)])
     traj = Trajectory.from_arrays(xs, np.zeros_like(xs), np.zeros_like(xs))
     p_go = np.concatenate([np.full(31, 0.95), np.full(5, 0.05)])
-    cm = build_costmap(traj, p_go, CostmapParams())
+    assert not build_costmap(traj, p_go, CostmapParams()).lethal.any()
+    cm = build_costmap(traj, p_go, CostmapParams(projection="band"))
     r, c = cm.geometry.world_to_cell(1.4, 0.0)
     assert cm.lethal[int(r), int(c)]
     known = PlannerParams(allow_unknown=False)

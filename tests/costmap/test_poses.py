@@ -1,0 +1,103 @@
+"""Costmaps at map-frame poses: a simulated log with /tf and /amcl_pose, ingested for real, drawn in the map frame
+(and evaluated there); an odometry-only log gives today's costmap and says so; a TUM file of the true poses gives
+the map the truth gives."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from costmap.build import CostmapParams, Trajectory, build_costmap
+from costmap.cli import app as map_app
+from costmap.errors import CostmapError
+from costmap.evaluate import evaluate_map
+from costmap.make import load_posed_trajectory
+from costmap.poses import load_posed_frames
+from costmap.store import MapSource, save_map
+from pipeline.cli import app as data_app
+from pipeline.manifest import read_recordings
+from schemas.io import read_parquet
+from schemas.layout import DatasetLayout, SimLayout
+from schemas.tables import TRUTH
+from simulator.simulate import SimConfig, simulate
+
+S = 1_000_000_000
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """One simulated building, one 20 s rosbag1 recording (small renders), ingested."""
+    root = tmp_path_factory.mktemp("world")
+    simulate(root / "sim", SimConfig(fmt="rosbag1", buildings=1, minutes=20 / 60, seed=5, lens_px=32,
+                                     contact_sheet=False), progress=False)
+    res = CliRunner().invoke(data_app, ["ingest", str(root / "sim"), "--dataset", str(root / "ds"), "--no-preview",
+                                        "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    return root / "sim", root / "ds"
+
+
+def _truth_scores(sim: Path, traj: Trajectory) -> tuple[np.ndarray, Trajectory]:
+    table = read_parquet(TRUTH, SimLayout(sim).truth("building_a", "rec_000"))
+    t = table["stamp_ns"].to_numpy()
+    k = np.searchsorted(t, traj.stamp_ns)
+    assert np.array_equal(t[k], traj.stamp_ns)  # frames sit on camera stamps
+    p_go = np.where(table["traversable"].to_numpy()[k], 0.95, 0.05)
+    true = Trajectory(traj.frame_id, traj.stamp_ns, *(table[c].to_numpy()[k] for c in ("x_m", "y_m", "yaw_rad")))
+    return p_go, true
+
+
+def test_costmap_uses_map_poses_and_evaluate_compares_them_directly(world: tuple[Path, Path], tmp_path: Path) -> None:
+    sim, ds = world
+    layout = DatasetLayout(ds)
+    rid = str(read_recordings(layout)["recording_id"][0].as_py())
+    traj, choice = load_posed_trajectory(layout, rid)
+    assert choice.frame == "map" and choice.source == "tf" and "map frame from tf" in choice.describe()
+    p_go, true = _truth_scores(sim, traj)
+    error = np.hypot(traj.x - true.x, traj.y - true.y)
+    assert np.median(error) < 0.1  # the localiser's error, not the odometry's drift
+    cm = build_costmap(traj, p_go, CostmapParams())
+    save_map(tmp_path / "m", cm, traj, p_go, MapSource(recording_id=rid, recording_name="rec_000.bag",
+                                                      pose_frame=choice.frame, pose_source=choice.source))
+    ev = evaluate_map(tmp_path / "m", sim / "building_a")
+    assert ev.poses == "map" and ev.pose_source == "tf"
+    assert ev.as_built.recall is not None and ev.as_built.recall >= 0.8
+    assert ev.drift_max_m is not None and ev.drift_max_m < 0.5  # here: the localisation error
+    res = CliRunner().invoke(map_app, ["evaluate", "--map", str(tmp_path / "m"), "--truth", str(sim / "building_a")])
+    assert res.exit_code == 0 and "at the poses used (map-frame poses from tf)" in res.output
+
+
+def test_odometry_choice_gives_todays_costmap(world: tuple[Path, Path]) -> None:
+    _sim, ds = world
+    layout = DatasetLayout(ds)
+    rid = str(read_recordings(layout)["recording_id"][0].as_py())
+    frames, choice = load_posed_frames(layout, rid, "odometry")
+    assert choice.frame == "odom" and choice.describe() == "poses: odometry frame"
+    traj = Trajectory.from_frames(frames)
+    assert abs(traj.x[0]) < 0.01 and abs(traj.y[0]) < 0.01  # the odometry frame starts at the robot
+    with pytest.raises(CostmapError, match="--poses"):
+        load_posed_frames(layout, rid, "sideways")
+
+
+def test_a_tum_file_of_the_true_poses_gives_the_truths_map(world: tuple[Path, Path], tmp_path: Path) -> None:
+    sim, _ds = world
+    table = read_parquet(TRUTH, SimLayout(sim).truth("building_a", "rec_000"))
+    tum = tmp_path / "true.tum"
+    lines = [f"{s // S}.{s % S:09d} {x!r} {y!r} 0 0 0 {math.sin(a / 2)!r} {math.cos(a / 2)!r}"
+             for s, x, y, a in zip(*(table[c].to_pylist() for c in ("stamp_ns", "x_m", "y_m", "yaw_rad")),
+                                   strict=True)]
+    tum.write_text("\n".join(lines) + "\n")
+    res = CliRunner().invoke(data_app, ["ingest", str(SimLayout(sim).recording("building_a", "rec_000", ".bag")),
+                                        "--dataset", str(tmp_path / "ds"), "--no-preview", "--trajectory", str(tum)])
+    assert res.exit_code == 0 and "poses trajectory" in res.output, res.output
+    layout = DatasetLayout(tmp_path / "ds")
+    rid = str(read_recordings(layout)["recording_id"][0].as_py())
+    traj, choice = load_posed_trajectory(layout, rid, "map")
+    assert choice.source == "trajectory" and traj.dropped_unknown_pose == 0
+    p_go, true = _truth_scores(sim, traj)
+    assert np.allclose(traj.x, true.x, atol=1e-9) and np.allclose(traj.y, true.y, atol=1e-9)
+    built, truth_map = build_costmap(traj, p_go), build_costmap(true, p_go)
+    assert built.geometry == truth_map.geometry and np.array_equal(built.costs, truth_map.costs)
