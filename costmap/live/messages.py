@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from costmap.build import Costmap
+from costmap.live.localisation import LocalisationMessage
 from pipeline.readers.base import RawFrame
 
 
@@ -49,7 +50,10 @@ class MotionMessage:
     child_frame_id: str = ""
 
 
-Message = CameraMessage | MotionMessage
+Message = CameraMessage | MotionMessage | LocalisationMessage  # localisation: /tf map -> odom
+
+__all__ = ["CameraMessage", "LiveSink", "LiveSource", "LiveSummary", "LocalisationMessage", "Message",
+           "MotionMessage"]
 
 
 class LiveSource(Protocol):
@@ -100,7 +104,7 @@ class LiveSummary:
     motion_messages: int
     frames: int  # classified
     go: int
-    without_pose: int  # classified, but no odometry at their time: not on the costmap
+    without_pose: int  # classified, but no pose at their time: not on the costmap
     undecodable: int
     ended: str  # how the stream ended
     calibration: str  # what the model's calibration did
@@ -108,6 +112,8 @@ class LiveSummary:
     latency_ms: dict[str, float]  # p50 / p95 / max of the whole per-frame latency
     map_writes: int
     warnings: tuple[str, ...]
+    pose_frame: str = "odom"  # the costmap's frame: map (the stream's /tf map -> odom) or odom
+    pose_source: str = "odometry"  # tf or odometry
 
     def to_dict(self) -> dict[str, Any]:
         from dataclasses import asdict

@@ -37,6 +37,7 @@ import numpy.typing as npt
 
 from costmap.build import LENS_HEADING, CostmapParams
 from costmap.live.grow import GrowingCostmap
+from costmap.live.localisation import CorrectionBuffer, LocalisationMessage
 from costmap.live.messages import CameraMessage, LivePrediction, LiveSink, LiveSource, LiveSummary, MotionMessage
 from costmap.live.model import LiveModel, resolve_source_crop
 from pipeline.errors import SourceError
@@ -149,6 +150,8 @@ class LiveRunner:
         c = model.contract
         self.sampler: RateSampler[CameraMessage] = RateSampler(c.sample_rate_hz)
         self.motion = MotionBuffer(self.options.max_odom_gap_s)
+        self.loc = CorrectionBuffer()
+        self.pose_frame: str | None = None  # decided at the first mapped frame (costmap.live.localisation)
         self.clock: CameraClock | None = None
         self.crop: CropSpec | None = None
         self.pending: deque[Sampled[CameraMessage]] = deque()
@@ -188,6 +191,9 @@ class LiveRunner:
                 if isinstance(msg, MotionMessage):
                     self.motion.add(msg)
                     self._flush(final=False)
+                    continue
+                if isinstance(msg, LocalisationMessage):
+                    self.loc.add(msg)
                     continue
                 self.camera_messages += 1
                 if self.crop is None:
@@ -281,6 +287,10 @@ class LiveRunner:
         p_go = float(self.model.predict(x)[0])
         t3 = time.perf_counter()
         speed, px, py, yaw = self.motion.at(s.stamp_ns, self.clock, reverse=crop.lens == "back")
+        if self.pose_frame is None:
+            self.pose_frame = "map" if self.loc.count else "odom"
+        if self.pose_frame == "map":
+            px, py, yaw = self.loc.map_pose(s.stamp_ns, self.clock, px, py, yaw)
         yaw = yaw + LENS_HEADING.get(crop.lens, 0.0) if math.isfinite(yaw) else yaw
         go = self.map.update(px, py, yaw, p_go)
         t4 = time.perf_counter()
@@ -339,7 +349,8 @@ class LiveRunner:
             warnings.append(f"the stream broke off: {self.read_error}; kept what came before")
         report = self.sampler.report()
         if self.without_pose:
-            warnings.append(f"{self.without_pose} of {self.frames} frames had no odometry at their time: classified, "
+            what = "odometry and localisation" if self.pose_frame == "map" else "odometry"
+            warnings.append(f"{self.without_pose} of {self.frames} frames had no {what} at their time: classified, "
                             "not on the costmap")
         if self.undecodable:
             warnings.append(f"{self.undecodable} sampled frames could not be decoded: skipped")
@@ -357,7 +368,8 @@ class LiveRunner:
             sampling={"camera_hz": report.camera_hz, "sample_hz": report.sample_hz, "mode": report.mode,
                       "late": report.late, "duplicates": report.duplicates,
                       "time_base": self.clock.base.kind if self.clock else ""},
-            latency_ms=_percentiles(self.latencies), map_writes=self.renders, warnings=tuple(warnings))
+            latency_ms=_percentiles(self.latencies), map_writes=self.renders, warnings=tuple(warnings),
+            pose_frame=self.pose_frame or "odom", pose_source="tf" if self.pose_frame == "map" else "odometry")
         for sink in self.sinks:
             sink.close(summary)
         return summary
@@ -374,7 +386,9 @@ def describe_summary(summary: LiveSummary) -> list[str]:
              f"{s.get('camera_hz', 0):.2f} Hz): {summary.go} GO, {summary.frames - summary.go} NO GO",
              f"latency per frame (read, crop, classify, map): p50 {lat['p50']:.1f} ms, p95 {lat['p95']:.1f} ms, "
              f"max {lat['max']:.1f} ms",
-             f"calibration: {summary.calibration}"]
+             f"calibration: {summary.calibration}",
+             "poses: map frame from /tf map -> odom" if summary.pose_frame == "map" else
+             "poses: odometry frame (no map -> odom on /tf before the first frame)"]
     lines += [f"warning: {w}" for w in summary.warnings]
     return lines
 

@@ -22,7 +22,7 @@ import json
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
@@ -110,7 +110,8 @@ class MapFolderSink:
                               np.array([p.yaw for p in posed]), dropped_unknown_pose=len(rows) - len(posed))
             p_go = np.array([p.p_go for p in posed], np.float64)
             live = {"frames": len(rows), "map_writes": self.map_writes, "summary": self.layout.live_json.name}
-            save_map(self.layout.root, self.last, traj, p_go, self.source, {"live": live})
+            source = replace(self.source, pose_frame=summary.pose_frame, pose_source=summary.pose_source)
+            save_map(self.layout.root, self.last, traj, p_go, source, {"live": live})
             from costmap.make import render_map_png
 
             render_map_png(self.layout.costmap_png, self.last, traj, p_go, title=self.title)

@@ -11,20 +11,25 @@
   what was recovered.
 
 Camera messages are parsed by :func:`pipeline.readers.rawmsg.parse_camera` and motion messages by
-:func:`pipeline.readers.motion.motion_record`, as ingest does.
+:func:`pipeline.readers.motion.motion_record`, as ingest does. The ``map -> odom`` transforms of a ``/tf`` topic
+(a localiser's correction) are passed on as :class:`~costmap.live.localisation.LocalisationMessage` s, in arrival
+order too (:mod:`costmap.live.localisation`).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from costmap.live.localisation import LocalisationMessage
 from costmap.live.messages import CameraMessage, Message, MotionMessage
 from pipeline.errors import SourceError
 from pipeline.ingest.topics import choose_topics
 from pipeline.readers.base import CAMERA_TYPES, VIDEO_TYPE, MotionSeries
 from pipeline.readers.common import typestore
+from pipeline.readers.localisation import TF_TYPE, read_transforms, tf_topics
 from pipeline.readers.mcapstream import McapStream
 from pipeline.readers.motion import MOTION_TYPES, ODOMETRY, motion_record
 from pipeline.readers.rawmsg import MessageFormatError, parse_camera
@@ -91,6 +96,8 @@ class McapSource:
                         bad_motion += 1
                         continue
                     yield MotionMessage(m.topic, m.msgtype, m.log_time_ns, hdr, vx, x, y, yaw, frame_id, child)
+                elif m.msgtype == TF_TYPE and m.topic == "/tf":
+                    yield from _corrections(m.topic, m.log_time_ns, m.data, m.encoding)
             finally:  # the next message's read time starts when this one is handled
                 t_read, w_read = time.perf_counter(), stream.file.waited_s
         self.ended = stream.ended
@@ -125,6 +132,9 @@ class BagSource:
                                    self.speed_source)
             motion = reader.read_motion(choice.motion.topic)
             mtype = choice.motion.msgtype
+            tf = tf_topics(reader.topics())
+            loc = read_transforms(reader, tf[0].topic, [("map", "odom")])[("map", "odom")] if tf else None
+            j, n_loc = 0, len(loc) if loc is not None else 0
             k, n = 0, len(motion)
             frames = reader.iter_camera(choice.camera.topic)
             while True:
@@ -137,6 +147,10 @@ class BagSource:
                 while k < n and int(motion.log_time_ns[k]) <= raw.log_time_ns:
                     yield self._motion(motion, mtype, k)
                     k += 1
+                while loc is not None and j < n_loc and int(loc.log_time_ns[j]) <= raw.log_time_ns:
+                    yield LocalisationMessage(tf[0].topic, int(loc.log_time_ns[j]), int(loc.header_stamp_ns[j]),
+                                              float(loc.x[j]), float(loc.y[j]), float(loc.yaw[j]))
+                    j += 1
                 yield CameraMessage(choice.camera.topic, choice.camera.msgtype, raw, read_s)
             while k < n:
                 yield self._motion(motion, mtype, k)
@@ -148,6 +162,22 @@ class BagSource:
     def _motion(m: MotionSeries, msgtype: str, k: int) -> MotionMessage:
         return MotionMessage(m.topic, msgtype, int(m.log_time_ns[k]), int(m.header_stamp_ns[k]), float(m.vx[k]),
                              float(m.x[k]), float(m.y[k]), float(m.yaw[k]), m.frame_id, m.child_frame_id)
+
+
+def _corrections(topic: str, log_time_ns: int, data: bytes, encoding: str) -> Iterator[LocalisationMessage]:
+    """The ``map -> odom`` transforms of one serialised ``TFMessage`` (a damaged one gives none)."""
+    ts = typestore(encoding == "ros1")
+    try:
+        msg = ts.deserialize_ros1(data, TF_TYPE) if encoding == "ros1" else ts.deserialize_cdr(data, TF_TYPE)
+    except Exception:  # a damaged transform is dropped in a live stream, as damaged odometry is
+        return
+    for tr in msg.transforms:
+        if tr.header.frame_id.lstrip("/") == "map" and tr.child_frame_id.lstrip("/") == "odom":
+            st = tr.header.stamp
+            q, t = tr.transform.rotation, tr.transform.translation
+            yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+            yield LocalisationMessage(topic, log_time_ns, int(st.sec) * 1_000_000_000 + int(st.nanosec),
+                                      float(t.x), float(t.y), float(yaw))
 
 
 def open_live_source(path: Path, *, follow: bool = False, idle_s: float = 5.0, camera_topic: str | None = None,

@@ -72,7 +72,8 @@ def test_evaluate_prints_precision_recall_and_path_safety(scene: tuple[Path, Pat
     result = runner.invoke(app, ["evaluate", "--map", str(map_dir), "--truth", str(truth)])
     assert result.exit_code == 0, result.output
     assert "recall (lethal or inscribed) 100.0%" in result.output
-    assert "(tolerance 0.18 m, robot radius 0.18 m)" in result.output and "as built, at the poses used (odometry poses" in result.output
+    assert "(tolerance 0.18 m, robot radius 0.18 m)" in result.output
+    assert "as built, at the poses used (odometry poses" in result.output
     assert "; precision " in result.output and "collision-free (min clearance" in result.output
     as_json = runner.invoke(app, ["evaluate", "--map", str(map_dir), "--truth", str(truth), "--json"])
     assert json.loads(as_json.output)["as_built"]["recall"] == 1.0

@@ -228,3 +228,27 @@ def test_a_calibrated_variant_calibrates_online_from_the_auto_positives_it_sees(
     assert "calibration: features on 10 auto-positive frames seen live" in out
     layout = LiveLayout(tmp_path / "live")
     assert json.loads(layout.live_json.read_text())["calibration"].startswith("features on 10")
+
+
+@pytest.mark.parametrize("fmt,name", [("rosbag1", "rec.bag"), ("mcap", "rec.mcap")])
+def test_live_draws_in_the_map_frame_from_the_streams_tf(model: tuple[Path, Path], tmp_path: Path, fmt: str,
+                                                         name: str) -> None:
+    """A log with /tf map -> odom: live poses are the ingest's map-frame poses, the folder says map frame."""
+    from pipeline.cli import app as data_app
+
+    _run, onnx = model
+    truth = _log(tmp_path / "hall" / name, fmt, localisation=lambda t: (3.0 + 0.02 * t, -2.0, 0.4))
+    ds = tmp_path / "ds"
+    ingested = runner.invoke(data_app, ["ingest", str(truth.path), "--dataset", str(ds), "--camera", "theta-s-1280"])
+    assert ingested.exit_code == 0, ingested.output
+    code, out, err = _live(truth.path, onnx, tmp_path / "live")
+    assert code == 0, out + err
+    assert "poses: map frame from /tf map -> odom" in out
+    live = pq.read_table(tmp_path / "live" / "live.parquet").to_pandas()
+    frames = read_frames(DatasetLayout(ds)).to_pandas()
+    frames = frames[~frames.flipped].sort_values("stamp_ns").reset_index(drop=True)
+    assert live.stamp_ns.tolist() == frames.stamp_ns.tolist()
+    # live holds the latest correction where the ingest interpolates to the next: at most 0.2 s of 0.02 m/s apart
+    assert np.allclose(live.x_m, frames.map_x_m, atol=5e-3) and np.allclose(live.y_m, frames.map_y_m, atol=5e-3)
+    stored = load_map(tmp_path / "live")
+    assert stored.source.pose_frame == "map" and stored.source.pose_source == "tf"
