@@ -100,14 +100,17 @@ def oracle_costmap(traj: Trajectory, p_go: F64, params: CostmapParams, truth: Oc
     return builder.costmap()
 
 
-def attribution(traj_true: Trajectory, p_go: F64, truth: OccupancyMap, tol: float) -> dict[str, dict[str, Any]]:
+def attribution(traj_true: Trajectory, p_go: F64, truth: OccupancyMap, tol: float,
+                settings: dict[str, CostmapParams]) -> dict[str, dict[str, Any]]:
     """Precision / recall at the true poses for the projection variants (see the module docstring)."""
-    base = CostmapParams()
+    base = CostmapParams(projection="band")
     variants = {
-        "band": build_costmap(traj_true, p_go, replace(base, projection="band")),
-        "band-rule-width": build_costmap(traj_true, p_go, replace(base, projection="band", footprint_width_m=0.40)),
-        "oracle-depth": oracle_costmap(traj_true, p_go, base, truth),
-        "nearest": build_costmap(traj_true, p_go, base),
+        "band (default depth 0.2)": build_costmap(traj_true, p_go, base),
+        "band, depth 0.1": build_costmap(traj_true, p_go, replace(base, hit_depth_m=0.1)),
+        "band, depth 0.4": build_costmap(traj_true, p_go, replace(base, hit_depth_m=0.4)),
+        "band, the rule's width 0.40": build_costmap(traj_true, p_go, replace(base, footprint_width_m=0.40)),
+        "band at the true obstacle distance": oracle_costmap(traj_true, p_go, base, truth),
+        **{name: build_costmap(traj_true, p_go, params) for name, params in settings.items()},
     }
     out = {}
     identity = Transform2D(0.0, 0.0, 0.0)
@@ -115,28 +118,74 @@ def attribution(traj_true: Trajectory, p_go: F64, truth: OccupancyMap, tol: floa
         obstacle, free = truth_on_grid(truth, identity, cm.geometry)
         s = score_costmap(cm.costs, cm.geometry, seen_mask(traj_true, base, cm.geometry), obstacle, free, tol)
         out[name] = {"recall": s.recall, "precision": s.precision, "free_kept": s.free_kept,
-                     "lethal": s.lethal_cells}
+                     "lethal": s.lethal_cells, "inscribed_on_free": _inscribed_on_free(cm, free, traj_true, base)}
     return out
 
 
+def variants() -> dict[str, CostmapParams]:
+    """The settings chosen among on the validation buildings."""
+    from costmap.grid import LogOddsParams
+
+    out = {}
+    for projection in PROJECTIONS:
+        for depth in (0.1, 0.2, 0.3):
+            for p_hit in (0.6, 0.7):
+                out[f"{projection} depth {depth} p_hit {p_hit}"] = CostmapParams(
+                    projection=projection, hit_depth_m=depth, log_odds=LogOddsParams(p_hit=p_hit))
+    return out
+
+
+def _scores_true(layout: DatasetLayout, sim: SimLayout, row: dict[str, Any], params: CostmapParams, tol: float,
+                 classifier: Any) -> dict[str, Any]:
+    """Recall / precision of a costmap at the true poses (the projection and labels alone)."""
+    rid, name, building = str(row["recording_id"]), str(row["name"]), str(row["building"])
+    stem = name.split(".")[0]
+    traj, _ = load_posed_trajectory(layout, rid, "odometry")
+    p_go = _p_go(layout, sim, building, stem, traj, classifier)
+    true = true_poses(sim, building, stem, traj)
+    truth = read_map_server(sim.map_yaml(building))
+    cm = build_costmap(true, p_go, params)
+    obstacle, free = truth_on_grid(truth, Transform2D(0.0, 0.0, 0.0), cm.geometry)
+    sc = score_costmap(cm.costs, cm.geometry, seen_mask(true, params, cm.geometry), obstacle, free, tol)
+    return {"recall": sc.recall, "precision": sc.precision, "free_kept": sc.free_kept}
+
+
+def _p_go(layout: DatasetLayout, sim: SimLayout, building: str, stem: str, traj: Trajectory,
+          classifier: Any) -> F64:
+    if classifier is None:
+        return truth_p_go(sim, building, stem, traj.stamp_ns)
+    from costmap.predict import predict_trajectory
+
+    return predict_trajectory(layout, traj, classifier)
+
+
+def choose(layout: DatasetLayout, sim: SimLayout, rows: list[dict[str, Any]], tol: float,
+           classifier: Any) -> tuple[str, list[dict[str, Any]]]:
+    """The setting with the best mean precision among those with mean recall >= 0.95 on these recordings."""
+    table = []
+    for name, params in variants().items():
+        got = [_scores_true(layout, sim, r, params, tol, classifier) for r in rows]
+        rec = statistics.mean(float(g["recall"]) for g in got)
+        pre = statistics.mean(float(g["precision"]) for g in got)
+        table.append({"setting": name, "recall": rec, "precision": pre})
+        print(json.dumps(table[-1]), flush=True)
+    ok = [t for t in table if t["recall"] >= 0.95] or table
+    best = max(ok, key=lambda t: (t["precision"], t["recall"]))
+    return str(best["setting"]), table
+
+
 def run_recording(layout: DatasetLayout, sim: SimLayout, row: dict[str, Any], out: Path, tol: float,
-                  classifier: Any) -> list[dict[str, Any]]:
+                  classifier: Any, settings: dict[str, CostmapParams]) -> list[dict[str, Any]]:
     rid, name, building = str(row["recording_id"]), str(row["name"]), str(row["building"])
     stem = name.split(".")[0]
     truth = read_map_server(sim.map_yaml(building))
     rows: list[dict[str, Any]] = []
     for poses in ("auto", "odometry"):
         traj, choice = load_posed_trajectory(layout, rid, poses)
-        if classifier is None:
-            p_go = truth_p_go(sim, building, stem, traj.stamp_ns)
-        else:
-            from costmap.predict import predict_trajectory
-
-            p_go = predict_trajectory(layout, traj, classifier)
-        for projection in PROJECTIONS:
-            params = CostmapParams(projection=projection)
+        p_go = _p_go(layout, sim, building, stem, traj, classifier)
+        for setting, params in settings.items():
             cm = build_costmap(traj, p_go, params)
-            folder = out / f"{building}-{stem}-{choice.frame}-{projection}"
+            folder = out / f"{building}-{stem}-{choice.frame}-{setting.split()[0]}"
             save_map(folder, cm, traj, p_go, MapSource(recording_id=rid, recording_name=name, building=building,
                                                        pose_frame=choice.frame, pose_source=choice.source))
             plan, _note, _err = plan_with_fallback(cm.costs, cm.geometry, (float(traj.x[0]), float(traj.y[0])),
@@ -147,17 +196,16 @@ def run_recording(layout: DatasetLayout, sim: SimLayout, row: dict[str, Any], ou
             ev = evaluate_map(folder, sim.root / building, tolerance_m=tol)
             rows.append({
                 "recording": f"{building}/{name}", "poses": choice.frame, "pose_source": choice.source,
-                "projection": projection, "recall": ev.as_built.recall, "precision": ev.as_built.precision,
+                "projection": setting, "recall": ev.as_built.recall, "precision": ev.as_built.precision,
                 "true_recall": ev.true_poses.recall if ev.true_poses else None,
                 "true_precision": ev.true_poses.precision if ev.true_poses else None,
                 "free_kept": ev.as_built.free_kept,
                 "path_ok": all(p.collision_free for p in ev.paths) if ev.paths else None,
                 "pose_error_max_m": ev.drift_max_m, "frames": len(traj)})
     traj, _ = load_posed_trajectory(layout, rid, "odometry")
-    p_go = truth_p_go(sim, building, stem, traj.stamp_ns) if classifier is None else \
-        __import__("costmap.predict", fromlist=["x"]).predict_trajectory(layout, traj, classifier)
+    p_go = _p_go(layout, sim, building, stem, traj, classifier)
     rows.append({"recording": f"{building}/{name}", "attribution": attribution(
-        true_poses(sim, building, stem, traj), p_go, truth, tol)})
+        true_poses(sim, building, stem, traj), p_go, truth, tol, settings)})
     return rows
 
 
@@ -175,11 +223,12 @@ def _stats(values: list[float]) -> str:
 
 
 def summarise(rows: list[dict[str, Any]]) -> list[str]:
-    lines = ["| poses | projection | recall (poses used) | precision (poses used) | recall (true) | "
+    lines = ["| poses | setting | recall (poses used) | precision (poses used) | recall (true) | "
              "precision (true) | paths collision-free |", "|---|---|---|---|---|---|---|"]
+    settings = list(dict.fromkeys(r["projection"] for r in rows if "projection" in r))
     for poses in ("map", "odom"):
-        for projection in PROJECTIONS:
-            sel = [r for r in rows if r.get("poses") == poses and r.get("projection") == projection]
+        for setting in settings:
+            sel = [r for r in rows if r.get("poses") == poses and r.get("projection") == setting]
             if not sel:
                 continue
             ok = [r["path_ok"] for r in sel if r["path_ok"] is not None]
@@ -187,17 +236,27 @@ def summarise(rows: list[dict[str, Any]]) -> list[str]:
             def col(key: str, sel: list[dict[str, Any]] = sel) -> str:
                 return _stats([float(r[key]) for r in sel if r[key] is not None])
 
-            lines.append(f"| {poses} | {projection} | {col('recall')} | {col('precision')} | {col('true_recall')} | "
+            lines.append(f"| {poses} | {setting} | {col('recall')} | {col('precision')} | {col('true_recall')} | "
                          f"{col('true_precision')} | {sum(ok)}/{len(ok)} |")
     attr = [r["attribution"] for r in rows if "attribution" in r]
     if attr:
-        lines += ["", "| at true poses, truth labels | recall | precision | free kept |", "|---|---|---|---|"]
+        lines += ["", "| at true poses, truth labels | recall | precision | free kept | lethal cells | "
+                  "inscribed cells on free seen cells |", "|---|---|---|---|---|---|"]
         for name in attr[0]:
             vals = {k: [float(a[name][k]) for a in attr if a[name][k] is not None]
-                    for k in ("recall", "precision", "free_kept")}
+                    for k in ("recall", "precision", "free_kept", "lethal", "inscribed_on_free")}
             lines.append(f"| {name} | {_stats(vals['recall'])} | {_stats(vals['precision'])} | "
-                         f"{_stats(vals['free_kept'])} |")
+                         f"{_stats(vals['free_kept'])} | {statistics.mean(vals['lethal']):.0f} | "
+                         f"{statistics.mean(vals['inscribed_on_free']):.0f} |")
     return lines
+
+
+def _inscribed_on_free(cm: Any, free: Any, traj: Trajectory, params: CostmapParams) -> int:
+    """Truly free seen cells the inflation makes impassable (inscribed, not lethal): inflation's cost."""
+    from costmap.inflation import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE
+
+    seen = seen_mask(traj, params, cm.geometry)
+    return int((seen & free & (cm.costs == INSCRIBED_INFLATED_OBSTACLE) & (cm.costs != LETHAL_OBSTACLE)).sum())
 
 
 def main() -> None:
@@ -208,7 +267,8 @@ def main() -> None:
     ap.add_argument("--tolerance", type=float, default=0.18)
     ap.add_argument("--model", type=Path, default=None)
     ap.add_argument("--variant", default="fc-RDF")
-    ap.add_argument("--recordings", default="", help="comma-separated recording names (default: all)")
+    ap.add_argument("--val-buildings", default="building_a,building_b",
+                    help="buildings the projection's setting is chosen on (the rest are reported)")
     args = ap.parse_args()
     layout = open_dataset(args.dataset)
     sim = SimLayout(args.sim)
@@ -217,15 +277,21 @@ def main() -> None:
         from costmap.predict import load_model
 
         classifier = load_model(args.model, args.variant)
-    wanted = {s for s in args.recordings.split(",") if s}
+    val = {b for b in args.val_buildings.split(",") if b}
+    recs = read_recordings(layout).sort_by("name").to_pylist()
+    val_rows = [r for r in recs if r["building"] in val]
+    test_rows = [r for r in recs if r["building"] not in val]
+    chosen, table = choose(layout, sim, val_rows, args.tolerance, classifier)
+    print(f"chosen on {sorted(val)}: {chosen}", flush=True)
+    settings = {"band (before)": CostmapParams(projection="band"), f"chosen: {chosen}": variants()[chosen]}
     rows: list[dict[str, Any]] = []
-    for rec in read_recordings(layout).sort_by("name").to_pylist():
-        if wanted and f"{rec['building']}/{rec['name']}" not in wanted:
-            continue
-        rows += run_recording(layout, sim, rec, args.out, args.tolerance, classifier)
-        print(json.dumps(rows[-1]), flush=True)
+    for rec in test_rows:
+        rows += run_recording(layout, sim, rec, args.out, args.tolerance, classifier, settings)
+        print(json.dumps(rows[-2]), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "study.json").write_text(json.dumps(rows, indent=1))
+    (args.out / "study.json").write_text(json.dumps({"validation": table, "chosen": chosen, "rows": rows},
+                                                    indent=1))
+    print(f"validation buildings {sorted(val)}; reported on {sorted({r['building'] for r in test_rows})}")
     print("\n".join(summarise(rows)))
 
 

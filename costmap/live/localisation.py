@@ -64,7 +64,8 @@ class CorrectionBuffer:
         a = np.array(self.rows, np.float64)
         mc = motion_times(np.array(self.log, np.int64), a[:, 0].astype(np.int64), clock.base)
         cx, cy, cyaw, _why, _jumps = correction_at(mc.t_ns, a[mc.order, 1], a[mc.order, 2], a[mc.order, 3],
-                                                   np.array([stamp_ns], np.int64), self.max_gap_ns)
+                                                   np.array([stamp_ns], np.int64), self.max_gap_ns,
+                                                   frame_xy=(np.array([x]), np.array([y])))
         c, s = math.cos(float(cyaw[0])), math.sin(float(cyaw[0]))
         mx, my = float(cx[0]) + c * x - s * y, float(cy[0]) + s * x + c * y
         myaw = math.remainder(float(cyaw[0]) + yaw, 2 * math.pi)

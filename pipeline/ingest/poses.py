@@ -213,17 +213,35 @@ def corrections(loc: LocalisationInput, track: MotionTrack, base: TimeBase) -> t
     return t[ok], cx[ok], cy[ok], _wrap(cyaw[ok]), int((~ok).sum())
 
 
-def correction_at(t: I64, x: F64, y: F64, yaw: F64, tq: I64, max_gap_ns: int) -> tuple[F64, F64, F64, I64, int]:
+def _moved(dx: F64, dy: F64, ya: F64, yb: F64, lx: F64 | None, ly: F64 | None) -> F64:
+    """How far a pose at odometry position ``(lx, ly)`` moves when the correction changes by ``(dx, dy)`` and its
+    yaw from ``ya`` to ``yb``: the jump a frame would see (a small turn of the correction moves a pose far from the
+    odometry origin a lot)."""
+    if lx is None or ly is None:
+        return np.asarray(np.hypot(dx, dy), np.float64)
+    mx = dx + (np.cos(yb) - np.cos(ya)) * lx - (np.sin(yb) - np.sin(ya)) * ly
+    my = dy + (np.sin(yb) - np.sin(ya)) * lx + (np.cos(yb) - np.cos(ya)) * ly
+    return np.asarray(np.hypot(mx, my), np.float64)
+
+
+def correction_at(t: I64, x: F64, y: F64, yaw: F64, tq: I64, max_gap_ns: int, *, frame_xy: tuple[F64, F64] | None
+                  = None, update_xy: tuple[F64, F64] | None = None) -> tuple[F64, F64, F64, I64, int]:
     """``C(tq)`` as the module docstring says; returns ``(x, y, yaw, why, jumps)`` with ``why`` per frame: 0 has a
-    correction, 1 before the first update, 2 in a gap or after the last update."""
+    correction, 1 before the first update, 2 in a gap or after the last update.
+
+    A jump is measured where it acts: ``frame_xy`` (the frames' odometry positions) for the frames, ``update_xy``
+    (the odometry at each update) for the count of jumps; without them, at the odometry origin.
+    """
     n = t.size
     k = np.searchsorted(t, tq, side="right") - 1
     kk = np.clip(k, 0, n - 1)
     k1 = np.clip(kk + 1, 0, n - 1)
     dx, dy, dyaw = x[k1] - x[kk], y[k1] - y[kk], _wrap(yaw[k1] - yaw[kk])
-    jump_pair = (np.hypot(np.diff(x), np.diff(y)) > JUMP_M) | (np.abs(_wrap(np.diff(yaw))) > JUMP_RAD)
-    jumped = np.hypot(dx, dy) > JUMP_M
-    jumped |= np.abs(dyaw) > JUMP_RAD
+    fx, fy = frame_xy if frame_xy is not None else (None, None)
+    jumped = (_moved(dx, dy, yaw[kk], yaw[k1], fx, fy) > JUMP_M) | (np.abs(dyaw) > JUMP_RAD)
+    ux, uy = (update_xy[0][1:], update_xy[1][1:]) if update_xy is not None else (None, None)
+    moved = _moved(np.diff(x), np.diff(y), yaw[:-1], yaw[1:], ux, uy)
+    jump_pair = (moved > JUMP_M) | (np.abs(_wrap(np.diff(yaw))) > JUMP_RAD)
     span = (t[k1] - t[kk]).astype(np.float64)
     inner = (k >= 0) & (k < n - 1) & (span <= max_gap_ns)
     f = np.where(inner & ~jumped & (span > 0), (tq - t[kk]) / np.where(span > 0, span, 1.0), 0.0)
@@ -234,7 +252,7 @@ def correction_at(t: I64, x: F64, y: F64, yaw: F64, tq: I64, max_gap_ns: int) ->
     cx, cy, cyaw = x[kk] + f * dx, y[kk] + f * dy, yaw[kk] + f * dyaw
     bad = why > 0
     cx[bad], cy[bad], cyaw[bad] = np.nan, np.nan, np.nan
-    return cx, cy, cyaw, why, int(jump_pair.sum())
+    return cx, cy, cyaw, why, int(np.nansum(jump_pair))
 
 
 def map_poses(loc: LocalisationInput | None, track: MotionTrack, base: TimeBase, stamps: I64, fm: FrameMotion,
@@ -254,8 +272,9 @@ def map_poses(loc: LocalisationInput | None, track: MotionTrack, base: TimeBase,
     if t.size == 0:
         notes.append(f"{loc.topic} has no usable update: no frame has a map-frame pose")
         return MapPoses(loc.source, loc.topic, nan, nan.copy(), nan.copy(), n, 0, tuple(notes))
-    c = correction_at(t, cx, cy, cyaw, stamps, max_gap_ns)
     ox, oy, oyaw = _base_at(loc, base, fm, stamps, max_gap_ns)
+    at_updates = motion_at(track, t)
+    c = correction_at(t, cx, cy, cyaw, stamps, max_gap_ns, frame_xy=(ox, oy), update_xy=(at_updates.x, at_updates.y))
     px, py, pyaw = compose(c[0], c[1], c[2], ox, oy, oyaw)
     pyaw = _wrap(pyaw)
     known = np.isfinite(px) & np.isfinite(py) & np.isfinite(pyaw)

@@ -208,3 +208,33 @@ def test_building_names_sort_in_creation_order() -> None:
 def test_truth_parquet_carries_the_schema(sim: SimReport) -> None:
     meta = pq.read_schema(SimLayout(sim.out).truth("building_a", "rec_000")).metadata
     assert meta[b"table"] == b"truth"
+
+
+def test_logs_carry_a_localisers_tf_and_amcl_pose_near_the_truth(sim: SimReport) -> None:
+    from pipeline.readers.localisation import read_pose_topic, read_transforms
+
+    lay = SimLayout(sim.out)
+    spec = discover_sources([lay.recording("building_a", "rec_000", ".bag")])[0][0]
+    with open_source(spec) as reader:
+        topics = {t.topic: t for t in reader.topics()}
+        assert topics["/tf"].msgtype == "tf2_msgs/msg/TFMessage"
+        assert topics["/amcl_pose"].msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped"
+        got = read_transforms(reader, "/tf", [("map", "odom"), ("odom", "base_link")])
+        amcl = read_pose_topic(reader, "/amcl_pose")
+        motion = reader.read_motion("/odom")
+    corr, chain = got[("map", "odom")], got[("odom", "base_link")]
+    assert len(chain) == len(motion) and np.allclose(chain.x, motion.x)  # odom -> base_link with each odometry
+    assert len(corr) == len(amcl) and 4.0 <= len(corr) / (sim.config.minutes * 60) <= 6.0  # about 5 Hz
+    truth = read_parquet(TRUTH, lay.truth("building_a", "rec_000")).to_pandas()
+    tx = np.interp(amcl.header_stamp_ns, truth["stamp_ns"], truth["x_m"])
+    ty = np.interp(amcl.header_stamp_ns, truth["stamp_ns"], truth["y_m"])
+    inside = (amcl.header_stamp_ns >= truth["stamp_ns"].iloc[0]) & (amcl.header_stamp_ns <= truth["stamp_ns"].iloc[-1])
+    err = np.hypot(amcl.x - tx, amcl.y - ty)[inside]
+    assert np.median(err) < 0.1 and err.max() < 0.5  # the localiser's error, not the odometry's drift
+    # /amcl_pose is the correction applied to the odometry at the same stamp
+    ox = np.interp(corr.header_stamp_ns, motion.header_stamp_ns, motion.x)
+    oy = np.interp(corr.header_stamp_ns, motion.header_stamp_ns, motion.y)
+    c, s = np.cos(corr.yaw), np.sin(corr.yaw)
+    assert np.allclose(corr.x + c * ox - s * oy, amcl.x, atol=0.02)
+    meta = json.loads(lay.world_json.read_text())["recordings"][0]
+    assert meta["localiser_updates"] == len(corr) and meta["localiser_error_mean_m"] < 0.15
