@@ -73,7 +73,13 @@ def costmap_cmd(
     resolution: Annotated[float, typer.Option(help="Cell size (m).")] = 0.05,
     look_ahead: Annotated[float, typer.Option(help="Where NO GO evidence ends / GO evidence reaches, ahead of "
                                               "the robot centre (m).")] = 1.0,
-    hit_depth: Annotated[float, typer.Option(help="Depth of the NO GO band before the look-ahead (m).")] = 0.2,
+    hit_depth: Annotated[float, typer.Option(help="Depth of a NO GO frame's obstacle mark (m): from the nearest "
+                                             "cell not seen free (nearest) or before the look-ahead (band).")] = 0.2,
+    projection: Annotated[str, typer.Option(help="Where a NO GO frame's obstacle goes: nearest (the nearest cells "
+                                            "of the rule's rectangle not seen free) or band (at the look-ahead).")]
+    = "nearest",
+    nogo_width: Annotated[float, typer.Option(help="Width (m) of the rectangle a NO GO view speaks of (the "
+                                              "labelling rule's).")] = 0.40,
     footprint_width: Annotated[float, typer.Option(help="Width of the evidence footprint (m): the robot's less a "
                                                    "margin.")] = 0.30,
     robot_radius: Annotated[float, typer.Option(help="Inscribed radius of the robot (m).")] = 0.18,
@@ -101,6 +107,7 @@ def costmap_cmd(
 
     params = CostmapParams(resolution=resolution, robot_radius_m=robot_radius, footprint_width_m=footprint_width,
                            look_ahead_m=look_ahead, hit_depth_m=hit_depth, decision_threshold=threshold,
+                           projection=projection, nogo_width_m=nogo_width,
                            inflation_radius_m=inflation_radius, cost_scaling_factor=cost_scaling_factor,
                            log_odds=LogOddsParams(p_hit=p_hit, p_miss=p_miss))
     goal_xy = parse_xy(goal, "--goal")

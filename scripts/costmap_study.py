@@ -259,6 +259,35 @@ def _inscribed_on_free(cm: Any, free: Any, traj: Trajectory, params: CostmapPara
     return int((seen & free & (cm.costs == INSCRIBED_INFLATED_OBSTACLE) & (cm.costs != LETHAL_OBSTACLE)).sum())
 
 
+def tum_check(sim: SimLayout, building: str, stem: str, out: Path) -> dict[str, Any]:
+    """A TUM file of the true poses, ingested with --trajectory: its costmap against the one at the true poses."""
+    import subprocess
+    import sys
+
+    table = read_parquet(TRUTH, sim.truth(building, stem))
+    tum = out / f"{building}-{stem}.true.tum"
+    out.mkdir(parents=True, exist_ok=True)
+    tum.write_text("".join(f"{s // 10**9}.{s % 10**9:09d} {x!r} {y!r} 0 0 0 {math.sin(a / 2)!r} {math.cos(a / 2)!r}\n"
+                           for s, x, y, a in zip(*(table[c].to_pylist() for c in ("stamp_ns", "x_m", "y_m",
+                                                                                  "yaw_rad")), strict=True)))
+    ds = out / "tum-dataset"
+    bag = sim.recording(building, stem, ".bag")
+    tool = str(Path(sys.executable).parent / "gonogo-data")
+    subprocess.run([tool, "ingest", str(bag), "--dataset", str(ds), "--no-preview", "--jobs", "1", "--trajectory",
+                    str(tum)], check=True, capture_output=True)
+    layout = open_dataset(ds)
+    rid = str(read_recordings(layout)["recording_id"][0].as_py())
+    traj, choice = load_posed_trajectory(layout, rid, "map")
+    p_go = truth_p_go(sim, building, stem, traj.stamp_ns)
+    true = true_poses(sim, building, stem, traj)
+    a, b = build_costmap(traj, p_go), build_costmap(true, p_go)
+    same = a.geometry == b.geometry and bool(np.array_equal(a.costs, b.costs))
+    return {"recording": f"{building}/{stem}", "pose_source": choice.source, "frames": len(traj),
+            "max_pose_difference_m": float(np.hypot(traj.x - true.x, traj.y - true.y).max()),
+            "same_costmap": same, "cells_differing": int((a.costs != b.costs).sum()) if a.geometry == b.geometry
+            else None}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sim", type=Path, required=True)
@@ -289,8 +318,10 @@ def main() -> None:
         rows += run_recording(layout, sim, rec, args.out, args.tolerance, classifier, settings)
         print(json.dumps(rows[-2]), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "study.json").write_text(json.dumps({"validation": table, "chosen": chosen, "rows": rows},
-                                                    indent=1))
+    tum = tum_check(sim, str(test_rows[0]["building"]), str(test_rows[0]["name"]).split(".")[0], args.out / "tum")
+    print(f"TUM of the true poses: {json.dumps(tum)}")
+    (args.out / "study.json").write_text(json.dumps({"validation": table, "chosen": chosen, "rows": rows,
+                                                     "tum": tum}, indent=1))
     print(f"validation buildings {sorted(val)}; reported on {sorted({r['building'] for r in test_rows})}")
     print("\n".join(summarise(rows)))
 
