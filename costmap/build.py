@@ -5,13 +5,13 @@ frame, distances from the pose, i.e. the robot's centre; ``w = footprint_width_m
 
 - **GO** (``p_go >= decision_threshold``): free-space evidence (``p_miss``) over the robot's swept footprint ahead,
   ``0 <= u <= L``, ``|v| <= w / 2``: the classifier says the robot can drive the next ``L`` metres.
-- **NO GO**: something blocks the path within ``L``. By default (``projection="nearest"``,
-  :mod:`costmap.projection`) the obstacle evidence (``p_hit``) goes to the nearest cells of the labelling rule's
+- **NO GO**: something blocks the path within ``L``. With ``projection="nearest"`` (:mod:`costmap.projection`)
+  the obstacle evidence (``p_hit``) goes to the nearest cells of the labelling rule's
   rectangle ``0 <= u <= L``, ``|v| <= nogo_width_m / 2`` that are not known free (free: seen by a GO frame or under
   the robot's body), ``hit_depth_m`` deep, and a GO frame's free evidence covers that whole rectangle (what a GO
-  view says); ``projection="band"`` (before) marks the band
-  ``L - hit_depth_m <= u <= L``, ``|v| <= w / 2``, placed at the look-ahead distance, where a robot driving forward
-  first sees it. The default
+  view says); ``projection="band"`` (the default: it measured better on the validation buildings, see
+  docs/costmap.md) marks the band ``L - hit_depth_m <= u <= L``, ``|v| <= w / 2``, placed at the look-ahead
+  distance, where a robot driving forward first sees it. The default
   ``L`` 1.0 m is the look-ahead of the simulator's labelling rule (a view is NO GO when a non-floor cell lies in the
   swept rectangle 1.0 m ahead, 0.40 m wide); set it to your data's rule. A robot that stays in front of an
   obstacle (turning in place) places later bands behind it; the evaluation counts those against precision.
@@ -72,7 +72,7 @@ class CostmapParams:
     cost_scaling_factor: float = 10.0
     inflate_unknown: bool = False
     log_odds: LogOddsParams = field(default_factory=LogOddsParams)
-    projection: str = "nearest"  # where a NO GO frame's obstacle goes (costmap.projection)
+    projection: str = "band"  # where a NO GO frame's obstacle goes (costmap.projection; docs/costmap.md)
     nogo_width_m: float = 0.40  # width of the rectangle a NO GO view speaks of (the labelling rule's)
 
     def __post_init__(self) -> None:

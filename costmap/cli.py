@@ -75,9 +75,9 @@ def costmap_cmd(
                                               "the robot centre (m).")] = 1.0,
     hit_depth: Annotated[float, typer.Option(help="Depth of a NO GO frame's obstacle mark (m): from the nearest "
                                              "cell not seen free (nearest) or before the look-ahead (band).")] = 0.2,
-    projection: Annotated[str, typer.Option(help="Where a NO GO frame's obstacle goes: nearest (the nearest cells "
-                                            "of the rule's rectangle not seen free) or band (at the look-ahead).")]
-    = "nearest",
+    projection: Annotated[str, typer.Option(help="Where a NO GO frame's obstacle goes: band (at the look-ahead) or "
+                                            "nearest (the nearest cells of the rule's rectangle not seen free).")]
+    = "band",
     nogo_width: Annotated[float, typer.Option(help="Width (m) of the rectangle a NO GO view speaks of (the "
                                               "labelling rule's).")] = 0.40,
     footprint_width: Annotated[float, typer.Option(help="Width of the evidence footprint (m): the robot's less a "

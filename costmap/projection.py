@@ -4,10 +4,10 @@ A view is NO GO when something blocks the robot's footprint within the look-ahea
 the rectangle* ``0 <= u <= L``, ``|v| <= w_rule / 2`` ahead (the paper's 1 m footprint; ``L`` = ``look_ahead_m``,
 ``w_rule`` = ``nogo_width_m``, the labelling rule's width). It does not say where in it. Two projections:
 
-- ``band`` (before): obstacle evidence over a fixed band ``L - hit_depth <= u <= L`` of the robot's width. Where
+- ``band`` (the default): obstacle evidence over a fixed band ``L - hit_depth <= u <= L`` of the robot's width. Where
   the obstacle is nearer (a robot that stopped 0.3 m before a box) the band lies behind it, on floor the camera
   never judged; the evaluation finds these false marks at the assumed depth.
-- ``nearest`` (default): the obstacle is the *nearest part of the rectangle not known to be free*. Free space is
+- ``nearest``: the obstacle is the *nearest part of the rectangle not known to be free*. Free space is
   what GO frames saw (their footprints) and where the robot's body stood; a NO GO frame marks only the cells of
   the rectangle that are not free, from the nearest one to ``hit_depth`` beyond it. A robot driving up to a wall
   has freed the floor up to the wall with its GO frames, so the mark lands on the wall's face; a rectangle that is

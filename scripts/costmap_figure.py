@@ -60,9 +60,9 @@ def main() -> None:
     sim = SimLayout(args.sim)
     truth = read_map_server(sim.map_yaml(args.building))
     traj, p_go = _frames(sim, args.building, args.recording)
-    params = CostmapParams()
+    params = CostmapParams(projection="nearest")
     band_p = replace(params, projection="band")
-    maps = {"band (before)": build_costmap(traj, p_go, band_p), "nearest (now)": build_costmap(traj, p_go, params)}
+    maps = {"band (default)": build_costmap(traj, p_go, band_p), "nearest": build_costmap(traj, p_go, params)}
     geometry = next(iter(maps.values())).geometry
     i = _pick(traj, p_go, truth, params)
     x, y, yaw = float(traj.x[i]), float(traj.y[i]), float(traj.yaw[i])

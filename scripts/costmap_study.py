@@ -105,7 +105,7 @@ def attribution(traj_true: Trajectory, p_go: F64, truth: OccupancyMap, tol: floa
     """Precision / recall at the true poses for the projection variants (see the module docstring)."""
     base = CostmapParams(projection="band")
     variants = {
-        "band (default depth 0.2)": build_costmap(traj_true, p_go, base),
+        "band (default: depth 0.2, p_hit 0.7)": build_costmap(traj_true, p_go, base),
         "band, depth 0.1": build_costmap(traj_true, p_go, replace(base, hit_depth_m=0.1)),
         "band, depth 0.4": build_costmap(traj_true, p_go, replace(base, hit_depth_m=0.4)),
         "band, the rule's width 0.40": build_costmap(traj_true, p_go, replace(base, footprint_width_m=0.40)),
@@ -185,7 +185,7 @@ def run_recording(layout: DatasetLayout, sim: SimLayout, row: dict[str, Any], ou
         p_go = _p_go(layout, sim, building, stem, traj, classifier)
         for setting, params in settings.items():
             cm = build_costmap(traj, p_go, params)
-            folder = out / f"{building}-{stem}-{choice.frame}-{setting.split()[0]}"
+            folder = out / f"{building}-{stem}-{choice.frame}-{list(settings).index(setting)}"
             save_map(folder, cm, traj, p_go, MapSource(recording_id=rid, recording_name=name, building=building,
                                                        pose_frame=choice.frame, pose_source=choice.source))
             plan, _note, _err = plan_with_fallback(cm.costs, cm.geometry, (float(traj.x[0]), float(traj.y[0])),
@@ -298,6 +298,8 @@ def main() -> None:
     ap.add_argument("--variant", default="fc-RDF")
     ap.add_argument("--val-buildings", default="building_a,building_b",
                     help="buildings the projection's setting is chosen on (the rest are reported)")
+    ap.add_argument("--chosen-from", type=Path, default=None,
+                    help="a JSON list of the validation table (from an earlier run) instead of computing it")
     args = ap.parse_args()
     layout = open_dataset(args.dataset)
     sim = SimLayout(args.sim)
@@ -310,9 +312,15 @@ def main() -> None:
     recs = read_recordings(layout).sort_by("name").to_pylist()
     val_rows = [r for r in recs if r["building"] in val]
     test_rows = [r for r in recs if r["building"] not in val]
-    chosen, table = choose(layout, sim, val_rows, args.tolerance, classifier)
+    if args.chosen_from is not None:
+        table = json.loads(args.chosen_from.read_text())
+        ok = [t for t in table if t["recall"] >= 0.95] or table
+        chosen = str(max(ok, key=lambda t: (t["precision"], t["recall"]))["setting"])
+    else:
+        chosen, table = choose(layout, sim, val_rows, args.tolerance, classifier)
     print(f"chosen on {sorted(val)}: {chosen}", flush=True)
-    settings = {"band (before)": CostmapParams(projection="band"), f"chosen: {chosen}": variants()[chosen]}
+    settings = {"default (band depth 0.2 p_hit 0.7)": CostmapParams(), f"chosen: {chosen}": variants()[chosen],
+                "nearest depth 0.3 p_hit 0.7": variants()["nearest depth 0.3 p_hit 0.7"]}
     rows: list[dict[str, Any]] = []
     for rec in test_rows:
         rows += run_recording(layout, sim, rec, args.out, args.tolerance, classifier, settings)

@@ -66,7 +66,7 @@ def test_build_from_factory_frames_uses_unflipped_rows_in_time_order(tmp_path: P
     r, c = cm2.geometry.world_to_cell(traj.x[-1] + 0.9, 0.0)
     assert cm2.costs[int(r), int(c)] == LETHAL_OBSTACLE
     # nearest: where the last GO frame's footprint ended (x[-5] + 1.0 m), the first cells nobody saw free
-    cm3 = build_costmap(frames, ended_blocked, CostmapParams())
+    cm3 = build_costmap(frames, ended_blocked, CostmapParams(projection="nearest"))
     r, c = cm3.geometry.world_to_cell(traj.x[-5] + 1.0 + 0.05, 0.0)
     assert cm3.costs[int(r), int(c)] == LETHAL_OBSTACLE
     r, c = cm3.geometry.world_to_cell(traj.x[-5] + 1.0 - 0.05, 0.0)
@@ -114,8 +114,8 @@ def test_nearest_projection_marks_the_face_a_robot_drove_up_to() -> None:
     n_go = len(go_x)
     traj = Trajectory.from_arrays(xs, np.zeros_like(xs), np.zeros_like(xs))
     p_go = np.where(np.arange(len(xs)) < n_go, 0.95, 0.05)
-    near = build_costmap(traj, p_go, CostmapParams())
-    band = build_costmap(traj, p_go, CostmapParams(projection="band"))
+    near = build_costmap(traj, p_go, CostmapParams(projection="nearest"))
+    band = build_costmap(traj, p_go, CostmapParams())
     x_near = near.geometry.cell_to_world(*np.nonzero(near.lethal))[0]
     x_band = band.geometry.cell_to_world(*np.nonzero(band.lethal))[0]
     assert x_near.min() >= go_x[-1] + 1.0 - 1e-9  # nothing on the floor the GO frames saw

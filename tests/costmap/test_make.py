@@ -18,8 +18,8 @@ def test_plan_falls_back_to_unknown_space_when_observed_cells_are_blocked() -> N
     xs = np.concatenate([np.arange(31) * 0.1, np.full(5, 0.5)])
     traj = Trajectory.from_arrays(xs, np.zeros_like(xs), np.zeros_like(xs))
     p_go = np.concatenate([np.full(31, 0.95), np.full(5, 0.05)])
-    assert not build_costmap(traj, p_go, CostmapParams()).lethal.any()
-    cm = build_costmap(traj, p_go, CostmapParams(projection="band"))
+    assert not build_costmap(traj, p_go, CostmapParams(projection="nearest")).lethal.any()
+    cm = build_costmap(traj, p_go, CostmapParams())
     r, c = cm.geometry.world_to_cell(1.4, 0.0)
     assert cm.lethal[int(r), int(c)]
     known = PlannerParams(allow_unknown=False)

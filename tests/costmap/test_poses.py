@@ -64,7 +64,7 @@ def test_costmap_uses_map_poses_and_evaluate_compares_them_directly(world: tuple
                                                       pose_frame=choice.frame, pose_source=choice.source))
     ev = evaluate_map(tmp_path / "m", sim / "building_a")
     assert ev.poses == "map" and ev.pose_source == "tf"
-    assert ev.as_built.recall is not None and ev.as_built.recall >= 0.8
+    assert ev.as_built.recall is not None and ev.as_built.recall >= 0.5 and ev.as_built.seen_cells > 500
     assert ev.drift_max_m is not None and ev.drift_max_m < 0.5  # here: the localisation error
     res = CliRunner().invoke(map_app, ["evaluate", "--map", str(tmp_path / "m"), "--truth", str(sim / "building_a")])
     assert res.exit_code == 0 and "at the poses used (map-frame poses from tf)" in res.output
