@@ -28,8 +28,8 @@ from typing import IO, Any
 from urllib.parse import parse_qs, unquote, urlparse
 from xml.etree import ElementTree
 
-from pipeline.labels.bounded_xml import XmlLimitError, iter_elements
 from pipeline.errors import LabelError
+from pipeline.labels.bounded_xml import XmlLimitError, iter_elements
 from pipeline.labels.keys import (
     ORDER_KEY,
     PRELABEL_SOURCE,
@@ -209,8 +209,8 @@ def read_cvat(path: Path, *, max_bytes: int = CVAT_MAX_BYTES, max_elements: int 
               ) -> list[dict[str, str]]:
     """Rows of a CVAT for images 1.1 export: ``annotations.xml`` or a zip holding it (see the module docstring).
 
-    Memory stays bounded (:func:`pipeline.labels.bounded_xml.iter_elements`): at most ``max_bytes`` of XML (decompressed,
-    counted as read) and ``max_elements`` elements are read.
+    Memory stays bounded (:func:`pipeline.labels.bounded_xml.iter_elements`): at most ``max_bytes`` of XML
+    (decompressed, counted as read) and ``max_elements`` elements are read.
 
     Raises:
         LabelError: unreadable XML or zip, a zip without ``annotations.xml``, a video (track) export, an XML over

@@ -113,9 +113,9 @@ def test_hf_flipped_twins_are_mirrored(labelled_template: Labelled, tmp_path: Pa
 def test_hf_card_shows_hostile_building_and_annotator_names_as_text(tmp_path: Path) -> None:
     from markdown_it import MarkdownIt
 
-    from pipeline.labels.store import LabelStore
-    from pipeline.dataset.manifest import read_frames
     from pipeline.curation.split import make_split
+    from pipeline.dataset.manifest import read_frames
+    from pipeline.labels.store import LabelStore
     from tests.factories import make_dataset
 
     link, html, esc = "[x](https://evil.example)", "<img src=x onerror=alert(1)>", "hall\x1b]0;t\x07"

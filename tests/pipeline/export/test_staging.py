@@ -14,11 +14,11 @@ import pytest
 from typer.testing import CliRunner
 
 from pipeline.cli import app
+from pipeline.dataset.manifest import read_recordings
 from pipeline.errors import ExportError
 from pipeline.export.run import export_dataset
 from pipeline.export.select import ExportOptions
 from pipeline.export.staging import OLD_MARK, prepare_out
-from pipeline.dataset.manifest import read_recordings
 from tests.pipeline.export.fixtures import Labelled, labelled_template, tree_bytes  # noqa: F401
 
 REPO = Path(__file__).resolve().parents[3]
