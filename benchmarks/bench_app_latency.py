@@ -63,6 +63,7 @@ def generate_dataset(root: Path, n_frames: int, *, recordings: int = 100, buildi
             "speed_mps": np.tile(np.where(driving, rng.uniform(0.4, 0.7, per), 0.0), 2),
             "speed_source": ["odometry_twist"] * n2, "x_m": np.tile(0.1 * i, 2), "y_m": np.zeros(n2),
             "yaw_rad": np.zeros(n2), "auto_label": np.tile(auto, 2).tolist(),
+            "view_group": pa.array([None] * n2, pa.int32()),
         }
         write_frames_part(layout, rid, FRAMES.from_columns(cols))
         rec_rows.append({

@@ -40,6 +40,9 @@ def register(app: typer.Typer) -> None:
                                                      "input contract comes from it).")] = None,
         calibration_frames: Annotated[int, typer.Option(help="A calibrated variant of a run folder: auto-positive "
                                                         "frames to see before calibrating online.")] = 30,
+        check_frames: Annotated[int, typer.Option(help="Warn when, over this many first frames, the model calls most "
+                                                  "of the frames the robot drives steadily forward NO GO, or "
+                                                  "every frame one class (0: no check).", min=0)] = 30,
         threads: Annotated[int, typer.Option(help="Threads of the model's runtime (0: its default).", min=0)] = 0,
         foxglove: Annotated[bool, typer.Option("--mcap/--no-mcap", help="Write live.mcap for Foxglove.")] = True,
         force: Annotated[bool, typer.Option(help="Overwrite an --out that holds another log's costmap.")] = False,
@@ -57,7 +60,8 @@ def register(app: typer.Typer) -> None:
         req = LiveRequest(source=source, model=model, out=out, variant=variant, dataset=dataset, follow=follow,
                           idle_s=idle_timeout, camera_topic=camera_topic, odom_topic=odom_topic,
                           calibration_frames=calibration_frames, threads=threads, foxglove=foxglove, force=force,
-                          options=LiveOptions(threshold=threshold, resolution=resolution, map_every_s=map_every))
+                          options=LiveOptions(threshold=threshold, resolution=resolution, map_every_s=map_every,
+                                              check_frames=check_frames))
         with make_progress() as progress:
             task = progress.add_task(f"live {source.name}", total=None, info="")
 

@@ -34,6 +34,7 @@ from pipeline import __version__
 from pipeline.errors import SplitError
 from pipeline.labels import LabelEvent, LabelStore
 from pipeline.manifest import read_frames
+from pipeline.near_duplicates import representatives
 from pipeline.split import (
     SplitInfo,
     candidates_table,
@@ -241,6 +242,16 @@ def select_set(info: SplitInfo, part: pa.Table, positives_order: list[str], even
     return _Selection(chosen, negatives, len(rejected), reviewed, who, labels)
 
 
+def near_duplicates_out(part: pa.Table, current: list[LabelEvent], annotator: str | None) -> tuple[pa.Table, int]:
+    """A split's frames less the near-duplicates of another frame's view (:mod:`pipeline.near_duplicates`), and how
+    many of those dropped carry a current label (of ``annotator``, or of anyone when None)."""
+    keep, _ = representatives(part)
+    kept = set(keep.column("frame_id").to_pylist())
+    gone = set(part.column("frame_id").to_pylist()) - kept
+    labelled = {e.frame_id for e in current if annotator is None or e.annotator == annotator}
+    return keep, len(gone & labelled)
+
+
 def materialise_sets(layout: DatasetLayout, *, annotator: str | None = None) -> SetsReport:
     """Write ``labeled.parquet`` per split, ``train/gan_pool.parquet`` and ``sets/sets.json``.
 
@@ -267,7 +278,10 @@ def materialise_sets(layout: DatasetLayout, *, annotator: str | None = None) -> 
         if split not in info.splits:
             layout.labeled(split).unlink(missing_ok=True)
     for split in info.splits:
-        part = split_part(frames, info, split)
+        part, dropped = near_duplicates_out(split_part(frames, info, split), current, annotator)
+        if dropped:
+            warnings.append(f"{split}: {dropped} hand-labelled frame(s) repeat another frame's view (robot still, "
+                            "image unchanged: pipeline.near_duplicates) and are in no set; their representative is")
         sel = select_set(info, part, read_queue(layout, split, "positives"), events, current, annotator)
         lab_fp = labels_fingerprint(sel.annotator, sel.labels)
         rows = part.select(["frame_id", "recording_id", "building", "stamp_ns", "image_path"])

@@ -37,6 +37,7 @@ from pipeline.calibration import MIN_GUARD_S, CalibrationJson, CalibrationPlan, 
 from pipeline.errors import SplitError
 from pipeline.labels import LabelStore, unflipped_id
 from pipeline.manifest import read_frames
+from pipeline.near_duplicates import representatives
 from schemas.errors import GoNoGoError
 from schemas.io import atomic_write_json, read_parquet, write_parquet
 from schemas.layout import DatasetLayout
@@ -44,7 +45,8 @@ from schemas.tables import CANDIDATES, POSITIVES, SPLITS
 
 SPLIT_FORMAT_VERSION = 2  # 2: validation buildings and calibration parts (a split with neither is written as 1)
 CANDIDATE_FACTOR = 3  # initial candidate queue length, in multiples of the NO GO target
-_FRAME_COLUMNS = ["frame_id", "recording_id", "building", "flipped", "auto_label", "stamp_ns", "image_path"]
+_FRAME_COLUMNS = ["frame_id", "recording_id", "building", "flipped", "auto_label", "stamp_ns", "image_path",
+                  "sample_index", "view_group"]
 
 
 class SplitJsonPart(TypedDict):
@@ -58,6 +60,7 @@ class SplitJsonPart(TypedDict):
     calibration_frames: NotRequired[int]  # unflipped frames of the calibration parts (val/test, with calibration)
     calibration_auto_positive: NotRequired[int]  # their auto-positives (what a calibration may read)
     guard_frames: NotRequired[int]  # unflipped frames dropped around head boundaries
+    near_duplicates: NotRequired[int]  # frames collapsed into another frame's view (pipeline.near_duplicates)
 
 
 class CalibrationDoc(CalibrationJson):
@@ -166,6 +169,7 @@ class SplitCounts:
     calibration_frames: int = 0  # unflipped frames of the calibration parts (val/test with calibration)
     calibration_auto_positive: int = 0
     guard_frames: int = 0
+    near_duplicates: int = 0  # frames collapsed into another frame's view, in no queue
 
 
 @dataclass(frozen=True)
@@ -184,7 +188,9 @@ class SplitReport:
                  f"{self.info.target_positives} positives / {self.info.target_negatives} NO GO)"]
         for c in self.counts:
             lines.append(f"  {c.split:5s} {', '.join(c.buildings)}: {c.recordings} recordings, {c.frames} frames, "
-                         f"{c.auto_positive} auto-positive, {c.unlabeled} unlabelled, queue of {c.candidates}")
+                         f"{c.auto_positive} auto-positive, {c.unlabeled} unlabelled, queue of {c.candidates}"
+                         + (f"; {c.near_duplicates} near-duplicate frames collapsed into the view they repeat"
+                            if c.near_duplicates else ""))
             if self.info.calibration is not None and c.split != "train":
                 lines.append(f"        calibration part {c.calibration_frames} frames ({c.calibration_auto_positive} "
                              f"auto-positive), {c.guard_frames} guard frames dropped; queues from the rest")
@@ -425,7 +431,7 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
     for split in info.splits:
         buildings = info.buildings(split)
         whole = split_part(frames, info, split, evaluation_only=False)
-        part = split_part(frames, info, split)
+        part, collapsed = representatives(split_part(frames, info, split))
         auto = part.column("auto_label")
         pos_ids = part.filter(pc.equal(auto, "positive")).column("frame_id").to_pylist()
         unl_ids = part.filter(pc.equal(auto, "unlabeled")).column("frame_id").to_pylist()
@@ -444,9 +450,10 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
         cal = [sum(cal_counts[b][k] for b in buildings if b in cal_counts)
                for k in ("calibration_frames", "calibration_auto_positive", "guard_frames")]
         counts.append(SplitCounts(split, buildings, n_rec, whole.num_rows, len(pos_order), len(cand_order),
-                                  len(queue), *cal))
+                                  len(queue), *cal, near_duplicates=collapsed))
         parts[split] = SplitJsonPart(buildings=list(buildings), recordings=n_rec, frames=whole.num_rows,
-                                     auto_positive=len(pos_order), unlabeled=len(cand_order))
+                                     auto_positive=len(pos_order), unlabeled=len(cand_order),
+                                     near_duplicates=collapsed)
         if plan is not None and split != "train":
             parts[split]["calibration_frames"], parts[split]["calibration_auto_positive"], \
                 parts[split]["guard_frames"] = cal

@@ -41,6 +41,7 @@ from pipeline.agreement import agreement
 from pipeline.errors import SplitError
 from pipeline.labels import LabelStore, strip_control
 from pipeline.manifest import read_frames
+from pipeline.near_duplicates import representative_mask
 from pipeline.sets import select_set
 from pipeline.split import (
     SplitInfo,
@@ -151,6 +152,7 @@ def dataset_status(layout: DatasetLayout) -> dict[str, object]:
             "candidates": len(queue),
             "unlabeled": int(pc.sum(pc.equal(part.column("auto_label"), "unlabeled")).as_py() or 0),
             "buildings": list(info.buildings(split)),
+            "near_duplicates": int((~representative_mask(part)).sum()),
         }
         if info.calibration is not None:  # every split gets the keys (train's are 0)
             role = Counter(whole.column("_role").to_pylist())
@@ -193,6 +195,13 @@ def cmd_vel_line(buildings: dict[str, dict[str, int]]) -> str:
     return (f"[bold yellow]{n} recording{'s' if n != 1 else ''} label{'' if n != 1 else 's'} from commanded speed "
             f"(cmd_vel)[/], not odometry: {frames:,} frames in {where}; a robot pushing against a wall gets GO "
             "labels from its commands")
+
+
+def near_duplicates_line(splits: dict[str, dict[str, object]]) -> str:
+    """How many frames each split collapsed into the view they repeat (robot still, image unchanged)."""
+    counts = ", ".join(f"{name} {s.get('near_duplicates', 0)}" for name, s in splits.items())
+    return (f"near-duplicate frames collapsed (in no queue or set; one representative per run of near-identical "
+            f"views): {counts}")
 
 
 def _plain(text: str) -> Text:
@@ -238,6 +247,8 @@ def render_status(status: dict[str, object]) -> Group:
                    str(s["candidates_remaining"]), _plain(s["primary_annotator"] or "-"),
                    _plain(", ".join(s["annotators"]) or "-"), _plain(kappa))
     parts.append(st)
+    if any(s.get("near_duplicates") for s in splits.values()):
+        parts.append(near_duplicates_line(splits))
     cal = split_doc.get("calibration")
     if isinstance(cal, dict):
         ct = Table(title=f"calibration parts {cal['fingerprint'][:12]} (guard {cal['guard_s']:g} s; in no queue or "

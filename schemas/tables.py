@@ -22,7 +22,7 @@ TIME_BASES = ("header", "log", "video")
 
 FRAMES = TableSchema(
     name="frames",
-    version=1,
+    version=2,
     path="frames/<recording_id>.parquet",
     description="One row per sampled frame and lens, plus its horizontally flipped twin.",
     columns=(
@@ -44,6 +44,10 @@ FRAMES = TableSchema(
         Column("y_m", pa.float64(), "odometry y at the frame time; NaN when unknown", unit="m"),
         Column("yaw_rad", pa.float64(), "odometry heading at the frame time; NaN when unknown", unit="rad"),
         Column("auto_label", pa.string(), "Algorithm 1 result", allowed=AUTO_LABELS),
+        Column("view_group", pa.int32(), "near-duplicate group: the `sample_index` of the frame that represents "
+               "this run of near-identical views (robot still, image unchanged within the tolerance of "
+               "`pipeline.near_duplicates`); equal to `sample_index` for a representative; null before version 2",
+               nullable=True),
     ),
 )
 
@@ -193,7 +197,7 @@ TRUTH = TableSchema(
 
 TABLE4 = TableSchema(
     name="table4",
-    version=2,
+    version=3,
     path="RUN_DIR/table4.parquet",
     description="The paper's Table IV on this dataset: one row per method/variant, with the paper's own figures "
     "(on its own data) for the Table IV row the variant reproduces.",
@@ -227,6 +231,10 @@ TABLE4 = TableSchema(
                "since version 2", unit="MB", nullable=True),
         Column("paper_row", pa.string(), "the Table IV row the variant reproduces (e.g. `GONet near-unsupervised: "
                "R+D+F`); null when it has none (`trivial`); since version 2", nullable=True),
+        Column("chance_flag", pa.string(), "the held-out buildings on which the variant is no better than chance "
+               "(AUROC < 0.5, one class for >= 95 % of the frames, or a ranking inverted against the hold-out "
+               "recording), e.g. `CHANCE: val building_d AUROC 0.016`; null when none; since version 3",
+               nullable=True),
     ),
 )
 

@@ -78,7 +78,7 @@ def make_dataset(
                         "stamp_ns": stamp, "log_time_ns": stamp + 5_000_000, "source_index": i * 5,
                         "lens": "front", "flipped": flipped, "image_path": rel, "speed_mps": speed,
                         "speed_source": "odometry_twist", "x_m": 0.1 * i, "y_m": 0.0, "yaw_rad": 0.0,
-                        "auto_label": auto,
+                        "auto_label": auto, "view_group": None,  # random images: no near-duplicates
                     }
                     for k, v in row.items():
                         cols[k].append(v)

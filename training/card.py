@@ -9,7 +9,7 @@ Algorithm 1 parameters), the full config, the metrics, speed and memory, code ve
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from string import Template
@@ -245,7 +245,8 @@ def calibration_section(metrics: Mapping[str, Any]) -> str:
 
 
 def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *, summary: str = "",
-                     stages: str = "", extra_metrics: str = "", extra_tags: list[str] | None = None) -> Path:
+                     stages: str = "", extra_metrics: str = "", extra_tags: list[str] | None = None,
+                     alerts: Sequence[str] = ()) -> Path:
     """Render ``RUN_DIR/<variant>/README.md`` for a variant from its metrics and the run's ``config.json``.
 
     Args:
@@ -256,6 +257,8 @@ def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *
         stages: markdown lines on how each stage was trained (steps, time, thresholds).
         extra_metrics: markdown appended under the metrics table (e.g. the paper's fixed threshold).
         extra_tags: more tags for the front matter.
+        alerts: bold lines put first in the card's body, above its title (a cut run, the smoke profile, a model
+            no better than chance on a held-out building).
 
     Returns:
         The card's path.
@@ -343,7 +346,8 @@ def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *
         calibration_section=calibration_section(metrics), evaluation_sets=evaluation_sets,
         choices="\n".join(choices),
     )
-    text = "---\n" + yaml.safe_dump(header, sort_keys=False, allow_unicode=True) + "---\n\n" + body
+    top = "".join(f"{a}\n\n" for a in alerts)
+    text = "---\n" + yaml.safe_dump(header, sort_keys=False, allow_unicode=True) + "---\n\n" + top + body
     path = run.model_card(variant)
     atomic_write_text(path, text)
     return path

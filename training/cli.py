@@ -32,8 +32,9 @@ out_console = Console()
 DatasetOpt = Annotated[Path | None, typer.Option("--dataset", help="Dataset directory DIR (with `sets/`); "
                                                  "default: the one the run was made on.")]
 OutOpt = Annotated[Path, typer.Option("--out", help="Run directory RUN_DIR.")]
-ProfileOpt = Annotated[str, typer.Option("--profile", help="cpu (wall-clock budgets, 2 cores) or paper "
-                                         "(Tables I-III, 128x128, batch 100; for a GPU).")]
+ProfileOpt = Annotated[str, typer.Option("--profile", help="cpu (2 cores, fixed steps), paper (Tables I-III, "
+                                         "128x128, batch 100; for a GPU) or smoke (a set-up check in under 2 "
+                                         "minutes whose figures mean nothing).")]
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Config override section.key=value, e.g. "
                                                   "gan.steps=200, fc.subsets=R,RDF or calibration=none "
                                                   "(repeatable).")]
@@ -90,6 +91,22 @@ def _print_rows(rows: list[dict[str, Any]]) -> None:
             f"mean residual R_s of test GO {first['mean_R_s_go']:.4f} vs NO GO {first['mean_R_s_no_go']:.4f}; "
             f"D_s {first['mean_D_s_go']:.4f} vs {first['mean_D_s_no_go']:.4f}; "
             f"A {first['mean_A_go']:.4f} vs {first['mean_A_no_go']:.4f}", highlight=False)
+    _print_warnings(rows)
+
+
+def _print_warnings(rows: list[dict[str, Any]]) -> None:
+    """The closing lines: each variant no better than chance on a held-out building, the smoke profile's and a cut
+    run's warning (that one last)."""
+    from training.chance import flags_of
+    from training.cut_run import cut_last_line, cuts_of
+
+    for r in rows:
+        for flag in flags_of(r):
+            typer.echo(flag.line())
+    if any(r.get("profile") == "smoke" for r in rows):
+        typer.echo("WARNING: smoke profile: a set-up check; these figures mean nothing (train with --profile cpu)")
+    if (line := cut_last_line(cuts_of(rows))) is not None:
+        typer.echo(line)
 
 
 @app.command("gan")

@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 
 from training.errors import ConfigError
 
-PROFILES = ("cpu", "paper")
+PROFILES = ("cpu", "paper", "smoke")
 # per-building calibration of the features (training.calibration): "none" (the paper's pipeline); "shift" (each
 # unit less its median on the building's auto-positives), "map" (and divided by one spread per map), "features"
 # (and divided by its own spread)
@@ -325,6 +325,7 @@ PROFILE_PROVENANCE: dict[str, str] = {
     "cpu": ("the profile's other settings were set on the demo world's test building before validation buildings "
             "existed (docs/cpu_profile.md), so they are not validation results"),
     "paper": "the paper's Tables I-III and its schedule, with the authors' code where they differ",
+    "smoke": "a set-up check of a few steps per stage at 32x32: nothing was chosen, and its figures mean nothing",
 }
 
 
@@ -359,8 +360,10 @@ def cpu_profile() -> TrainConfig:
       widths (``model.image_size=64``, ``model.width=32``: f(X) is 256 x 4 x 4), batch 100;
     * a tanh generator output and one-sided label smoothing of Dis (real label 0.9), which keep a short GAN
       schedule from being won by Dis;
-    * fixed step counts (GAN 1,200, Gen^-1 1,100) with wall-clock budgets (480 s, 240 s, FC 60 s) only as a
-      ceiling on slower machines, so a run is the same run wherever it has the time;
+    * fixed step counts (GAN 1,200, Gen^-1 1,100, FC early stopping within 200 epochs) and no wall-clock budget,
+      so a run is the same run however busy the machine is; a budget (``gan.budget_s`` etc.) is an opt-in guard,
+      and a run it cuts says so on its cards, in Table IV's title and on the command's last line
+      (:mod:`training.cut_run`);
     * photometric augmentation (:class:`AugmentConfig`: gains, contrast, brightness, a random channel order
       for half of the images, 10 % grey) for the GAN, Gen^-1 and the FC layer, whose copies are also blurred
       and noisy; the train labeled set's frames are left out of the GAN's pool (``gan.exclude_labeled``);
@@ -376,12 +379,28 @@ def cpu_profile() -> TrainConfig:
         precision="auto",
         calibration="none",
         model=ModelConfig(image_size=64, width=32, gen_output="tanh"),
-        gan=GanConfig(steps=1200, budget_s=480.0, pool_limit=0, real_label=0.9, exclude_labeled=True),
-        invgen=InvGenConfig(steps=1100, budget_s=240.0),
-        fc=FCConfig(budget_s=60.0, epochs=200, patience=25),
+        gan=GanConfig(steps=1200, budget_s=0.0, pool_limit=0, real_label=0.9, exclude_labeled=True),
+        invgen=InvGenConfig(steps=1100, budget_s=0.0),
+        fc=FCConfig(budget_s=0.0, epochs=200, patience=25),
         augment=AugmentConfig(stages=AUGMENT_STAGES, brightness=0.35, contrast=0.4, gain=0.35,
                               channel_shuffle=0.5, grayscale=0.1, fc_blur=True, fc_noise=8.0),
         eval=EvalConfig(speed_seconds=1.0),
+    )
+
+
+def smoke_profile() -> TrainConfig:
+    """A set-up check: ``gonogo-train all`` end to end in well under 2 minutes on 2 cores (the cpu profile's
+    pipeline at 32x32, width 8, a few steps per stage). Its figures mean nothing: every card, Table IV and the
+    command say so (:func:`training.cut_run.smoke_alert`)."""
+    cpu = cpu_profile()
+    return dataclasses.replace(
+        cpu, profile="smoke",
+        model=ModelConfig(image_size=32, width=8, gen_output="tanh"),
+        gan=dataclasses.replace(cpu.gan, steps=30, batch_size=32, checkpoint_every_s=600.0),
+        invgen=dataclasses.replace(cpu.invgen, steps=30, batch_size=32, checkpoint_every_s=600.0),
+        fc=dataclasses.replace(cpu.fc, epochs=8, patience=4, min_epochs=1),
+        augment=dataclasses.replace(cpu.augment, fc_copies=1),
+        eval=dataclasses.replace(cpu.eval, speed_seconds=0.1, speed_batch=16, n_grid=4),
     )
 
 
@@ -401,6 +420,8 @@ def resolve_config(profile: str = "cpu", overrides: list[str] | None = None) -> 
         base = cpu_profile()
     elif profile == "paper":
         base = paper_profile()
+    elif profile == "smoke":
+        base = smoke_profile()
     else:
         raise ConfigError("--profile", f"{profile!r} unknown", f"use one of {list(PROFILES)}")
     return apply_overrides(base, overrides)

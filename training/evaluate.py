@@ -22,8 +22,12 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import pyarrow as pa
+import pyarrow.compute as pc
 import torch
 
+from pipeline.manifest import read_frames
+from pipeline.near_duplicates import distinct_views
 from pipeline.split import load_split
 from schemas.layout import RunLayout
 from training.calibration import (
@@ -36,7 +40,9 @@ from training.calibration import (
     standardise,
 )
 from training.card import backbone_stages, gonet_summary, gonet_variant_stage, write_model_card
+from training.chance import ChanceFlag, card_alert, chance_block, check_split
 from training.checkpoint import Backbone, Checkpoint, build_module, load_backbone, load_checkpoint
+from training.cut_run import backbone_cuts, cut_alert, fc_cut, smoke_alert
 from training.data import LabeledSet, labeled_frame_ids, load_labeled
 from training.errors import CheckpointError, TrainingDataError
 from training.features import ExtractedFeatures, anomaly_score, extract_features
@@ -200,7 +206,10 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     res = residual_summary(test.feats, test.go, cfg.features.lam)
     log(f"evaluate: {res.line()}")
     recon = run_reconstruction_check(ctx, backbone, rt, log)
+    views = views_block(ctx, sets)
+    log(f"evaluate: {views_line(views)}")
     stages = backbone_stages(backbone)
+    cuts = backbone_cuts(backbone)
     configured = [f"fc-{s}" for s in cfg.fc.subsets] + [f"unsup-{s}" for s in cfg.eval.unsup_subsets]
     names = variants or [v for v in configured if ctx.run.checkpoint(v).exists()]
     if not names:
@@ -239,10 +248,18 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
                 extra_md += f"\n\n{bold}The backbone's {recon.line()}.{bold}"
         if "val" in sets:
             row["val"] = split_block(sets["val"], scores["val"])
+        flags = chance_flags(variant, ckpt, sets, scores)
+        row["chance"] = chance_block(flags, {k: es.buildings for k, es in sets.items()})
+        row["cut_run"] = [*cuts, *([c] if (c := fc_cut(ckpt)) else [])]
+        row["distinct_views"] = views
+        for flag in flags:
+            log(flag.line())
         write_metrics(ctx.run, variant, row)
+        alerts = [a for a in (smoke_alert(cfg.profile), cut_alert(row["cut_run"]), card_alert(flags)) if a]
         write_model_card(ctx.run, variant, row, summary=gonet_summary(ckpt),
                          stages=stages + gonet_variant_stage(ckpt),
-                         extra_metrics=extra_md + f"\n\nMean residuals on the test split: {res.line()}.")
+                         extra_metrics=extra_md + f"\n\nMean residuals on the test split: {res.line()}."
+                         + chance_section(row["chance"]) + f"\n\n{views_line(views)}.", alerts=alerts)
         rows.append(row)
         val_line = ""
         if "val" in row:
@@ -261,6 +278,47 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         draw_run_figures(ctx.run, cfg, backbone, test.data, test.feats, rt, fc_histories, rows, figure_cal)
     write_table(ctx.run, log)
     return rows
+
+
+def views_block(ctx: RunContext, sets: dict[str, EvalSet]) -> dict[str, dict[str, int]]:
+    """Per evaluated split: its frames and the distinct views among them (:mod:`pipeline.near_duplicates`)."""
+    frames = read_frames(ctx.dataset, columns=["frame_id", "recording_id", "sample_index", "view_group"])
+    out = {}
+    for split, es in sets.items():
+        rows = frames.filter(pc.is_in(frames.column("frame_id"), pa.array(list(es.data.frame_ids), pa.string())))
+        out[split] = {"frames": len(es.data), "distinct_views": distinct_views(rows)}
+    return out
+
+
+def views_line(views: dict[str, dict[str, int]]) -> str:
+    """``distinct views: test 200 of 200 frames; val 198 of 200 frames``."""
+    return "distinct views (near-duplicate frames are collapsed at split time): " + "; ".join(
+        f"{k} {v['distinct_views']} of {v['frames']} frames" for k, v in views.items())
+
+
+def chance_flags(variant: str, ckpt: Checkpoint, sets: dict[str, EvalSet],
+                 scores: dict[str, Scores]) -> list[ChanceFlag]:
+    """The chance check (:mod:`training.chance`) of a variant on every validation and test building, with the FC
+    layer's hold-out AUROC for the inversion rule."""
+    hold = ckpt.extra.get("holdout_auroc")
+    hold_f = float(hold) if isinstance(hold, int | float) else None
+    out: list[ChanceFlag] = []
+    for split in ("val", "test"):
+        if split in sets:
+            es, sc = sets[split], scores[split]
+            out += check_split(variant, split, es.data.buildings, es.go, sc.pred, sc.score, hold_f)
+    return out
+
+
+def chance_section(block: dict[str, Any]) -> str:
+    """The card's chance check paragraph: which buildings were checked and what was flagged."""
+    checked = "; ".join(f"{k}: {', '.join(v)}" for k, v in block["checked"].items())
+    if block["ok"]:
+        return (f"\n\nChance check ({checked}): on every held-out building the AUROC is at least 0.5, neither class "
+                f"takes {block['one_class_share']:.0%} of the calls, and the ranking does not invert against the "
+                "hold-out recording.")
+    lines = [ChanceFlag.from_dict(f).line() for f in block["flags"]]
+    return f"\n\n**Chance check ({checked}):**\n\n" + "\n".join(f"- {ln}" for ln in lines)
 
 
 def _f(v: float | None) -> str:

@@ -27,6 +27,8 @@ from typing import Any
 from schemas.io import atomic_write_text, temp_path, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import TABLE4
+from training.chance import flags_of, table_flag
+from training.cut_run import cut_title, cuts_of, smoke_alert
 from training.errors import RunError
 from training.reconstruction import ReconstructionCheck, recorded_check
 
@@ -191,6 +193,7 @@ class Table4Row:
     paper_hz: float | None = None
     paper_mb: float | None = None
     paper_row: str | None = None
+    chance_flag: str | None = None  # training.chance.table_flag: the held-out buildings it is no better than chance on
 
 
 @dataclass(frozen=True)
@@ -298,6 +301,7 @@ def read_metrics(path: Path, spec: VariantSpec | None = None) -> Table4Row:
         paper_hz=paper.hz if paper else None,
         paper_mb=paper.mb if paper else None,
         paper_row=paper.label if paper else None,
+        chance_flag=table_flag(flags_of(raw)),
     )
 
 
@@ -388,10 +392,14 @@ def _cell(text: str) -> str:
 
 
 def render_markdown(rows: list[Table4Row], missing: list[str], hardware: str, timing: list[str],
-                    dataset: str | None, reconstruction: ReconstructionCheck | None = None) -> str:
+                    dataset: str | None, reconstruction: ReconstructionCheck | None = None,
+                    cuts: list[str] | None = None, profile: str = "") -> str:
     """The Table IV markdown: table, hardware, timing method, paper sources and footnotes; ``reconstruction`` (the
-    run's reconstruction check) adds a warning when the backbone does not reconstruct."""
-    lines = ["# Table IV on this dataset", ""]
+    run's reconstruction check) adds a warning when the backbone does not reconstruct; ``cuts`` (the stages a
+    budget cut) and the smoke ``profile`` go in the title; a row no better than chance on a held-out building
+    is flagged in its notes and listed under the table."""
+    lines = [f"# Table IV on this dataset{cut_title(cuts or [])}"
+             f"{' (SMOKE PROFILE: THESE FIGURES MEAN NOTHING)' if smoke_alert(profile) else ''}", ""]
     if dataset:
         lines += [f"Dataset: `{dataset}`.", ""]
     lines += [
@@ -410,10 +418,15 @@ def render_markdown(rows: list[Table4Row], missing: list[str], hardware: str, ti
                 _fmt_paper(r.paper_accuracy),
                 _fmt(r.precision), _fmt(r.recall), _fmt(r.f1), _fmt(r.recall_go), _fmt(r.recall_no_go),
                 _fmt(r.auroc), _fmt_hz(r.hz_batch1), _fmt_hz(r.hz_batched), _fmt(r.peak_mem_mb, 0),
-                str(r.n_test), _cell(r.notes or ""),
+                str(r.n_test), _cell((f"**{r.chance_flag}** " if r.chance_flag else "") + (r.notes or "")),
             ]) + " |"
         )
     lines.append("")
+    flagged = [r for r in rows if r.chance_flag]
+    if flagged:
+        lines += ["> **WARNING: no better than chance on a held-out building** (AUROC below 0.5, one class for 95 % "
+                  "or more of its frames, or a ranking that inverts against the hold-out recording): "
+                  + "; ".join(f"`{r.variant}` {r.chance_flag.removeprefix('CHANCE: ')}" for r in flagged) + ".", ""]
     warnings = [r for r in rows if r.notes and "RANDOM INIT" in r.notes]
     for r in warnings:
         lines += [f"> **WARNING: `{r.variant}` ran from RANDOM INITIALISATION, not ImageNet weights:** its row "
@@ -521,7 +534,9 @@ def write_table4(run_layout: RunLayout, dataset: str | None = None) -> Table4Rep
         raise RunError(run_layout.root, "no RUN_DIR/<variant>/metrics.json found",
                        "train and evaluate at least one variant first (gonogo-train all / ablation)")
     hardware = _hardware(raws)
-    md = render_markdown(rows, missing, hardware, _timing_lines(raws), dataset, recorded_check(raws))
+    profiles = {str(raw.get("profile")) for raw in raws if raw.get("profile")}
+    md = render_markdown(rows, missing, hardware, _timing_lines(raws), dataset, recorded_check(raws), cuts_of(raws),
+                         "smoke" if "smoke" in profiles else "")
     atomic_write_text(run_layout.table4_md, md)
     table = TABLE4.from_rows([asdict(r) for r in rows], run_layout.table4_parquet)
     write_parquet(TABLE4, table, run_layout.table4_parquet)

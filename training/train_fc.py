@@ -46,7 +46,7 @@ from training.errors import CheckpointError, TrainingDataError
 from training.features import ExtractedFeatures, anomaly_score, extract_features
 from training.holdout import holdout_split
 from training.loop import Log, default_log
-from training.metrics import percentile_threshold
+from training.metrics import auroc, percentile_threshold
 from training.model import FCHead, feature_shapes
 from training.run import RunContext
 from training.runtime import Runtime, make_runtime, seed_everything
@@ -61,6 +61,8 @@ class FCResult:
     best_epoch: int
     val_loss: float
     val_accuracy: float
+    budget_cut: bool = False  # the fc budget ended the fit before early stopping or the epoch limit
+    holdout_auroc: float | None = None  # AUROC of the best head on the early-stopping hold-out
 
 
 @dataclass(frozen=True)
@@ -103,6 +105,7 @@ def fit_head(subset: str, fit: ExtractedFeatures, y_fit: torch.Tensor, val: Extr
     best_state = {k: v.detach().clone() for k, v in head.state_dict().items()}
     t0 = time.perf_counter()
     epoch = 0
+    out_of_time = False
     for epoch in range(1, cfg.fc.epochs + 1):
         head.train()
         perm = torch.randperm(n, generator=gen).to(rt.device)
@@ -131,7 +134,10 @@ def fit_head(subset: str, fit: ExtractedFeatures, y_fit: torch.Tensor, val: Extr
             break
     head.load_state_dict(best_state)
     head.eval()
-    return head.cpu(), history, FCResult(f"fc-{head.subset}", epoch, best[1], best[0], best[2])
+    with torch.no_grad():
+        hold = auroc(y_val.numpy() > 0.5, head(val_maps).double().cpu().numpy())
+    cut = out_of_time and epoch - best[1] < cfg.fc.patience and epoch < cfg.fc.epochs
+    return head.cpu(), history, FCResult(f"fc-{head.subset}", epoch, best[1], best[0], best[2], cut, hold)
 
 
 def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult], list[UnsupResult]]:
@@ -198,6 +204,7 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
                           "val_loss": res.val_loss, "val_accuracy": res.val_accuracy, "threshold": 0.5,
                           "n_fit": int(y_fit.shape[0]), "n_val": int(y_val.shape[0]),
                           "holdout": split.describe(), "holdout_method": split.method,
+                          "holdout_auroc": res.holdout_auroc, "budget_cut": res.budget_cut,
                           "holdout_recordings": list(split.val_recordings)}
             save_checkpoint(ctx.run.checkpoint(res.variant), ckpt)
             results.append(res)

@@ -39,6 +39,7 @@ from costmap.build import LENS_HEADING, CostmapParams
 from costmap.live.grow import GrowingCostmap
 from costmap.live.messages import CameraMessage, LivePrediction, LiveSink, LiveSource, LiveSummary, MotionMessage
 from costmap.live.model import LiveModel, resolve_source_crop
+from costmap.live.sanity import ChanceWatch
 from pipeline.errors import SourceError
 from pipeline.ingest.algorithm1 import auto_labels
 from pipeline.ingest.crop import CropSpec
@@ -64,6 +65,7 @@ class LiveOptions:
     map_every_s: float = 10.0  # render the costmap for the sinks every this many seconds of the stream
     max_wait_s: float = 1.0  # how long a sample waits for odometry past its stamp (stream time)
     max_odom_gap_s: float = 0.5  # the ingest's --max-odom-gap
+    check_frames: int = 30  # the chance check (costmap.live.sanity) judges the first this many frames; 0 = off
 
 
 class MotionBuffer:
@@ -163,6 +165,8 @@ class LiveRunner:
         self.last_stamp = 0
         self.renders = 0
         self.read_error = ""
+        self.watch = ChanceWatch(self.options.check_frames, c.v_th, c.past, c.future)
+        self.chance_warning: str | None = None
         from training.data import resize_rgb  # the very resize the classifier applies to stored frames
 
         self._resize = resize_rgb
@@ -295,11 +299,17 @@ class LiveRunner:
         for sink in self.sinks:
             sink.prediction(pred)
         self.on_prediction(pred)
+        self._check_chance(self.watch.add(s.slot, speed, go))
         self._calibrate(s.slot, speed, view, fid)
         if self.last_map_ns is None:
             self.last_map_ns = s.stamp_ns
         elif s.stamp_ns - self.last_map_ns >= self.options.map_every_s * 1e9:
             self._render(s.stamp_ns, final=False)
+
+    def _check_chance(self, line: str | None) -> None:
+        if line is not None and self.chance_warning is None:
+            self.chance_warning = line
+            self._event(f"WARNING: {line}")
 
     def _model_input(self, view: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]:
         size = self.model.contract.image_size
@@ -334,7 +344,9 @@ class LiveRunner:
 
     def _close(self, ended: str) -> LiveSummary:
         self._render(self.last_stamp, final=True)
-        warnings = [*getattr(self.source, "warnings", []), *sorted(self.motion.notes)[:5]]
+        self._check_chance(self.watch.finish())
+        warnings = [*([self.chance_warning] if self.chance_warning else []), *getattr(self.source, "warnings", []),
+                    *sorted(self.motion.notes)[:5]]
         if self.read_error:
             warnings.append(f"the stream broke off: {self.read_error}; kept what came before")
         report = self.sampler.report()

@@ -1,7 +1,8 @@
 """The frames table of one recording: its sampled frames with speed, pose and Algorithm 1's label.
 
 :func:`frames_table` puts the motion on the recording's clock, builds the speed/pose track, takes speed and pose
-at each frame's time, runs Algorithm 1 over the slots, and writes two rows per frame (as is and flipped). A frame's
+at each frame's time, runs Algorithm 1 over the slots, groups near-duplicate views (:mod:`pipeline.near_duplicates`),
+and writes two rows per frame (as is and flipped). A frame's
 id is ``<recording_id>:<stamp>:<lens>[:flip]``; it depends only on those, so hand labels survive a re-ingest.
 """
 
@@ -13,11 +14,13 @@ from typing import Any, NamedTuple
 import numpy as np
 import pyarrow as pa
 
+from pipeline.images import load_frame_image
 from pipeline.ingest.algorithm1 import POSITIVE, UNLABELED, auto_labels, gap_broken
 from pipeline.ingest.params import IngestParams, Report
 from pipeline.ingest.speed import build_track, motion_at
 from pipeline.ingest.stream import Sample
 from pipeline.ingest.timebase import TimeBase, motion_times
+from pipeline.near_duplicates import near_duplicate_groups
 from pipeline.readers.base import CSV_ODOMETRY_TYPE, MotionSeries
 from schemas.layout import DatasetLayout
 from schemas.tables import FRAMES
@@ -53,6 +56,7 @@ def frames_table(layout: DatasetLayout, params: IngestParams, rid: str, building
         warn(f"{broken} frames whose Algorithm 1 window is all fast stay unlabeled because the window "
              "holds a sampling gap (a sample without a camera frame: dropped or undecodable frames)")
     n = len(good)
+    groups = near_duplicate_groups(slots, fm.speed, lambda k: load_frame_image(layout, good[k].relpath))
     cols: dict[str, list[Any]] = {name: [] for name in FRAMES.names}
     for k, s in enumerate(good):
         speed = float(fm.speed[k])
@@ -74,6 +78,7 @@ def frames_table(layout: DatasetLayout, params: IngestParams, rid: str, building
             cols["y_m"].append(float(fm.y[k]))
             cols["yaw_rad"].append(float(fm.yaw[k]))
             cols["auto_label"].append(POSITIVE if pos[k] else UNLABELED)
+            cols["view_group"].append(int(groups[k]))
     table = FRAMES.from_columns(cols, layout.frames_part(rid)) if n else FRAMES.empty()
     return FramesTable(table, int(pos.sum()), track.source)
 
