@@ -26,7 +26,8 @@ import numpy as np
 from simulator.camera import AE_TARGET, CAMERAS, Renderer
 from simulator.robot import drive
 from simulator.simulate import SimConfig, simulate
-from simulator.world import CAMERA_HEIGHT_M, generate_building
+from simulator.floorplan import generate_building
+from simulator.world import CAMERA_HEIGHT_M
 
 
 def naive_render_small(r: Renderer, x: float, y: float, yaw: float, chunk: int = 4096) -> np.ndarray:

@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from simulator.camera import Renderer, camera_profile, front_crop
 from simulator.simulate import SimConfig, _plan, _seed, building_names
-from simulator.world import generate_building
+from simulator.floorplan import generate_building
 
 F64 = npt.NDArray[np.float64]
 

@@ -98,7 +98,8 @@ def distinct_views(frames: pa.Table) -> int:
     """How many distinct views (groups) the rows of ``frames`` hold (``recording_id`` + ``view_group``)."""
     if "view_group" not in frames.column_names:
         return frames.num_rows
-    rec = frames.column("recording_id").to_pylist()
-    grp = frames.column("view_group").to_pylist()
-    idx = frames.column("sample_index").to_pylist()
-    return len({(r, g if g is not None else i) for r, g, i in zip(rec, grp, idx, strict=True)})
+    rec: list[str] = frames.column("recording_id").to_pylist()
+    grp: list[int | None] = frames.column("view_group").to_pylist()
+    idx: list[int] = frames.column("sample_index").to_pylist()
+    views: set[tuple[str, int]] = {(r, g if g is not None else i) for r, g, i in zip(rec, grp, idx, strict=True)}
+    return len(views)

@@ -450,7 +450,8 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
         cal = [sum(cal_counts[b][k] for b in buildings if b in cal_counts)
                for k in ("calibration_frames", "calibration_auto_positive", "guard_frames")]
         counts.append(SplitCounts(split, buildings, n_rec, whole.num_rows, len(pos_order), len(cand_order),
-                                  len(queue), *cal, near_duplicates=collapsed))
+                                  len(queue), calibration_frames=cal[0], calibration_auto_positive=cal[1],
+                                  guard_frames=cal[2], near_duplicates=collapsed))
         parts[split] = SplitJsonPart(buildings=list(buildings), recordings=n_rec, frames=whole.num_rows,
                                      auto_positive=len(pos_order), unlabeled=len(cand_order),
                                      near_duplicates=collapsed)

@@ -29,7 +29,7 @@ SIM_HZ = 100
 ACCEL, DECEL, ANG_ACCEL = 0.6, 1.0, 2.5  # m/s^2, m/s^2, rad/s^2
 _CIRCLE = np.linspace(0, 2 * math.pi, 16, endpoint=False)
 _KIND_WEIGHT = {"wall": 1.0, "door": 3.0, "drop": 4.0, "box": 4.0, "furniture": 3.0, "person": 4.0, "bin": 4.0,
-                "fence": 4.0}
+                "fence": 4.0, "cart": 4.0}
 
 
 @dataclass(frozen=True, eq=False)

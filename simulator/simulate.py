@@ -33,7 +33,8 @@ from simulator.contact_sheet import SheetTile, pick_frames, write_sheet
 from simulator.errors import SimulatorError
 from simulator.robot import SIM_HZ, Trajectory, drive, message_times
 from simulator.truth import FrameTruth, write_map, write_odom_to_map, write_truth, write_truth_labels
-from simulator.world import FOOTPRINT_WIDTH_M, KINDS, LOOKAHEAD_M, Building, generate_building, traversability
+from simulator.floorplan import generate_building
+from simulator.world import FOOTPRINT_WIDTH_M, KINDS, LOOKAHEAD_M, Building, traversability
 from simulator.writers import LOG_FORMATS, CameraSample, LogWriter, OdomSample, TwistSample
 
 FORMAT_EXT = {"rosbag1": ".bag", "rosbag2-sqlite3": "", "rosbag2-mcap": "", "mcap": ".mcap", "video": ".mp4"}

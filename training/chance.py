@@ -128,3 +128,14 @@ def chance_block(flags: Sequence[ChanceFlag], checked: Mapping[str, Sequence[str
     """The ``chance`` block of ``metrics.json``: the buildings checked per split, the rules and the flags."""
     return {"checked": {k: list(v) for k, v in checked.items()}, "one_class_share": ONE_CLASS_SHARE,
             "flags": [f.to_dict() for f in flags], "ok": not flags}
+
+
+def chance_section(block: Mapping[str, Any]) -> str:
+    """The card's chance check paragraph: which buildings were checked and what was flagged."""
+    checked = "; ".join(f"{k}: {', '.join(v)}" for k, v in block["checked"].items())
+    if block["ok"]:
+        return (f"\n\nChance check ({checked}): on every held-out building the AUROC is at least 0.5, neither class "
+                f"takes {block['one_class_share']:.0%} of the calls, and the ranking does not invert against the "
+                "hold-out recording.")
+    lines = [ChanceFlag.from_dict(f).line() for f in block["flags"]]
+    return f"\n\n**Chance check ({checked}):**\n\n" + "\n".join(f"- {ln}" for ln in lines)

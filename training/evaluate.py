@@ -22,12 +22,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import pyarrow as pa
-import pyarrow.compute as pc
 import torch
 
-from pipeline.manifest import read_frames
-from pipeline.near_duplicates import distinct_views
 from pipeline.split import load_split
 from schemas.layout import RunLayout
 from training.calibration import (
@@ -40,7 +36,7 @@ from training.calibration import (
     standardise,
 )
 from training.card import backbone_stages, gonet_summary, gonet_variant_stage, write_model_card
-from training.chance import ChanceFlag, card_alert, chance_block, check_split
+from training.chance import ChanceFlag, card_alert, chance_block, chance_section, check_split
 from training.checkpoint import Backbone, Checkpoint, build_module, load_backbone, load_checkpoint
 from training.cut_run import backbone_cuts, cut_alert, fc_cut, smoke_alert
 from training.data import LabeledSet, labeled_frame_ids, load_labeled
@@ -51,6 +47,7 @@ from training.inference import classifier_from_checkpoint, is_calibrated, unsup_
 from training.loop import Log, default_log
 from training.metrics import auroc, binary_metrics, features_label, metrics_row, write_metrics
 from training.model import FCHead
+from training.per_building import building_figures, calibration_features, percentile_cuts, views_block, views_line
 from training.reconstruction import MIN_POSITIVES, ReconstructionCheck, check_reconstruction
 from training.run import RunContext
 from training.runtime import Runtime, busy_warning, make_runtime
@@ -206,8 +203,13 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     res = residual_summary(test.feats, test.go, cfg.features.lam)
     log(f"evaluate: {res.line()}")
     recon = run_reconstruction_check(ctx, backbone, rt, log)
-    views = views_block(ctx, sets)
+    views = views_block(ctx.dataset, {k: es.data.frame_ids for k, es in sets.items()})
     log(f"evaluate: {views_line(views)}")
+    cal_feats, cut_notes = calibration_features(ctx.dataset, backbone, rt,
+                                                sorted({b for es in sets.values() for b in es.buildings}),
+                                                cfg.model.image_size)
+    for note in cut_notes:
+        log(f"evaluate: {note}")
     stages = backbone_stages(backbone)
     cuts = backbone_cuts(backbone)
     configured = [f"fc-{s}" for s in cfg.fc.subsets] + [f"unsup-{s}" for s in cfg.eval.unsup_subsets]
@@ -252,6 +254,9 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         row["chance"] = chance_block(flags, {k: es.buildings for k, es in sets.items()})
         row["cut_run"] = [*cuts, *([c] if (c := fc_cut(ckpt)) else [])]
         row["distinct_views"] = views
+        pct_cuts = percentile_cuts(ckpt, cal_feats) if ckpt.kind == "fc" and not calibrated else None
+        row["per_building"] = {b: e for k, es in sets.items() for b, e in building_figures(
+            k, es.data.buildings, es.go, scores[k].pred, scores[k].score, pct_cuts).items()}
         for flag in flags:
             log(flag.line())
         write_metrics(ctx.run, variant, row)
@@ -280,22 +285,6 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     return rows
 
 
-def views_block(ctx: RunContext, sets: dict[str, EvalSet]) -> dict[str, dict[str, int]]:
-    """Per evaluated split: its frames and the distinct views among them (:mod:`pipeline.near_duplicates`)."""
-    frames = read_frames(ctx.dataset, columns=["frame_id", "recording_id", "sample_index", "view_group"])
-    out = {}
-    for split, es in sets.items():
-        rows = frames.filter(pc.is_in(frames.column("frame_id"), pa.array(list(es.data.frame_ids), pa.string())))
-        out[split] = {"frames": len(es.data), "distinct_views": distinct_views(rows)}
-    return out
-
-
-def views_line(views: dict[str, dict[str, int]]) -> str:
-    """``distinct views: test 200 of 200 frames; val 198 of 200 frames``."""
-    return "distinct views (near-duplicate frames are collapsed at split time): " + "; ".join(
-        f"{k} {v['distinct_views']} of {v['frames']} frames" for k, v in views.items())
-
-
 def chance_flags(variant: str, ckpt: Checkpoint, sets: dict[str, EvalSet],
                  scores: dict[str, Scores]) -> list[ChanceFlag]:
     """The chance check (:mod:`training.chance`) of a variant on every validation and test building, with the FC
@@ -308,17 +297,6 @@ def chance_flags(variant: str, ckpt: Checkpoint, sets: dict[str, EvalSet],
             es, sc = sets[split], scores[split]
             out += check_split(variant, split, es.data.buildings, es.go, sc.pred, sc.score, hold_f)
     return out
-
-
-def chance_section(block: dict[str, Any]) -> str:
-    """The card's chance check paragraph: which buildings were checked and what was flagged."""
-    checked = "; ".join(f"{k}: {', '.join(v)}" for k, v in block["checked"].items())
-    if block["ok"]:
-        return (f"\n\nChance check ({checked}): on every held-out building the AUROC is at least 0.5, neither class "
-                f"takes {block['one_class_share']:.0%} of the calls, and the ranking does not invert against the "
-                "hold-out recording.")
-    lines = [ChanceFlag.from_dict(f).line() for f in block["flags"]]
-    return f"\n\n**Chance check ({checked}):**\n\n" + "\n".join(f"- {ln}" for ln in lines)
 
 
 def _f(v: float | None) -> str:

@@ -19,7 +19,8 @@ from pipeline.ingest.crop import looks_dual_fisheye, resolve_crop
 from schemas.camera import LENSES, ThetaSProfile
 from simulator.camera import CAMERAS, FOV_DEG, Renderer, camera_profile, front_crop, lens_directions
 from simulator.errors import SimulatorError
-from simulator.world import BOX, DROP, generate_building
+from simulator.floorplan import generate_building
+from simulator.world import BOX, DROP
 from tests.simulator.worlds import flat_room, with_block
 
 P1280 = CAMERAS["theta-s-1280"]

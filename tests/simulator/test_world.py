@@ -19,9 +19,9 @@ from simulator.world import (
     PERSON,
     WALL,
     footprint_clearance,
-    generate_building,
     traversability,
 )
+from simulator.floorplan import generate_building
 from tests.simulator.worlds import flat_room, with_block
 
 
@@ -50,8 +50,8 @@ def test_generate_building_obstacles_share_the_palette() -> None:
     colours = {m.name: m.color_bgr for m in b.materials}
     structure = {m.color_bgr for m in b.materials if m.name in ("wall", "floor", "ceiling")}
     obstacle = {m.color_bgr for m in b.materials if m.name in ("box", "furniture", "person", "bin", "fence")}
-    palette = {m.color_bgr for m in b.materials}
-    assert len(palette) <= 7  # one small palette for everything
+    palette = {m.color_bgr for m in b.materials if m.name != "cart"}
+    assert len(palette) <= 7  # one small palette for everything but the carts (test_floorplan)
     assert obstacle & structure or len(palette) < len(b.materials)
     assert "wall" in colours and "box" in colours
 

@@ -1,0 +1,118 @@
+"""Figures per held-out building, and the label-free cut from a building's own auto-positives.
+
+Every evaluation scores each validation and test building on its own (:func:`building_figures`): a pooled figure
+can hide one building scored backwards, and a building-level cross-validation (``gonogo-train sweep --folds``)
+reports the spread over buildings, never one. The ``per_building`` block of ``metrics.json`` holds them.
+
+**The percentile cut** (:data:`CUT_PERCENTILES`, an FC variant without calibration): a new building's cut is set
+at a low percentile of p(GO) over the auto-positives of that building's calibration part (Algorithm 1's GO
+examples, which need no person; the split fixes the part, and no labelled or evaluated frame is in it). Its
+figures are reported beside the FC layer's own cut of 0.5 for every building, so that the rule can be chosen on
+validation buildings (docs/crossval.md) and never on a test building. A building without a calibration part (a
+split made without validation buildings) gets no percentile cut, said so in the block.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pyarrow as pa
+import pyarrow.compute as pc
+import torch
+
+from pipeline.manifest import read_frames
+from pipeline.near_duplicates import distinct_views
+from pipeline.sets import calibration_frames
+from schemas.errors import GoNoGoError
+from schemas.layout import DatasetLayout
+from training.checkpoint import Backbone, Checkpoint, build_module
+from training.data import load_images
+from training.features import ExtractedFeatures, extract_features
+from training.metrics import auroc, binary_metrics
+from training.model import FCHead
+from training.runtime import Runtime
+
+CUT_PERCENTILES = (1.0, 5.0, 10.0)  # the label-free cuts reported: these percentiles of p(GO) on auto-positives
+MIN_CALIBRATION_FRAMES = 10
+
+
+def rule_name(pct: float) -> str:
+    """``p05`` for the 5th percentile."""
+    return f"p{pct:02.0f}"
+
+
+def _rates(go: npt.NDArray[np.bool_], pred: npt.NDArray[np.bool_]) -> dict[str, float]:
+    m = binary_metrics(go, pred)
+    return {"accuracy": m.accuracy, "recall_go": m.recall_go, "recall_no_go": m.recall_no_go}
+
+
+def building_figures(split: str, buildings: Sequence[str], go: npt.NDArray[np.bool_], pred: npt.NDArray[np.bool_],
+                     score: npt.NDArray[np.float64],
+                     cuts: dict[str, dict[str, float]] | None = None) -> dict[str, dict[str, Any]]:
+    """Per building of one split: n, both class counts, accuracy, both recalls and AUROC at the variant's own cut;
+    and, where ``cuts`` gives a building's percentile cuts (on the score, p(GO)), the same rates at each."""
+    names = np.asarray(buildings, dtype=object)
+    out: dict[str, dict[str, Any]] = {}
+    for b in sorted(set(buildings)):
+        m = names == b
+        g, p, s = go[m], pred[m], score[m]
+        entry: dict[str, Any] = {"split": split, "n": int(m.sum()), "n_go": int(g.sum()), "n_no_go": int((~g).sum()),
+                                 **_rates(g, p), "auroc": auroc(g, s)}
+        if cuts is not None and b in cuts:
+            entry["cut_rules"] = {rule: {"cut": cut, **_rates(g, s >= cut)} for rule, cut in cuts[b].items()}
+        out[b] = entry
+    return out
+
+
+def calibration_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime, buildings: Sequence[str],
+                         image_size: int) -> tuple[dict[str, ExtractedFeatures], list[str]]:
+    """The features of the auto-positives of each building's calibration part (no label read), once for every
+    variant; and a note for each building that has none (no calibration part, or too few frames)."""
+    out: dict[str, ExtractedFeatures] = {}
+    notes: list[str] = []
+    for b in buildings:
+        try:
+            frames = calibration_frames(layout, b)
+        except GoNoGoError as err:
+            notes.append(f"{b}: no percentile cut ({err.problem})")
+            continue
+        if frames.num_rows < MIN_CALIBRATION_FRAMES:
+            notes.append(f"{b}: no percentile cut (only {frames.num_rows} calibration auto-positives; it needs "
+                         f"{MIN_CALIBRATION_FRAMES})")
+            continue
+        images = load_images(layout, [str(p) for p in frames.column("image_path").to_pylist()],
+                             [False] * frames.num_rows, image_size, f"percentile cut of {b}")
+        out[b] = extract_features(backbone.module, images, rt, batch_size=100)
+    return out, notes
+
+
+def percentile_cuts(ckpt: Checkpoint, feats: dict[str, ExtractedFeatures]) -> dict[str, dict[str, float]]:
+    """Each building's cuts at :data:`CUT_PERCENTILES` of an FC variant's p(GO) over its calibration features."""
+    head = build_module(ckpt, "head")
+    assert isinstance(head, FCHead)
+    cuts: dict[str, dict[str, float]] = {}
+    for b, f in feats.items():
+        with torch.no_grad():
+            prob = torch.sigmoid(head({k: f.feats[k] for k in head.subset})).double().numpy()
+        cuts[b] = {rule_name(p): float(np.percentile(prob, p)) for p in CUT_PERCENTILES}
+    return cuts
+
+
+def views_block(layout: DatasetLayout, frame_ids: Mapping[str, Sequence[str]]) -> dict[str, dict[str, int]]:
+    """Per evaluated split (its frame ids): its frames and the distinct views among them
+    (:mod:`pipeline.near_duplicates`)."""
+    frames = read_frames(layout, columns=["frame_id", "recording_id", "sample_index", "view_group"])
+    out = {}
+    for split, ids in frame_ids.items():
+        rows = frames.filter(pc.is_in(frames.column("frame_id"), pa.array(list(ids), pa.string())))
+        out[split] = {"frames": len(ids), "distinct_views": distinct_views(rows)}
+    return out
+
+
+def views_line(views: Mapping[str, Mapping[str, int]]) -> str:
+    """``distinct views (...): test 200 of 200 frames; val 198 of 200 frames``."""
+    return "distinct views (near-duplicate frames are collapsed at split time): " + "; ".join(
+        f"{k} {v['distinct_views']} of {v['frames']} frames" for k, v in views.items())
