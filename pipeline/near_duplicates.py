@@ -97,7 +97,7 @@ def representatives(frames: pa.Table) -> tuple[pa.Table, int]:
 def distinct_views(frames: pa.Table) -> int:
     """How many distinct views (groups) the rows of ``frames`` hold (``recording_id`` + ``view_group``)."""
     if "view_group" not in frames.column_names:
-        return frames.num_rows
+        return int(frames.num_rows)
     rec: list[str] = frames.column("recording_id").to_pylist()
     grp: list[int | None] = frames.column("view_group").to_pylist()
     idx: list[int] = frames.column("sample_index").to_pylist()
