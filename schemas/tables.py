@@ -391,8 +391,34 @@ LIVE_FRAMES = TableSchema(
     ),
 )
 
+TABLE4_BUILDINGS = TableSchema(
+    name="table4_buildings",
+    version=1,
+    path="RUN_DIR/table4.parquet of a building-level cross-validation (gonogo-train sweep --folds K; the folds' own "
+    "runs are RUN_DIR/fold-I/seed-K/)",
+    description="Every held-out building's figures for each variant, cut rule, fold and seed: the rows the fold "
+    "sweep's mean, sample sd, min and max over buildings are computed from. No best building or seed.",
+    columns=(
+        Column("variant", pa.string(), "variant folder name (fc-RDF, unsup-RD, ...)"),
+        Column("method", pa.string(), "method family (near-unsupervised, unsupervised, ...)"),
+        Column("rule", pa.string(), "the cut: `own` (the variant's own) or `pNN` (the NN-th percentile of p(GO) over "
+               "the building's calibration auto-positives)"),
+        Column("fold", pa.int64(), "the fold whose models scored the building (it never saw it)"),
+        Column("seed", pa.int64(), "the training seed"),
+        Column("building", pa.string(), "the held-out building"),
+        Column("split", pa.string(), "`test` (reported) or `val` (settings are chosen on it)", allowed=("test", "val")),
+        Column("n", pa.int64(), "frames of the building's labeled set"),
+        Column("accuracy", pa.float64(), "accuracy on the building"),
+        Column("recall_go", pa.float64(), "recall of GO on the building"),
+        Column("recall_no_go", pa.float64(), "recall of NO GO on the building"),
+        Column("auroc", pa.float64(), "AUROC on the building; null with one class", nullable=True),
+        Column("chance_flagged", pa.bool_(), "the chance check flagged the building for the variant at its own cut"),
+    ),
+)
+
 ALL_TABLES: tuple[TableSchema, ...] = (
-    FRAMES, RECORDINGS, POSITIVES, CANDIDATES, LABELED, GAN_POOL, LABEL_EXPORT, TRUTH, TABLE4, TABLE4_SWEEP, PLAN_PATH,
+    FRAMES, RECORDINGS, POSITIVES, CANDIDATES, LABELED, GAN_POOL, LABEL_EXPORT, TRUTH, TABLE4, TABLE4_SWEEP,
+    TABLE4_BUILDINGS, PLAN_PATH,
     MAP_PREDICTIONS, HF_EXPORT, IMAGEFOLDER_METADATA, LIVE_FRAMES,
 )
 

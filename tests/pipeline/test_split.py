@@ -186,7 +186,7 @@ def test_load_split_round_trips_and_requires_a_split(ds: FactoryDataset) -> None
     doc = json.loads(ds.layout.split_json.read_text())
     assert doc["splits"]["test"]["buildings"] == ["beta", "gamma"]
     assert doc["splits"]["train"] == {"buildings": ["alpha"], "recordings": 1, "frames": 60, "auto_positive": 12,
-                                      "unlabeled": 48}
+                                      "unlabeled": 48, "near_duplicates": 0}
     with pytest.raises(SplitError, match="neither split"):
         split_of_building(info, "delta")
 

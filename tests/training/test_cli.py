@@ -29,7 +29,7 @@ def _tiny_args() -> list[str]:
 
 def test_all_writes_every_variant_table_figures_and_config(tiny_run: Path, gonet_dataset: FactoryDataset) -> None:
     run = RunLayout(tiny_run)
-    keys = [n for n in TABLE4.names if not n.startswith("paper_")]
+    keys = [n for n in TABLE4.names if not n.startswith("paper_") and n != "chance_flag"]  # the table derives it
     for variant in VARIANTS:
         assert run.checkpoint(variant).exists(), variant
         metrics = json.loads(run.metrics(variant).read_text())

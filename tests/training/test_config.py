@@ -28,10 +28,10 @@ def test_config_paper_profile_computes_in_float32_and_bf16_stays_an_option() -> 
     assert make_runtime("cpu", cpu.precision, threads=1).bf16 == cpu_bf16_supported()
 
 
-def test_config_cpu_profile_has_fixed_steps_and_budget_ceilings() -> None:
+def test_config_cpu_profile_has_fixed_steps_and_no_budget() -> None:
     cfg = resolve_config("cpu")
-    assert (cfg.gan.steps, cfg.invgen.steps) == (1200, 1100)  # a run is the same run wherever it has the time
-    assert cfg.gan.budget_s == 480 and cfg.invgen.budget_s == 240 and cfg.fc.budget_s == 60
+    assert (cfg.gan.steps, cfg.invgen.steps) == (1200, 1100)  # a run is the same run however busy the machine
+    assert cfg.gan.budget_s == cfg.invgen.budget_s == cfg.fc.budget_s == 0  # a budget is an opt-in guard
     assert cfg.gan.exclude_labeled and cfg.augment.channel_shuffle > 0
     assert not resolve_config("paper").augment.stages and not resolve_config("paper").gan.exclude_labeled
     assert cfg.gan.batch_size == 100
