@@ -24,9 +24,9 @@ import cv2
 import numpy as np
 
 from simulator.camera import AE_TARGET, CAMERAS, Renderer
+from simulator.floorplan import generate_building
 from simulator.robot import drive
 from simulator.simulate import SimConfig, simulate
-from simulator.floorplan import generate_building
 from simulator.world import CAMERA_HEIGHT_M
 
 

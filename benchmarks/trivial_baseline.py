@@ -24,8 +24,8 @@ import numpy as np
 import numpy.typing as npt
 
 from simulator.camera import Renderer, camera_profile, front_crop
-from simulator.simulate import SimConfig, _plan, _seed, building_names
 from simulator.floorplan import generate_building
+from simulator.simulate import SimConfig, _plan, _seed, building_names
 
 F64 = npt.NDArray[np.float64]
 

@@ -187,7 +187,8 @@ TRUTH = TableSchema(
         Column("stamp_ns", pa.int64(), "camera header stamp (video: time on the odometry clock)", unit="ns"),
         Column("log_time_ns", pa.int64(), "log time of the camera message", unit="ns"),
         Column("traversable", pa.bool_(), "true GO / NO GO of the front view"),
-        Column("reason", pa.string(), "why NO GO (wall, door, box, furniture, person, bin, fence, cart, drop) or 'clear'"),
+        Column("reason", pa.string(), "why NO GO (wall, door, box, furniture, person, bin, fence, cart, drop) or "
+               "'clear'"),
         Column("x_m", pa.float64(), "true x in the building map frame", unit="m"),
         Column("y_m", pa.float64(), "true y in the building map frame", unit="m"),
         Column("yaw_rad", pa.float64(), "true heading in the map frame", unit="rad"),

@@ -31,9 +31,9 @@ from schemas.layout import SimLayout
 from simulator.camera import FOV_DEG, RENDER_LENS, Renderer, camera_profile, front_crop
 from simulator.contact_sheet import SheetTile, pick_frames, write_sheet
 from simulator.errors import SimulatorError
+from simulator.floorplan import generate_building
 from simulator.robot import SIM_HZ, Trajectory, drive, message_times
 from simulator.truth import FrameTruth, write_map, write_odom_to_map, write_truth, write_truth_labels
-from simulator.floorplan import generate_building
 from simulator.world import FOOTPRINT_WIDTH_M, KINDS, LOOKAHEAD_M, Building, traversability
 from simulator.writers import LOG_FORMATS, CameraSample, LogWriter, OdomSample, TwistSample
 

@@ -183,8 +183,8 @@ def all_cmd(out: OutOpt, dataset: DatasetOpt = None, profile: ProfileOpt = "cpu"
 @app.command("sweep")
 @handle_errors
 def sweep_cmd(
-    out: Annotated[Path, typer.Option("--out", help="Sweep directory RUN_DIR: seed-K/ runs, sweep.json, table4.md "
-                                      "and table4.parquet.")],
+    out: Annotated[Path, typer.Option("--out", help="Sweep directory RUN_DIR: seed-K/ (or fold-I/seed-K/) runs, "
+                                      "sweep.json, table4.md and table4.parquet.")],
     seeds: Annotated[list[str], typer.Option("--seeds", help="Seeds to run, comma-separated or repeated "
                                              "(--seeds 0,1,2 or --seeds 0 --seeds 1).")],
     dataset: Annotated[Path | None, typer.Option("--dataset", help="Dataset directory DIR (with `sets/`); "
@@ -192,13 +192,27 @@ def sweep_cmd(
     profile: ProfileOpt = "cpu", sets: SetOpt = None,
     restart: Annotated[bool, typer.Option("--restart", help="Train every seed again from scratch (finished "
                                           "seeds too).")] = False,
+    folds: Annotated[int, typer.Option("--folds", help="Building-level cross-validation: K folds, each holding out "
+                                       "its own test buildings (and validation buildings to choose settings on); "
+                                       "0: one split, the dataset's own.", min=0)] = 0,
+    val_per_fold: Annotated[int, typer.Option("--val-per-fold", help="--folds: validation buildings per fold.",
+                                              min=0)] = 1,
+    labels: Annotated[Path | None, typer.Option("--labels", help="--folds: a label file (e.g. a simulation's "
+                                                "truth_labels.csv) that labels each fold's queues in order, as a "
+                                                "person would; default: the dataset's own labels.")] = None,
+    positives: Annotated[int, typer.Option("--positives", help="--folds: positives per split.", min=1)] = 100,
+    negatives: Annotated[int, typer.Option("--negatives", help="--folds: NO GO frames per split.", min=1)] = 100,
+    split_seed: Annotated[int, typer.Option("--split-seed", help="--folds: seed of the folds and their splits.",
+                                            min=0)] = 0,
 ) -> None:
-    """Run `all` once per seed into RUN_DIR/seed-K/ and write Table IV as mean, sample sd, min, max over seeds.
+    """Run `all` once per seed into RUN_DIR/seed-K/ and write Table IV as mean, sample sd, min, max over seeds;
+    with --folds K, once per fold and seed, and Table IV over held-out buildings.
 
     A seed that finished with the same config and sets is skipped; an interrupted one resumes as `all` does.
 
     \b
     Example: gonogo-train sweep --dataset DIR --out runs/sweep --profile cpu --seeds 0,1,2
+             gonogo-train sweep --dataset DIR --out runs/cv --folds 3 --seeds 0 --labels sim/truth_labels.csv
     """
     from training.errors import ConfigError
     from training.sweep import SweepOptions, parse_seeds, run_sweep
@@ -207,6 +221,18 @@ def sweep_cmd(
         seed_list = parse_seeds(seeds)
     except ConfigError as err:
         raise typer.BadParameter(f"{err.problem}; {err.hint}", param_hint="--seeds") from err
+    if folds:
+        from training.fold_sweep import FoldSweepOptions, run_fold_sweep
+
+        if dataset is None:
+            raise typer.BadParameter("a fold sweep needs the dataset", param_hint="--dataset")
+        fold_report = run_fold_sweep(FoldSweepOptions(
+            run_dir=out, dataset=dataset, folds=folds, seeds=seed_list, profile=profile, overrides=tuple(sets or ()),
+            val_per_fold=val_per_fold, labels=labels, split_seed=split_seed, positives=positives,
+            negatives=negatives, restart=restart))
+        for line in fold_report.summary_lines():
+            typer.echo(line)
+        return
     report = run_sweep(SweepOptions(run_dir=out, seeds=seed_list, dataset=dataset, profile=profile,
                                     overrides=tuple(sets or ()), restart=restart))
     for line in report.summary_lines():

@@ -426,7 +426,8 @@ def render_markdown(rows: list[Table4Row], missing: list[str], hardware: str, ti
     if flagged:
         lines += ["> **WARNING: no better than chance on a held-out building** (AUROC below 0.5, one class for 95 % "
                   "or more of its frames, or a ranking that inverts against the hold-out recording): "
-                  + "; ".join(f"`{r.variant}` {(r.chance_flag or '').removeprefix('CHANCE: ')}" for r in flagged) + ".", ""]
+                  + "; ".join(f"`{r.variant}` {(r.chance_flag or '').removeprefix('CHANCE: ')}" for r in flagged)
+                  + ".", ""]
     warnings = [r for r in rows if r.notes and "RANDOM INIT" in r.notes]
     for r in warnings:
         lines += [f"> **WARNING: `{r.variant}` ran from RANDOM INITIALISATION, not ImageNet weights:** its row "

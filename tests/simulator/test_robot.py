@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from simulator.robot import SIM_HZ, Trajectory, drive, message_times
 from simulator.floorplan import generate_building
+from simulator.robot import SIM_HZ, Trajectory, drive, message_times
 from simulator.world import FLOOR, ROBOT_RADIUS_M, Building
 
 

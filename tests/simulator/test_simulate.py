@@ -70,7 +70,8 @@ def test_truth_matches_the_world_geometry(sim: SimReport) -> None:
         assert (truth["log_time_ns"] > truth["stamp_ns"]).all()
         for row in truth.iloc[::7].itertuples():
             assert traversability(building, row.x_m, row.y_m, row.yaw_rad) == (row.traversable, row.reason)
-        assert set(truth["reason"]) <= {"clear", "wall", "door", "box", "furniture", "person", "bin", "fence", "drop", "cart"}
+        assert set(truth["reason"]) <= {"clear", "wall", "door", "box", "furniture", "person", "bin", "fence", "drop",
+                                        "cart"}
         assert (truth["reason"] == "clear").tolist() == truth["traversable"].tolist()
 
 

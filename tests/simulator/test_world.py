@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from simulator.floorplan import generate_building
 from simulator.world import (
     BIN,
     BOX,
@@ -21,7 +22,6 @@ from simulator.world import (
     footprint_clearance,
     traversability,
 )
-from simulator.floorplan import generate_building
 from tests.simulator.worlds import flat_room, with_block
 
 

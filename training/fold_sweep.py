@@ -1,0 +1,216 @@
+"""`gonogo-train sweep --folds K`: building-level cross-validation, run step by step and resumable.
+
+The steps (:func:`run_fold_sweep`): plan the folds (:func:`training.folds.plan_folds`), prepare each fold's dataset
+(:func:`training.folds.prepare_fold`), train and evaluate each fold and seed as `gonogo-train all` does into
+``RUN_DIR/fold-I/seed-K`` (a finished one, same config and sets, is skipped), then write Table IV over held-out
+buildings (:mod:`training.fold_table`): ``RUN_DIR/table4.md`` and ``RUN_DIR/table4.parquet`` (TABLE4_BUILDINGS).
+``RUN_DIR/sweep.json`` is the typed record :class:`FoldSweepJson`.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import TypedDict
+
+from pipeline.dataset import open_dataset
+from schemas.io import atomic_write_json, atomic_write_text, write_parquet
+from schemas.layout import RunLayout
+from schemas.tables import TABLE4_BUILDINGS
+from training import fold_table
+from training.errors import RunError
+from training.folds import Fold, FoldData, dataset_buildings, plan_folds, prepare_fold
+from training.loop import Log, default_log
+from training.pipeline import train_all
+from training.run import open_run, summarise_sets
+from training.sweep import _digest, _sets_digest, seed_config
+
+FOLD_SWEEP_FORMAT = 1
+
+
+class FoldJson(TypedDict):
+    """One fold in ``sweep.json``."""
+
+    index: int
+    test: list[str]
+    val: list[str]
+    train: list[str]
+
+
+class FoldRunJson(TypedDict, total=False):
+    """One fold and seed's run in ``sweep.json``."""
+
+    status: str  # "running" or "done"
+    config: str  # fingerprint of the resolved config
+    sets: str  # fingerprint of the fold's sets
+    seconds: float
+    finished_at: str
+
+
+class FoldSweepJson(TypedDict):
+    """``RUN_DIR/sweep.json`` of a building-level cross-validation."""
+
+    format_version: int
+    kind: str  # "folds"
+    dataset: str
+    profile: str
+    overrides: list[str]
+    seeds: list[int]
+    split_seed: int
+    positives: int
+    negatives: int
+    val_per_fold: int
+    labels: str | None  # the truth label file that labelled the queues, if any
+    folds: list[FoldJson]
+    runs: dict[str, FoldRunJson]  # "fold-I/seed-K" -> its run
+
+
+@dataclass(frozen=True)
+class FoldSweepOptions:
+    """What `gonogo-train sweep --folds K` was asked to do."""
+
+    run_dir: Path
+    dataset: Path
+    folds: int
+    seeds: tuple[int, ...] = (0,)
+    profile: str = "cpu"
+    overrides: tuple[str, ...] = ()
+    val_per_fold: int = 1
+    labels: Path | None = None  # truth labels for each fold's queues (the demo's stand-in for a person)
+    split_seed: int = 0
+    positives: int = 100
+    negatives: int = 100
+    restart: bool = False
+
+
+@dataclass(frozen=True)
+class FoldSweepReport:
+    """What :func:`run_fold_sweep` wrote."""
+
+    folds: tuple[Fold, ...]
+    scores: tuple[fold_table.BuildingScore, ...]
+    markdown: Path
+    parquet: Path
+    seconds: float
+    cuts: tuple[str, ...]
+
+    def summary_lines(self) -> list[str]:
+        chosen = fold_table.choose_rules(self.scores)
+        lines = [f"{'variant':<11} {'cut':<5} {'n':>3} {'accuracy mean':>13} {'sd':>6} {'min':>6} {'max':>6}"]
+        for variant, (rule, _) in chosen.items():
+            for r in dict.fromkeys([fold_table.OWN_CUT, rule]):
+                test = [s.accuracy for s in self.scores if s.variant == variant and s.rule == r and s.split == "test"]
+                sp = fold_table.Spread.of(test)
+                if sp is None:
+                    continue
+                sd = f"{sp.sd:.3f}" if sp.sd is not None else "–"
+                lines.append(f"{variant:<11} {r:<5} {sp.n:>3} {sp.mean:>13.3f} {sd:>6} {sp.min:>6.3f} {sp.max:>6.3f}")
+        lines += [f"{len(self.folds)} folds, over held-out test buildings (and seeds); the cut rule is chosen on the "
+                  f"validation buildings; {self.seconds:.0f} s", f"wrote {self.markdown}", f"wrote {self.parquet}"]
+        if self.cuts:
+            lines.append(f"WARNING: these figures come from a cut run ({'; '.join(self.cuts)})")
+        return lines
+
+
+def _fold_json(f: Fold) -> FoldJson:
+    return FoldJson(index=f.index, test=list(f.test), val=list(f.val), train=list(f.train))
+
+
+def _read_runs(layout: RunLayout) -> dict[str, FoldRunJson]:
+    if not layout.sweep_json.is_file():
+        return {}
+    try:
+        doc = json.loads(layout.sweep_json.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as err:
+        raise RunError(layout.sweep_json, f"unreadable sweep record ({err})", "delete it; finished runs resume") \
+            from err
+    if not isinstance(doc, dict) or doc.get("kind") != "folds":
+        raise RunError(layout.sweep_json, "not the record of a fold sweep (a seed sweep's?)",
+                       "give the fold sweep another --out")
+    runs = doc.get("runs", {})
+    return runs if isinstance(runs, dict) else {}
+
+
+def _train_fold_seed(data: FoldData, seed: int, options: FoldSweepOptions, layout: RunLayout,
+                     record: FoldSweepJson, log: Log) -> None:
+    """Train and evaluate one fold and seed (skipped when it finished with the same config and sets)."""
+    key = f"fold-{data.fold.index}/seed-{seed}"
+    run_dir = layout.root / key
+    config = seed_config(options.profile, options.overrides, seed)
+    config_fp, sets_fp = _digest(config.to_dict()), _sets_digest(summarise_sets(data.layout))
+    prev = record["runs"].get(key, {})
+    run = RunLayout(run_dir)
+    if (not options.restart and prev.get("status") == "done" and prev.get("config") == config_fp
+            and prev.get("sets") == sets_fp and run.table4_parquet.is_file()):
+        log(f"sweep: {key} finished earlier with this config and these sets: skipped")
+        return
+    record["runs"][key] = FoldRunJson(status="running", config=config_fp, sets=sets_fp)
+    atomic_write_json(layout.sweep_json, record)
+    t0 = time.perf_counter()
+
+    def fold_log(message: str) -> None:
+        log(f"{key} {message}")
+
+    train_all(open_run(data.layout.root, run_dir, config, restart=options.restart), restart=options.restart,
+              log=fold_log)
+    record["runs"][key] = FoldRunJson(status="done", config=config_fp, sets=sets_fp,
+                                      seconds=round(time.perf_counter() - t0, 1),
+                                      finished_at=datetime.now(UTC).isoformat(timespec="seconds"))
+    atomic_write_json(layout.sweep_json, record)
+
+
+def _write_tables(layout: RunLayout, folds: Sequence[Fold], options: FoldSweepOptions) -> tuple[
+        list[fold_table.BuildingScore], list[str]]:
+    runs = [(f.index, s, RunLayout(layout.root / f"fold-{f.index}" / f"seed-{s}")) for f in folds
+            for s in options.seeds]
+    scores, cuts = fold_table.collect(runs)
+    if not scores:
+        raise RunError(layout.root, "no fold run has per-building figures", "run the sweep again")
+    md = fold_table.render_markdown(scores, folds=[f.describe() for f in folds], seeds=options.seeds,
+                                    dataset=str(options.dataset), profile=options.profile,
+                                    overrides=options.overrides, cuts=cuts)
+    atomic_write_text(layout.table4_md, md)
+    write_parquet(TABLE4_BUILDINGS, TABLE4_BUILDINGS.from_rows(fold_table.score_rows(scores), layout.table4_parquet),
+                  layout.table4_parquet)
+    return scores, cuts
+
+
+def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSweepReport:
+    """Run the building-level cross-validation (see the module docstring).
+
+    Raises:
+        ConfigError: a bad number of folds or validation buildings, or a bad profile or override.
+        RunError: RUN_DIR holds a single run or a seed sweep, or no run has figures.
+        SplitError, LabelError, TrainingDataError: a fold cannot be split, labelled or trained.
+    """
+    t0 = time.perf_counter()
+    layout = RunLayout(Path(options.run_dir))
+    if layout.config_json.is_file():
+        raise RunError(layout.root, "holds a single training run (config.json), not a sweep",
+                       "give the sweep another --out")
+    source = open_dataset(Path(options.dataset))
+    folds = plan_folds(dataset_buildings(source), options.folds, val_per_fold=options.val_per_fold,
+                       seed=options.split_seed)
+    layout.root.mkdir(parents=True, exist_ok=True)
+    record = FoldSweepJson(format_version=FOLD_SWEEP_FORMAT, kind="folds", dataset=str(options.dataset),
+                           profile=options.profile, overrides=list(options.overrides), seeds=list(options.seeds),
+                           split_seed=options.split_seed, positives=options.positives, negatives=options.negatives,
+                           val_per_fold=options.val_per_fold,
+                           labels=str(options.labels) if options.labels else None,
+                           folds=[_fold_json(f) for f in folds], runs=_read_runs(layout))
+    atomic_write_json(layout.sweep_json, record)
+    for fold in folds:
+        log(f"sweep: {fold.describe()}")
+        data = prepare_fold(source, fold, layout.root / f"fold-{fold.index}" / "dataset", labels=options.labels,
+                            split_seed=options.split_seed, positives=options.positives, negatives=options.negatives)
+        for note in data.notes:
+            log(f"sweep: fold {fold.index}: {note}")
+        for seed in options.seeds:
+            _train_fold_seed(data, seed, options, layout, record, log)
+    scores, cuts = _write_tables(layout, folds, options)
+    return FoldSweepReport(tuple(folds), tuple(scores), layout.table4_md, layout.table4_parquet,
+                           time.perf_counter() - t0, tuple(cuts))
