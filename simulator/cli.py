@@ -36,6 +36,8 @@ def simulate_command(
     ),
     image: Annotated[str, typer.Option("--image", help="jpeg (CompressedImage) or raw (Image bgr8).")] = "jpeg",
     workers: Annotated[int, typer.Option("--workers", min=1, help="Render processes.")] = 2,
+    fps: Annotated[float, typer.Option("--fps", min=1.0, help="Camera rate (Hz); ingest samples 3 fps, so a 3 Hz "
+                                       "camera renders a fifth of the frames for the same samples.")] = 15.0,
 ) -> None:
     """Simulate tele-operated robot logs in several buildings, with ground truth.
 
@@ -54,6 +56,7 @@ def simulate_command(
         camera=camera,
         image=image,
         workers=workers,
+        fps=fps,
     )
     report = simulate(out, config)
     typer.echo(report.summary())

@@ -1,0 +1,47 @@
+"""`gonogo-train sweep --folds K`: every building scored by the one fold that never saw it; Table IV over them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pyarrow.parquet as pq
+from typer.testing import CliRunner
+
+from pipeline.labels import LabelStore
+from tests.factories import make_dataset
+from tests.training.gonet_fixtures import TINY
+from training.cli import app
+
+BUILDINGS = ("alpha", "beta", "gamma", "delta")
+
+
+def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_buildings(tmp_path: Path) -> None:
+    ds = make_dataset(tmp_path / "ds", buildings=BUILDINGS, recordings_per_building=2, frames_per_recording=72)
+    LabelStore(ds.layout.labels_db).add_many([(f, "go" if t else "no_go") for f, t in sorted(ds.truth.items())],
+                                             "truth")
+    out = tmp_path / "cv"
+    args = ["sweep", "--dataset", str(ds.layout.root), "--out", str(out), "--profile", "cpu",
+            "--seeds", "0", "--folds", "2", "--positives", "10", "--negatives", "10"]
+    for item in [*TINY, "fc.subsets=F,RDF", "eval.unsup_subsets=RD"]:
+        args += ["--set", item]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "sweep.json").read_text())
+    assert doc["kind"] == "folds" and len(doc["folds"]) == 2
+    assert sorted(b for f in doc["folds"] for b in f["test"]) == sorted(BUILDINGS)
+    assert all(r["status"] == "done" for r in doc["runs"].values()) and len(doc["runs"]) == 2
+    table = pq.read_table(out / "table4.parquet").to_pylist()
+    test_rows = [r for r in table if r["split"] == "test" and r["rule"] == "own" and r["variant"] == "fc-RDF"]
+    assert sorted(r["building"] for r in test_rows) == sorted(BUILDINGS)  # each building once
+    for r in test_rows:  # scored by the fold that held it out
+        fold = doc["folds"][r["fold"]]
+        assert r["building"] in fold["test"] and r["building"] not in fold["train"]
+    assert {r["rule"] for r in table if r["variant"] == "fc-RDF"} >= {"own", "p05"}
+    md = (out / "table4.md").read_text()
+    assert md.startswith("# Table IV over held-out buildings (2 folds, seeds 0)")
+    assert "| `fc-RDF` | own | 4 |" in md and "## Per building (test)" in md
+    assert "fc-RDF" in result.output and "2 folds, over held-out test buildings" in result.output
+    again = CliRunner().invoke(app, args)  # resumable: nothing trained again
+    assert again.exit_code == 0, again.output
+    assert again.output.count("finished earlier with this config and these sets: skipped") == 2
