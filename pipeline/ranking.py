@@ -30,9 +30,9 @@ from pipeline.split import (
     initial_queue_length,
     load_split,
     order_key,
+    queue_part,
     read_queue_ids,
     seeded_order,
-    split_part,
     unflipped_frames,
 )
 from schemas.io import atomic_write_json, write_parquet
@@ -84,7 +84,7 @@ def candidate_pool(layout: DatasetLayout, split: str = RANKED_SPLIT) -> Candidat
     info = load_split(layout)
     frames = unflipped_frames(layout)
     check_split_current(layout, info, frames)
-    part = split_part(frames, info, split)
+    part = queue_part(frames, info, split)
     part = part.filter(pc.equal(part.column("auto_label"), "unlabeled"))
     return CandidatePool(split, tuple(str(f) for f in part.column("frame_id").to_pylist()),
                          tuple(str(p) for p in part.column("image_path").to_pylist()),

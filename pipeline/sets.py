@@ -44,6 +44,7 @@ from pipeline.split import (
     frame_roles,
     load_split,
     order_key,
+    queue_part,
     read_queue_ids,
     seeded_order,
     split_part,
@@ -156,7 +157,7 @@ def extend_candidates(layout: DatasetLayout, split: str, n: int) -> int:
         return 0  # a ranked queue holds every unlabelled frame of the split already
     frames = unflipped_frames(layout)
     check_split_current(layout, info, frames)
-    part = split_part(frames, info, check_split_present(info, split))
+    part = queue_part(frames, info, check_split_present(info, split))
     unl = part.filter(pc.equal(part.column("auto_label"), "unlabeled")).column("frame_id").to_pylist()
     order = seeded_order(unl, info.seed, "candidates")
     queue = read_queue(layout, split, "candidates")

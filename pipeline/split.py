@@ -286,6 +286,12 @@ def split_part(frames: pa.Table, info: SplitInfo, split: str, *, evaluation_only
     return part.filter(pa.array([r == "evaluation" for r in frame_roles(part, info)], pa.bool_()))
 
 
+def queue_part(frames: pa.Table, info: SplitInfo, split: str) -> pa.Table:
+    """The evaluation part of ``split`` less the near-duplicates of another frame's view
+    (:mod:`pipeline.near_duplicates`): the frames its queues are drawn from."""
+    return representatives(split_part(frames, info, split))[0]
+
+
 def check_no_overlap(frames: pa.Table, test_buildings: Sequence[str], val_buildings: Sequence[str] = ()) -> None:
     """Refuse a split where a building, recording, frame or flipped twin would be in two of train, val and test.
 
@@ -431,7 +437,8 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
     for split in info.splits:
         buildings = info.buildings(split)
         whole = split_part(frames, info, split, evaluation_only=False)
-        part, collapsed = representatives(split_part(frames, info, split))
+        part = queue_part(frames, info, split)
+        collapsed = split_part(frames, info, split).num_rows - part.num_rows
         auto = part.column("auto_label")
         pos_ids = part.filter(pc.equal(auto, "positive")).column("frame_id").to_pylist()
         unl_ids = part.filter(pc.equal(auto, "unlabeled")).column("frame_id").to_pylist()

@@ -3,10 +3,13 @@
 Each step is the real command a user would type; it is printed before it runs. Re-running resumes: steps whose
 outputs exist are skipped by the tools themselves (ingest is idempotent, training resumes from checkpoints).
 
-The world: 5 buildings x 2 recordings x 2 minutes (the last building is the test building, the one before it the
-validation building, the other 3 train); the validation and test buildings each keep one whole recording as their
-calibration part, so their sets come from the other recording (with seed 0: 147 and 162 auto-positives, about
-135 and 115 true NO GO among the unlabelled frames), hence targets of 100 + 100 per split.
+The world: 10 buildings x 2 recordings x 1 minute with a 3 Hz camera (the last building is the test building, the
+one before it the validation building, the other 8 train: enough train buildings to cover the GO views of a new
+one, at the cost of shorter recordings rather than fewer buildings; the camera renders at the 3 fps ingest
+samples at, so every rendered frame is a sample). The validation and test buildings each keep one whole recording
+as their calibration part, so their sets come from the other recording (about 180 frames a recording), hence
+targets of 50 + 50 per split. Building-level cross-validation over the same world is `gonogo-train sweep --folds`
+(docs/crossval.md).
 
 It ends on the robot's side: fc-RDF exported to ONNX (`gonogo-train export`) and run by `gonogo-map live` over the
 test building's log, as it would run while driving, then that live costmap evaluated against the truth.
@@ -22,10 +25,11 @@ import sys
 import time
 from pathlib import Path
 
-BUILDINGS = int(os.environ.get("DEMO_BUILDINGS", "5"))  # at least 3: test, validation and train buildings
+BUILDINGS = int(os.environ.get("DEMO_BUILDINGS", "10"))  # at least 3: test, validation and train buildings
 RECORDINGS = int(os.environ.get("DEMO_RECORDINGS", "2"))  # per building
-MINUTES = float(os.environ.get("DEMO_MINUTES", "2"))  # per recording
-TARGET = int(os.environ.get("DEMO_TARGET", "100"))
+MINUTES = float(os.environ.get("DEMO_MINUTES", "1"))  # per recording
+FPS = os.environ.get("DEMO_FPS", "3")  # the simulated camera's rate
+TARGET = int(os.environ.get("DEMO_TARGET", "50"))
 FORMAT = os.environ.get("DEMO_FORMAT", "rosbag1")
 TRAIN = os.environ.get("DEMO_TRAIN", "1") != "0"  # 0: stop after the sets (a quick check of the data steps)
 SEED = os.environ.get("DEMO_SEED", "0")  # the simulated world; another seed is a world nothing was tuned on
@@ -47,7 +51,7 @@ def main(out: Path) -> None:
     t0 = time.monotonic()
     if not (sim / "world.json").exists():
         run("gonogo-data", "simulate", str(sim), "--format", FORMAT, "--buildings", str(BUILDINGS),
-            "--recordings-per-building", str(RECORDINGS), "--minutes", str(MINUTES), "--seed", SEED)
+            "--recordings-per-building", str(RECORDINGS), "--minutes", str(MINUTES), "--seed", SEED, "--fps", FPS)
     run("gonogo-data", "ingest", str(sim), "--dataset", str(dataset))
     status = json.loads(run("gonogo-data", "status", "--dataset", str(dataset), "--json", capture=True))
     buildings = sorted(status["buildings"])

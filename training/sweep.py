@@ -26,27 +26,21 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 from pipeline.dataset import open_dataset
 from schemas.io import atomic_write_json, atomic_write_text, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import SWEEP_METRICS, TABLE4_SWEEP
-from training.checkpoint import load_checkpoint
 from training.config import TrainConfig, resolve_config
 from training.errors import ConfigError, RunError
-from training.loop import Log, budget_cut, default_log
+from training.loop import Log, default_log
 from training.pipeline import train_all
-from training.reconstruction import ReconstructionCheck, recorded_check
 from training.run import open_run, summarise_sets
-from training.table4 import PAPER_NOTE, PAPER_ROW_OF, PAPER_SOURCE, PaperRow, Table4Row, collect_rows
+from training.sweep_markdown import SeedSchedule, _seed_schedules, render_sweep_markdown, schedule_lines  # noqa: F401
+from training.table4 import PAPER_ROW_OF, PaperRow, Table4Row, collect_rows
 
 SWEEP_FORMAT = 1  # version of RUN_DIR/sweep.json
-
-#: What the markdown table shows of SWEEP_METRICS (all of them are in the Parquet file), with their headings.
-_SHOWN = (("accuracy", "Accuracy"), ("recall_go", "Recall GO"), ("recall_no_go", "Recall NO GO"),
-          ("precision", "Precision"), ("f1", "F1"), ("auroc", "AUROC"), ("hz_batch1", "Hz (batch 1)"),
-          ("peak_mem_mb", "Peak MB"))
 
 
 @dataclass(frozen=True)
@@ -246,23 +240,43 @@ def _eta(durations: Sequence[float], left: int) -> str:
     return f"{left} seed(s) left to train, ETA {_duration(mean * left)} ({_duration(mean)} a seed)"
 
 
-def run_sweep(options: SweepOptions, log: Log = default_log) -> SweepReport:
-    """Run the profile once per seed into ``RUN_DIR/seed-K/`` (resumable) and write Table IV over the seeds.
+class SeedEntryJson(TypedDict, total=False):
+    """One seed in ``sweep.json``."""
 
-    Args:
-        options: the sweep's settings.
-        log: where status lines go; each seed's own lines come prefixed with ``seed K [i/n]``.
+    status: str  # "running" or "done"
+    config: str  # fingerprint of the seed's resolved config
+    sets: str  # fingerprint of the dataset's sets
+    started_at: str
+    finished_at: str
+    seconds: float
 
-    Returns:
-        What each seed did, the per-variant summaries and the files written.
 
-    Raises:
-        ConfigError: no seeds, a seed set by ``--set``, an unknown profile or a bad override.
-        RunError: RUN_DIR is a single run, the sweep record is unreadable, no dataset is known, a seed folder
-            holds a run on other sets or with another architecture (as for `all`), or no variant has metrics.
-        TrainingDataError: the dataset's sets are missing.
-    """
-    t_sweep = time.perf_counter()
+class SweepJson(TypedDict):
+    """``RUN_DIR/sweep.json`` of a seed sweep: its settings and which seeds finished, with what config and sets."""
+
+    format_version: int
+    dataset: str
+    profile: str
+    overrides: list[str]
+    seeds_requested: list[int]
+    seeds: dict[str, SeedEntryJson]  # str(seed) -> its entry
+
+
+@dataclass(frozen=True)
+class _SeedPlan:
+    """What the sweep will do: each seed's config and its fingerprint, which finished earlier, the record."""
+
+    layout: RunLayout
+    dataset: Path
+    configs: dict[int, TrainConfig]
+    fps: dict[int, str]
+    sets_fp: str
+    finished: dict[int, bool]
+    record: SweepJson
+
+
+def _plan_seeds(options: SweepOptions) -> _SeedPlan:
+    """Check the options, read the record, resolve each seed's config and find the seeds that finished earlier."""
     layout = RunLayout(Path(options.run_dir))
     if not options.seeds:
         raise ConfigError("--seeds", "no seed given", "give e.g. --seeds 0,1,2")
@@ -280,67 +294,102 @@ def run_sweep(options: SweepOptions, log: Log = default_log) -> SweepReport:
         raise RunError(layout.root, "no dataset given and no sweep there yet", "pass --dataset DIR")
     configs = {seed: seed_config(options.profile, options.overrides, seed) for seed in options.seeds}
     sets_fp = _sets_digest(summarise_sets(open_dataset(dataset)))
-    layout.root.mkdir(parents=True, exist_ok=True)
-    seeds_state: dict[str, Any] = dict(state.get("seeds", {}))
-    state = {"format_version": SWEEP_FORMAT, "dataset": str(dataset), "profile": options.profile,
-             "overrides": list(options.overrides), "seeds_requested": list(options.seeds), "seeds": seeds_state}
-
-    def save() -> None:
-        atomic_write_json(layout.sweep_json, state)
-
+    record = SweepJson(format_version=SWEEP_FORMAT, dataset=str(dataset), profile=options.profile,
+                       overrides=list(options.overrides), seeds_requested=list(options.seeds),
+                       seeds=dict(state.get("seeds", {})))
     fps = {seed: _digest(cfg.to_dict()) for seed, cfg in configs.items()}
-    finished = {seed: not options.restart and _finished(seeds_state.get(str(seed)), layout.seed_run(seed),
+    finished = {seed: not options.restart and _finished(record["seeds"].get(str(seed)), layout.seed_run(seed),
                                                         configs[seed], fps[seed], sets_fp)
                 for seed in options.seeds}
-    to_train = [s for s in options.seeds if not finished[s]]
-    durations = [float(e["seconds"]) for e in seeds_state.values()
+    return _SeedPlan(layout, dataset, configs, fps, sets_fp, finished, record)
+
+
+def _train_seed(plan: _SeedPlan, options: SweepOptions, seed: int, i: int, eta: str, log: Log) -> float:
+    """Run `all` for one seed into ``RUN_DIR/seed-K`` and record it; returns its seconds."""
+    layout, record = plan.layout, plan.record
+    run_dir = layout.seed_dir(seed)
+    n = len(options.seeds)
+    log(f"sweep: seed {seed} [{i}/{n}] running -> {run_dir}; this one included, {eta}")
+    record["seeds"][str(seed)] = SeedEntryJson(status="running", config=plan.fps[seed], sets=plan.sets_fp,
+                                               started_at=datetime.now(UTC).isoformat(timespec="seconds"))
+    atomic_write_json(layout.sweep_json, record)
+    t0 = time.perf_counter()
+    prefix = f"seed {seed} [{i}/{n}] "
+
+    def seed_log(message: str, prefix: str = prefix) -> None:
+        log(prefix + message)
+
+    ctx = open_run(plan.dataset, run_dir, plan.configs[seed], restart=options.restart)
+    train_all(ctx, restart=options.restart, log=seed_log)
+    seconds = time.perf_counter() - t0
+    entry = record["seeds"][str(seed)]
+    entry["status"], entry["seconds"] = "done", round(seconds, 1)
+    entry["finished_at"] = datetime.now(UTC).isoformat(timespec="seconds")
+    atomic_write_json(layout.sweep_json, record)
+    return seconds
+
+
+def _write_sweep_tables(plan: _SeedPlan, options: SweepOptions, log: Log) -> list[VariantSummary]:
+    """Aggregate the seeds' metrics and write ``table4.md`` / ``table4.parquet``."""
+    layout = plan.layout
+    seed_runs = [(seed, layout.seed_run(seed)) for seed in options.seeds]
+    variants = aggregate(seed_runs)
+    if not variants:
+        raise RunError(layout.root, "no seed-K/<variant>/metrics.json found",
+                       "run the sweep again: each seed's `all` writes them")
+    schedules = _seed_schedules(seed_runs)
+    for sc in schedules:
+        if sc.cut:
+            log(f"WARNING: sweep: {sc.line.removeprefix('- ')}")
+    md = render_sweep_markdown(variants, options, str(plan.dataset), schedules)
+    atomic_write_text(layout.table4_md, md)
+    write_parquet(TABLE4_SWEEP, TABLE4_SWEEP.from_rows(sweep_rows(variants), layout.table4_parquet),
+                  layout.table4_parquet)
+    return variants
+
+
+def run_sweep(options: SweepOptions, log: Log = default_log) -> SweepReport:
+    """Run the profile once per seed into ``RUN_DIR/seed-K/`` (resumable) and write Table IV over the seeds: the
+    steps :func:`_plan_seeds`, :func:`_train_seed` per seed to train, :func:`_write_sweep_tables`.
+
+    Args:
+        options: the sweep's settings.
+        log: where status lines go; each seed's own lines come prefixed with ``seed K [i/n]``.
+
+    Returns:
+        What each seed did, the per-variant summaries and the files written.
+
+    Raises:
+        ConfigError: no seeds, a seed set by ``--set``, an unknown profile or a bad override.
+        RunError: RUN_DIR is a single run, the sweep record is unreadable, no dataset is known, a seed folder
+            holds a run on other sets or with another architecture (as for `all`), or no variant has metrics.
+        TrainingDataError: the dataset's sets are missing.
+    """
+    t_sweep = time.perf_counter()
+    plan = _plan_seeds(options)
+    layout = plan.layout
+    layout.root.mkdir(parents=True, exist_ok=True)
+    to_train = [s for s in options.seeds if not plan.finished[s]]
+    durations = [float(e["seconds"]) for e in plan.record["seeds"].values()
                  if isinstance(e, dict) and e.get("status") == "done" and e.get("seconds")]
     this_call: list[float] = []
     n = len(options.seeds)
     log(f"sweep: {n} seed(s) {_seed_list(options.seeds)} -> {layout.root}; to train: "
         f"{_seed_list(to_train) or 'none'}; finished earlier: "
-        f"{_seed_list([s for s in options.seeds if finished[s]]) or 'none'}")
+        f"{_seed_list([s for s in options.seeds if plan.finished[s]]) or 'none'}")
     outcomes: list[SeedOutcome] = []
     for i, seed in enumerate(options.seeds, start=1):
-        run_dir = layout.seed_dir(seed)
-        if finished[seed]:
+        if plan.finished[seed]:
             log(f"sweep: seed {seed} [{i}/{n}] finished earlier with this config and these sets: skipped")
-            outcomes.append(SeedOutcome(seed, run_dir, trained=False, seconds=0.0))
+            outcomes.append(SeedOutcome(seed, layout.seed_dir(seed), trained=False, seconds=0.0))
             continue
         left_after = len(to_train) - to_train.index(seed) - 1
-        log(f"sweep: seed {seed} [{i}/{n}] running -> {run_dir}; this one included, "
-            f"{_eta(this_call or durations, left_after + 1)}")
-        seeds_state[str(seed)] = {"status": "running", "config": fps[seed], "sets": sets_fp,
-                                  "started_at": datetime.now(UTC).isoformat(timespec="seconds")}
-        save()
-        t0 = time.perf_counter()
-        prefix = f"seed {seed} [{i}/{n}] "
-
-        def seed_log(message: str, prefix: str = prefix) -> None:
-            log(prefix + message)
-
-        ctx = open_run(dataset, run_dir, configs[seed], restart=options.restart)
-        train_all(ctx, restart=options.restart, log=seed_log)
-        seconds = time.perf_counter() - t0
+        seconds = _train_seed(plan, options, seed, i, _eta(this_call or durations, left_after + 1), log)
         this_call.append(seconds)
-        seeds_state[str(seed)] = {**seeds_state[str(seed)], "status": "done", "seconds": round(seconds, 1),
-                                  "finished_at": datetime.now(UTC).isoformat(timespec="seconds")}
-        save()
         log(f"sweep: seed {seed} [{i}/{n}] done in {_duration(seconds)}; {_eta(this_call, left_after)}")
-        outcomes.append(SeedOutcome(seed, run_dir, trained=True, seconds=seconds))
-    save()
-    variants = aggregate([(seed, layout.seed_run(seed)) for seed in options.seeds])
-    if not variants:
-        raise RunError(layout.root, "no seed-K/<variant>/metrics.json found",
-                       "run the sweep again: each seed's `all` writes them")
-    schedules = _seed_schedules([(seed, layout.seed_run(seed)) for seed in options.seeds])
-    for sc in schedules:
-        if sc.cut:
-            log(f"WARNING: sweep: {sc.line.removeprefix('- ')}")
-    md = render_sweep_markdown(variants, options, str(dataset), schedules)
-    atomic_write_text(layout.table4_md, md)
-    write_parquet(TABLE4_SWEEP, TABLE4_SWEEP.from_rows(sweep_rows(variants), layout.table4_parquet),
-                  layout.table4_parquet)
+        outcomes.append(SeedOutcome(seed, layout.seed_dir(seed), trained=True, seconds=seconds))
+    atomic_write_json(layout.sweep_json, plan.record)
+    variants = _write_sweep_tables(plan, options, log)
     seconds = time.perf_counter() - t_sweep
     log(f"sweep: wrote {layout.table4_md} and {layout.table4_parquet} ({seconds:.0f} s)")
     return SweepReport(outcomes=tuple(outcomes), variants=tuple(variants), markdown=layout.table4_md,
@@ -385,132 +434,3 @@ def sweep_rows(variants: Sequence[VariantSummary]) -> list[dict[str, Any]]:
          "paper_value": m.paper, "paper_row": v.paper_row.label if v.paper_row else None}
         for v in variants for m in v.metrics
     ]
-
-
-def _digits(metric: str) -> int:
-    return {"hz_batch1": 1, "hz_batched": 1, "peak_mem_mb": 0}.get(metric, 3)
-
-
-def _cell(m: MetricSummary | None) -> str:
-    """``0.931 ± 0.021 [0.910, 0.953]`` (± and the range only with two seeds or more)."""
-    if m is None:
-        return "–"
-    d = _digits(m.metric)
-    if m.std is None:
-        return f"{m.mean:.{d}f}"
-    return f"{m.mean:.{d}f} ± {m.std:.{d}f} [{m.min:.{d}f}, {m.max:.{d}f}]"
-
-
-@dataclass(frozen=True)
-class SeedSchedule:
-    """One seed's schedule as a sweep reports it: its markdown bullet, whether a budget cut a stage, and its
-    backbone's reconstruction check (None where its metrics record none)."""
-
-    line: str
-    cut: bool
-    reconstruction: ReconstructionCheck | None
-
-
-def _seed_schedules(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[SeedSchedule]:
-    """Per seed with a GAN or Gen^-1 checkpoint: the steps its stages trained of their configured steps (saying where
-    a budget cut one) and its reconstruction ratio."""
-    out = []
-    for seed, run in seed_runs:
-        parts, any_cut = [], False
-        for stage, path in (("GAN", run.gan_checkpoint), ("Gen^-1", run.invgen_checkpoint)):
-            if not path.is_file():
-                continue
-            ckpt = load_checkpoint(path)
-            cfg = ckpt.train_config.gan if stage == "GAN" else ckpt.train_config.invgen
-            cut = budget_cut(ckpt.step, cfg.steps, ckpt.elapsed_s, cfg.budget_s)
-            any_cut = any_cut or cut
-            parts.append(f"{stage} {ckpt.step:,} of {cfg.steps:,} steps"
-                         + (f" (**stopped by its {cfg.budget_s:g} s budget**)" if cut else ""))
-        if not parts:
-            continue
-        rec = recorded_check(collect_rows(run)[2])
-        note = "" if rec is None else (f"; reconstruction ratio {rec.ratio_text}"
-                                       + (" (**X' no closer to X than the mean image**)" if rec.poor else ""))
-        out.append(SeedSchedule(f"- seed {seed}: " + ", ".join(parts) + note, any_cut, rec))
-    return out
-
-
-def schedule_lines(seed_runs: Sequence[tuple[int, RunLayout]]) -> list[str]:
-    """One markdown bullet per seed: the steps its GAN and Gen^-1 trained of their configured steps, saying where a
-    wall-clock budget cut the schedule (the seeds then differ in more than the seed), and its reconstruction
-    ratio."""
-    return [s.line for s in _seed_schedules(seed_runs)]
-
-
-def render_sweep_markdown(variants: Sequence[VariantSummary], options: SweepOptions, dataset: str,
-                          schedules: Sequence[SeedSchedule] = ()) -> str:
-    """``RUN_DIR/table4.md`` of a sweep: mean ± sd [min, max] per variant and metric, the paper's beside, and
-    each seed's schedule (``schedules``)."""
-    seeds = _seed_list(options.seeds)
-    overrides = ", ".join(f"`{o}`" for o in options.overrides) or "none"
-    lines = [
-        f"# Table IV over seeds {seeds}",
-        "",
-        f"Dataset: `{dataset}`. Profile `{options.profile}`; overrides: {overrides}. Written "
-        f"{datetime.now(UTC).isoformat(timespec='seconds')}.",
-        "",
-        "Each seed K is a complete run in `seed-K/` (its own `table4.md`, model cards and figures); the seeds "
-        "differ only in the training seed (the config's `seed`): the test split and its labeled set are the same. "
-        "GO is the positive class (precision, recall and F1 are those of GO).",
-        "",
-        "Each cell is **mean ± standard deviation [min, max]** over the n seeds that have the variant; the "
-        "standard deviation is the **sample** one (ddof = 1), and a single seed shows its value alone. No seed is "
-        "singled out: read the spread, not the best run. The paper's columns hold its Table IV figure for the "
-        "row the variant reproduces, on the paper's own data.",
-        "",
-    ]
-    head = ["Variant", "Table IV row", "n"]
-    align = ["---", "---", "---:"]
-    for metric, title in _SHOWN:
-        head.append(title)
-        align.append("---:")
-        if metric not in ("recall_no_go", "auroc"):  # the paper reports neither
-            head.append("paper")
-            align.append("---:")
-    lines += ["| " + " | ".join(head) + " |", "|" + "|".join(align) + "|"]
-    for v in variants:
-        n = max((m.n for m in v.metrics), default=0)
-        cells = [f"`{v.variant}`", v.paper_row.label if v.paper_row else "– (none)", str(n)]
-        for metric, _ in _SHOWN:
-            m = v.metric(metric)
-            cells.append(_cell(m))
-            if metric not in ("recall_no_go", "auroc"):
-                cells.append(_paper_value(v.paper_row, metric))
-        lines.append("| " + " | ".join(cells) + " |")
-    lines += [
-        "",
-        "`table4.parquet` holds every metric (batched Hz too) with n, the seeds, mean, standard deviation "
-        "(ddof = 1), min, max and the paper's figure, one row per variant and metric.",
-        "",
-    ]
-    if schedules:
-        lines += ["## Schedule per seed", "", *(sc.line for sc in schedules), ""]
-        if any(sc.reconstruction is not None for sc in schedules):
-            lines += ["The reconstruction ratio is R_s of X - Gen(Gen^-1(X)) over R_s of X less the mean image, on the "
-                      "train positives no stage trained on (`training/reconstruction.py`): at 1 or more the "
-                      "reconstruction carries nothing beyond the average view, and the unsupervised rows cannot "
-                      "mean what the paper's do.", ""]
-        if any(sc.cut for sc in schedules):
-            lines += ["A wall-clock budget ended a stage before its steps on this machine, so those seeds trained "
-                      "less than the profile's schedule and the spread above is partly the machine's: re-run with "
-                      "`--set gan.budget_s=0 --set invgen.budget_s=0` for the full schedule.", ""]
-    lines += [
-        "## The paper's figures",
-        "",
-        f"Source: {PAPER_SOURCE}. Rates are fractions here (94.25 % is 0.9425). Its Hz is per image (beside our "
-        f"batch-1 rate) and its MB its GPU memory (beside our peak memory). {PAPER_NOTE}",
-        "",
-    ]
-    return "\n".join(lines)
-
-
-def _paper_value(paper: PaperRow | None, metric: str) -> str:
-    value = paper.value(metric) if paper else None
-    if value is None:
-        return "–"
-    return f"{value:g}" if metric in ("hz_batch1", "peak_mem_mb") else f"{value:.4f}"

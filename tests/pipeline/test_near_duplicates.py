@@ -16,7 +16,7 @@ from pipeline.near_duplicates import (
     near_duplicate_groups,
     representatives,
 )
-from pipeline.sets import materialise_sets, read_queue
+from pipeline.sets import extend_candidates, materialise_sets, read_queue
 from pipeline.split import make_split
 from pipeline.status import dataset_status
 from schemas.io import read_parquet, write_parquet
@@ -123,6 +123,7 @@ def test_split_sets_and_status_keep_one_frame_per_view_and_count_what_they_colla
     doc = json.loads(ds.layout.split_json.read_text())
     assert doc["splits"]["train"]["near_duplicates"] == 11 and doc["splits"]["test"]["near_duplicates"] == 0
     assert "11 near-duplicate frames collapsed into the view they repeat" in report.render()
+    assert extend_candidates(ds.layout, "train", 10) >= 0  # the queue grows along the collapsed seeded order
     queue = set(read_queue(ds.layout, "train", "candidates"))
     assert not queue & set(collapsed)
     assert f"{rec}:" in " ".join(queue)  # the representative and the rest of the recording stay
