@@ -97,6 +97,7 @@ class FoldSweepReport:
     parquet: Path
     seconds: float
     cuts: tuple[str, ...]
+    profile: str = "cpu"
 
     def summary_lines(self) -> list[str]:
         chosen = fold_table.choose_rules(self.scores)
@@ -111,6 +112,8 @@ class FoldSweepReport:
                 lines.append(f"{variant:<11} {r:<5} {sp.n:>3} {sp.mean:>13.3f} {sd:>6} {sp.min:>6.3f} {sp.max:>6.3f}")
         lines += [f"{len(self.folds)} folds, over held-out test buildings (and seeds); the cut rule is chosen on the "
                   f"validation buildings; {self.seconds:.0f} s", f"wrote {self.markdown}", f"wrote {self.parquet}"]
+        if self.profile == "smoke":
+            lines.append("WARNING: smoke profile: a set-up check; these figures mean nothing (train with --profile cpu)")
         if self.cuts:
             lines.append(f"WARNING: these figures come from a cut run ({'; '.join(self.cuts)})")
         return lines
@@ -213,4 +216,4 @@ def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSwe
             _train_fold_seed(data, seed, options, layout, record, log)
     scores, cuts = _write_tables(layout, folds, options)
     return FoldSweepReport(tuple(folds), tuple(scores), layout.table4_md, layout.table4_parquet,
-                           time.perf_counter() - t0, tuple(cuts))
+                           time.perf_counter() - t0, tuple(cuts), options.profile)
