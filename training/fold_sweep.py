@@ -113,7 +113,7 @@ class FoldSweepReport:
         lines += [f"{len(self.folds)} folds, over held-out test buildings (and seeds); the cut rule is chosen on the "
                   f"validation buildings; {self.seconds:.0f} s", f"wrote {self.markdown}", f"wrote {self.parquet}"]
         if self.profile == "smoke":
-            lines.append("WARNING: smoke profile: a set-up check; these figures mean nothing (train with --profile cpu)")
+            lines.append("WARNING: smoke profile: a set-up check; these figures mean nothing (use --profile cpu)")
         if self.cuts:
             lines.append(f"WARNING: these figures come from a cut run ({'; '.join(self.cuts)})")
         return lines
