@@ -206,7 +206,7 @@ class TrainConfig:
     seed: int = 0
     precision: str = "fp32"  # "fp32" (the paper profile's), "bf16", or "auto" (bf16 where supported: the cpu profile's)
     device: str = "auto"  # "auto" (cuda if present), "cpu" or "cuda"
-    threads: int = 0  # CPU threads for torch; 0 = every core, or 1 while the machine is busy with other work
+    threads: int = 0  # CPU threads for torch; 0 = every core whatever the load (the same count, the same model)
     calibration: str = "none"  # R, D, F calibrated per building on its auto-positives (CALIBRATIONS); "none" (paper)
     model: ModelConfig = field(default_factory=ModelConfig)
     gan: GanConfig = field(default_factory=GanConfig)

@@ -72,8 +72,11 @@ def cpu_bf16_supported() -> bool:
 def make_runtime(device: str = "auto", precision: str = "auto", threads: int = 0) -> Runtime:
     """Pick the device and precision; sets the CPU thread count.
 
-    ``threads`` 0 means every core that other processes leave free right now (at least one): on a machine
-    busy with other work, threads waiting on each other make every step many times slower.
+    ``threads`` 0 means every core of the machine, whatever its load: the thread count changes the float
+    reductions, so a count that followed the load would give another model on a busier machine (measured: after
+    6 tiny GAN steps, 1 and 2 threads differed by up to 1.6e-3 in Dis's weights). On a machine busy with other
+    work fewer threads are faster; ``--set threads=N`` pins them (the config, and so the run, records it), and
+    :func:`busy_warning` says how many cores are free.
 
     Raises:
         ConfigError: cuda requested but absent, or bf16 requested where unsupported.
@@ -86,7 +89,7 @@ def make_runtime(device: str = "auto", precision: str = "auto", threads: int = 0
         dev = torch.device(device)
     if dev.type == "cpu":
         cores = max(1, os.cpu_count() or 1)
-        torch.set_num_threads(threads if threads > 0 else _free_threads(cores))
+        torch.set_num_threads(threads if threads > 0 else cores)
         supported = cpu_bf16_supported()
     else:
         supported = bool(torch.cuda.is_bf16_supported())
@@ -142,8 +145,9 @@ def busy_warning() -> str | None:
     if not _busy():
         return None
     return (f"the machine is busy (other processes keep {_load():.1f} of {os.cpu_count() or 1} cores busy): "
-            f"speeds measured now are pessimistic; torch uses {torch.get_num_threads()} thread(s) "
-            "(`--set threads=N` to choose)")
+            f"speeds measured now are pessimistic; torch uses {torch.get_num_threads()} thread(s), "
+            f"{_free_threads(os.cpu_count() or 1)} core(s) are free now (`--set threads=N` pins the count: fewer "
+            "threads run faster on a busy machine, and the same count gives the same model)")
 
 
 def hardware_description(device: torch.device) -> str:

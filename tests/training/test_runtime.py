@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 
 import pytest
@@ -81,3 +82,17 @@ def test_load_counts_other_processes_now_not_the_load_average() -> None:
     finally:
         spin.kill()
         spin.wait()
+
+
+def test_the_thread_count_does_not_follow_the_machines_load(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The thread count changes float reductions, so a busy machine must not get another count (another model)."""
+    import training.runtime as runtime
+
+    before = torch.get_num_threads()
+    try:
+        for load in (0.0, 1.5, 64.0):
+            monkeypatch.setattr(runtime, "_load", lambda load=load: load)
+            make_runtime("cpu", "fp32", threads=0)
+            assert torch.get_num_threads() == max(1, os.cpu_count() or 1)
+    finally:
+        torch.set_num_threads(before)
