@@ -120,6 +120,8 @@ class Spread:
                    min(values), max(values))
 
     def cell(self) -> str:
+        if self.n == 1:
+            return f"{self.mean:.3f}"
         sd = f" ± {self.sd:.3f}" if self.sd is not None else ""
         return f"{self.mean:.3f}{sd} [{self.min:.3f}, {self.max:.3f}]"
 
