@@ -11,10 +11,9 @@ import colorsys
 import math
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
-import numpy.typing as npt
 
+from simulator.lighting import lighting, start_poses
 from simulator.textures import Looks, choose, palette
 from simulator.world import (
     BIN,
@@ -139,6 +138,12 @@ class _Plan:
     verts: tuple[_Rect, ...]
     rooms: tuple[_Rect, ...]
     hall: _Rect
+
+    def lit_areas(self) -> tuple[list[tuple[float, float, float, float]], list[tuple[float, float, float, float]]]:
+        """The corridors and the rooms and hall as ``(x0, y0, x1, y1)``: where the lamps go."""
+        corridors = [(c.x0, c.y0, c.x1, c.y1) for c in (self.main, *self.verts)]
+        rooms = [(r.x0, r.y0, r.x1, r.y1) for r in (*self.rooms, self.hall)]
+        return corridors, rooms
 
 
 def _foreign_colour(rng: np.random.Generator, colours: list[tuple[int, int, int]]) -> tuple[int, int, int]:
@@ -377,58 +382,6 @@ def _obstacles(rng: np.random.Generator, cv: _Canvas, plan: _Plan, m: _Mats, wei
             placer.place(r, placer.pick(["furniture", "furniture", "box", "bin", "person"]))
 
 
-def _lighting(rng: np.random.Generator, cv: _Canvas, plan: _Plan) -> tuple[F32, npt.NDArray[np.bool_]]:
-    """The illumination at floor level and the lamp panels: ceiling lamps along corridors and on a grid in rooms
-    and the hall (a few off), an ambient floor, contact shadows at every wall and obstacle, darker lower levels."""
-    lamps_xy: list[tuple[float, float]] = []
-    spacing = float(rng.uniform(2.8, 4.0))
-    for c in (plan.main, *plan.verts):
-        horizontal = c.w > c.h
-        n = int((c.w if horizontal else c.h) / spacing)
-        for i in range(n):
-            f = (i + 0.5) / n
-            lamps_xy.append((c.x0 + f * c.w, (c.y0 + c.y1) / 2) if horizontal else ((c.x0 + c.x1) / 2, c.y0 + f * c.h))
-    for r in (*plan.rooms, plan.hall):
-        nx_l, ny_l = max(1, int(r.w / spacing)), max(1, int(r.h / spacing))
-        for i in range(nx_l):
-            for j in range(ny_l):
-                lamps_xy.append((r.x0 + (i + 0.5) * r.w / nx_l, r.y0 + (j + 0.5) * r.h / ny_l))
-    coarse = 4  # light computed every 4 cells, then resized
-    gy, gx = np.mgrid[0:cv.ny:coarse, 0:cv.nx:coarse].astype(np.float32) * RESOLUTION
-    field_ = np.zeros(gx.shape, np.float32)
-    sigma = float(rng.uniform(1.6, 2.6))
-    lamp_mask = np.zeros((cv.ny, cv.nx), bool)
-    on = rng.random(len(lamps_xy)) > 0.15  # a few lamps are off
-    for (lx_, ly_), lit in zip(lamps_xy, on, strict=True):
-        if lit:
-            field_ += np.exp(-((gx - lx_) ** 2 + (gy - ly_) ** 2) / (2 * sigma * sigma))
-            s = cv.sl(lx_ - 0.3, ly_ - 0.3, lx_ + 0.3, ly_ + 0.3)
-            lamp_mask[s] = True
-    ambient = float(rng.uniform(0.35, 0.6))
-    field_ = ambient + (1.2 - ambient) * field_ / max(float(field_.max()), 1e-6)
-    light = cv2.resize(field_, (cv.nx, cv.ny), interpolation=cv2.INTER_LINEAR).astype(np.float32)
-    light = light * float(rng.uniform(0.7, 1.05))
-    free = (cv.kind == FLOOR).astype(np.uint8)
-    gap = cv2.distanceTransform(free, cv2.DIST_L2, 5) * RESOLUTION
-    light[free > 0] *= (1.0 - 0.45 * np.exp(-gap[free > 0] / 0.12)).astype(np.float32)
-    lower = float(rng.uniform(0.1, 0.4))  # lower levels are usually, not always, darker
-    light[cv.kind == DROP] *= np.clip(1.0 + cv.height[cv.kind == DROP] * lower, 0.4, 1.0)
-    return light, lamp_mask
-
-
-def _start_poses(rng: np.random.Generator, cv: _Canvas) -> tuple[tuple[float, float, float], ...]:
-    """Up to 16 start poses: free cells well away (> 0.7 m) from everything, random headings."""
-    occ = (cv.kind != FLOOR).astype(np.uint8)
-    dist = cv2.distanceTransform((1 - occ).astype(np.uint8), cv2.DIST_L2, 5) * RESOLUTION
-    cand = np.argwhere(dist > 0.7)
-    pick = rng.choice(len(cand), size=min(16, len(cand)), replace=False)
-    return tuple(
-        (float((cand[p][1] + 0.5) * RESOLUTION), float((cand[p][0] + 0.5) * RESOLUTION),
-         float(rng.uniform(-math.pi, math.pi)))
-        for p in pick
-    )
-
-
 def generate_building(name: str, seed: int) -> Building:
     """Lay out one building: corridors, rooms, a hall, closed doors, obstacles of its own mix, stairs down and a
     ledge, its lighting and start poses (each step a function of its own).
@@ -451,7 +404,7 @@ def generate_building(name: str, seed: int) -> Building:
     plan = _layout(rng, cv, W, H, mats)
     _doors_stairs_ledge(rng, cv, plan, mats)
     _obstacles(rng, cv, plan, mats, obstacle_mix(extra))
-    light, lamp_mask = _lighting(rng, cv, plan)
+    light, lamp_mask = lighting(rng, cv, plan.lit_areas())
     temp = float(rng.uniform(-1, 1))
     tint = (1.0 - 0.12 * temp, 1.0, 1.0 + 0.12 * temp)  # B, G, R: warm (>0) or cool (<0) light
     ang = float(rng.uniform(0, 2 * math.pi))
@@ -461,5 +414,5 @@ def generate_building(name: str, seed: int) -> Building:
         name=name, seed=seed, resolution=RESOLUTION, origin=(0.0, 0.0), kind=cv.kind, height=cv.height,
         material=cv.material, materials=tuple(looks.materials), atlas=np.stack(looks.textures), light=light,
         lamps=lamp_mask, ceiling_height=ceiling, ceiling_material=mats.ceiling, tint=tint,
-        key_light=(math.cos(ang), math.sin(ang)), start_poses=_start_poses(rng, cv), gains=gains,
+        key_light=(math.cos(ang), math.sin(ang)), start_poses=start_poses(rng, cv.kind), gains=gains,
     )
