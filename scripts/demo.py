@@ -8,8 +8,8 @@ one before it the validation building, the other 8 train: enough train buildings
 one, at the cost of shorter recordings rather than fewer buildings; the camera renders at the 3 fps ingest
 samples at, so every rendered frame is a sample). The validation and test buildings each keep one whole recording
 as their calibration part, so their sets come from the other recording (about 180 frames a recording), hence
-targets of 50 + 50 per split. Building-level cross-validation over the same world is `gonogo-train sweep --folds`
-(docs/crossval.md).
+targets of 40 + 40 per split (seed 0: 45 and 44 positives, 42 and 48 NO GO found in the validation and test
+queues). Building-level cross-validation over the same world is `gonogo-train sweep --folds` (docs/crossval.md).
 
 It ends on the robot's side: fc-RDF exported to ONNX (`gonogo-train export`) and run by `gonogo-map live` over the
 test building's log, as it would run while driving, then that live costmap evaluated against the truth.
@@ -29,7 +29,7 @@ BUILDINGS = int(os.environ.get("DEMO_BUILDINGS", "10"))  # at least 3: test, val
 RECORDINGS = int(os.environ.get("DEMO_RECORDINGS", "2"))  # per building
 MINUTES = float(os.environ.get("DEMO_MINUTES", "1"))  # per recording
 FPS = os.environ.get("DEMO_FPS", "3")  # the simulated camera's rate
-TARGET = int(os.environ.get("DEMO_TARGET", "50"))
+TARGET = int(os.environ.get("DEMO_TARGET", "40"))
 FORMAT = os.environ.get("DEMO_FORMAT", "rosbag1")
 TRAIN = os.environ.get("DEMO_TRAIN", "1") != "0"  # 0: stop after the sets (a quick check of the data steps)
 SEED = os.environ.get("DEMO_SEED", "0")  # the simulated world; another seed is a world nothing was tuned on
