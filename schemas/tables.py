@@ -24,8 +24,9 @@ POSE_SOURCES = ("odometry", "tf", "amcl", "trajectory")
 
 FRAMES = TableSchema(
     name="frames",
-    # 1: the odometry pose; 2: + map_x_m, map_y_m, map_yaw_rad (the localisation's pose; null in version 1 parts)
-    version=2,
+    # 1: the odometry pose; 2: + map_x_m, map_y_m, map_yaw_rad (the localisation's pose; null in version 1 parts);
+    # 3: + view_group (near-duplicate groups; null in older parts)
+    version=3,
     path="frames/<recording_id>.parquet",
     description="One row per sampled frame and lens, plus its horizontally flipped twin.",
     columns=(
@@ -53,6 +54,12 @@ FRAMES = TableSchema(
                unit="m", nullable=True),
         Column("map_y_m", pa.float64(), "map-frame y, as map_x_m", unit="m", nullable=True),
         Column("map_yaw_rad", pa.float64(), "map-frame heading, as map_x_m", unit="rad", nullable=True),
+        # version 3: near-duplicate groups
+        Column("view_group", pa.int32(), "near-duplicate group: the `sample_index` of the frame that represents "
+               "this run of near-identical views (robot still, image unchanged within the tolerance of "
+               "`pipeline.dataset.near_duplicates`); equal to `sample_index` for a representative; null before "
+               "version 3",
+               nullable=True),
     ),
 )
 
@@ -201,7 +208,8 @@ TRUTH = TableSchema(
         Column("stamp_ns", pa.int64(), "camera header stamp (video: time on the odometry clock)", unit="ns"),
         Column("log_time_ns", pa.int64(), "log time of the camera message", unit="ns"),
         Column("traversable", pa.bool_(), "true GO / NO GO of the front view"),
-        Column("reason", pa.string(), "why NO GO (wall, door, box, furniture, person, bin, fence, drop) or 'clear'"),
+        Column("reason", pa.string(), "why NO GO (wall, door, box, furniture, person, bin, fence, cart, drop) or "
+               "'clear'"),
         Column("x_m", pa.float64(), "true x in the building map frame", unit="m"),
         Column("y_m", pa.float64(), "true y in the building map frame", unit="m"),
         Column("yaw_rad", pa.float64(), "true heading in the map frame", unit="rad"),
@@ -211,7 +219,7 @@ TRUTH = TableSchema(
 
 TABLE4 = TableSchema(
     name="table4",
-    version=2,
+    version=3,
     path="RUN_DIR/table4.parquet",
     description="The paper's Table IV on this dataset: one row per method/variant, with the paper's own figures "
     "(on its own data) for the Table IV row the variant reproduces.",
@@ -245,6 +253,10 @@ TABLE4 = TableSchema(
                "since version 2", unit="MB", nullable=True),
         Column("paper_row", pa.string(), "the Table IV row the variant reproduces (e.g. `GONet near-unsupervised: "
                "R+D+F`); null when it has none (`trivial`); since version 2", nullable=True),
+        Column("chance_flag", pa.string(), "the held-out buildings on which the variant is no better than chance "
+               "(AUROC < 0.5, one class for >= 95 % of the frames, or a ranking inverted against the hold-out "
+               "recording), e.g. `CHANCE: val building_d AUROC 0.016`; null when none; since version 3",
+               nullable=True),
     ),
 )
 
@@ -401,8 +413,34 @@ LIVE_FRAMES = TableSchema(
     ),
 )
 
+TABLE4_BUILDINGS = TableSchema(
+    name="table4_buildings",
+    version=1,
+    path="RUN_DIR/table4.parquet of a building-level cross-validation (gonogo-train sweep --folds K; the folds' own "
+    "runs are RUN_DIR/fold-I/seed-K/)",
+    description="Every held-out building's figures for each variant, cut rule, fold and seed: the rows the fold "
+    "sweep's mean, sample sd, min and max over buildings are computed from. No best building or seed.",
+    columns=(
+        Column("variant", pa.string(), "variant folder name (fc-RDF, unsup-RD, ...)"),
+        Column("method", pa.string(), "method family (near-unsupervised, unsupervised, ...)"),
+        Column("rule", pa.string(), "the cut: `own` (the variant's own) or `pNN` (the NN-th percentile of p(GO) over "
+               "the building's calibration auto-positives)"),
+        Column("fold", pa.int64(), "the fold whose models scored the building (it never saw it)"),
+        Column("seed", pa.int64(), "the training seed"),
+        Column("building", pa.string(), "the held-out building"),
+        Column("split", pa.string(), "`test` (reported) or `val` (settings are chosen on it)", allowed=("test", "val")),
+        Column("n", pa.int64(), "frames of the building's labeled set"),
+        Column("accuracy", pa.float64(), "accuracy on the building"),
+        Column("recall_go", pa.float64(), "recall of GO on the building"),
+        Column("recall_no_go", pa.float64(), "recall of NO GO on the building"),
+        Column("auroc", pa.float64(), "AUROC on the building; null with one class", nullable=True),
+        Column("chance_flagged", pa.bool_(), "the chance check flagged the building for the variant at its own cut"),
+    ),
+)
+
 ALL_TABLES: tuple[TableSchema, ...] = (
-    FRAMES, RECORDINGS, POSITIVES, CANDIDATES, LABELED, GAN_POOL, LABEL_EXPORT, TRUTH, TABLE4, TABLE4_SWEEP, PLAN_PATH,
+    FRAMES, RECORDINGS, POSITIVES, CANDIDATES, LABELED, GAN_POOL, LABEL_EXPORT, TRUTH, TABLE4, TABLE4_SWEEP,
+    TABLE4_BUILDINGS, PLAN_PATH,
     MAP_PREDICTIONS, HF_EXPORT, IMAGEFOLDER_METADATA, LIVE_FRAMES,
 )
 

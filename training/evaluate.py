@@ -36,7 +36,9 @@ from training.calibration import (
     standardise,
 )
 from training.card import backbone_stages, gonet_summary, gonet_variant_stage, write_model_card
+from training.chance import ChanceFlag, card_alert, chance_block, chance_section, check_split
 from training.checkpoint import Backbone, Checkpoint, build_module, load_backbone, load_checkpoint
+from training.cut_run import backbone_cuts, cut_alert, fc_cut, smoke_alert
 from training.data import LabeledSet, labeled_frame_ids, load_labeled
 from training.errors import CheckpointError, TrainingDataError
 from training.features import ExtractedFeatures, anomaly_score, extract_features
@@ -45,6 +47,7 @@ from training.inference import classifier_from_checkpoint, is_calibrated, unsup_
 from training.loop import Log, default_log
 from training.metrics import auroc, binary_metrics, features_label, metrics_row, write_metrics
 from training.model import FCHead
+from training.per_building import building_figures, calibration_features, percentile_cuts, views_block, views_line
 from training.reconstruction import MIN_POSITIVES, ReconstructionCheck, check_reconstruction
 from training.run import RunContext
 from training.runtime import Runtime, busy_warning, make_runtime
@@ -200,7 +203,15 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     res = residual_summary(test.feats, test.go, cfg.features.lam)
     log(f"evaluate: {res.line()}")
     recon = run_reconstruction_check(ctx, backbone, rt, log)
+    views = views_block(ctx.dataset, {k: es.data.frame_ids for k, es in sets.items()})
+    log(f"evaluate: {views_line(views)}")
+    cal_feats, cut_notes = calibration_features(ctx.dataset, backbone, rt,
+                                                sorted({b for es in sets.values() for b in es.buildings}),
+                                                cfg.model.image_size)
+    for note in cut_notes:
+        log(f"evaluate: {note}")
     stages = backbone_stages(backbone)
+    cuts = backbone_cuts(backbone)
     configured = [f"fc-{s}" for s in cfg.fc.subsets] + [f"unsup-{s}" for s in cfg.eval.unsup_subsets]
     names = variants or [v for v in configured if ctx.run.checkpoint(v).exists()]
     if not names:
@@ -239,10 +250,21 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
                 extra_md += f"\n\n{bold}The backbone's {recon.line()}.{bold}"
         if "val" in sets:
             row["val"] = split_block(sets["val"], scores["val"])
+        flags = chance_flags(variant, ckpt, sets, scores)
+        row["chance"] = chance_block(flags, {k: es.buildings for k, es in sets.items()})
+        row["cut_run"] = [*cuts, *([c] if (c := fc_cut(ckpt)) else [])]
+        row["distinct_views"] = views
+        pct_cuts = percentile_cuts(ckpt, cal_feats) if ckpt.kind == "fc" and not calibrated else None
+        row["per_building"] = {b: e for k, es in sets.items() for b, e in building_figures(
+            k, es.data.buildings, es.go, scores[k].pred, scores[k].score, pct_cuts).items()}
+        for flag in flags:
+            log(flag.line())
         write_metrics(ctx.run, variant, row)
+        alerts = [a for a in (smoke_alert(cfg.profile), cut_alert(row["cut_run"]), card_alert(flags)) if a]
         write_model_card(ctx.run, variant, row, summary=gonet_summary(ckpt),
                          stages=stages + gonet_variant_stage(ckpt),
-                         extra_metrics=extra_md + f"\n\nMean residuals on the test split: {res.line()}.")
+                         extra_metrics=extra_md + f"\n\nMean residuals on the test split: {res.line()}."
+                         + chance_section(row["chance"]) + f"\n\n{views_line(views)}.", alerts=alerts)
         rows.append(row)
         val_line = ""
         if "val" in row:
@@ -261,6 +283,20 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         draw_run_figures(ctx.run, cfg, backbone, test.data, test.feats, rt, fc_histories, rows, figure_cal)
     write_table(ctx.run, log)
     return rows
+
+
+def chance_flags(variant: str, ckpt: Checkpoint, sets: dict[str, EvalSet],
+                 scores: dict[str, Scores]) -> list[ChanceFlag]:
+    """The chance check (:mod:`training.chance`) of a variant on every validation and test building, with the FC
+    layer's hold-out AUROC for the inversion rule."""
+    hold = ckpt.extra.get("holdout_auroc")
+    hold_f = float(hold) if isinstance(hold, int | float) else None
+    out: list[ChanceFlag] = []
+    for split in ("val", "test"):
+        if split in sets:
+            es, sc = sets[split], scores[split]
+            out += check_split(variant, split, es.data.buildings, es.go, sc.pred, sc.score, hold_f)
+    return out
 
 
 def _f(v: float | None) -> str:

@@ -42,6 +42,7 @@ from pipeline.curation.queues import (
     write_positives,
 )
 from pipeline.dataset.manifest import read_frames
+from pipeline.dataset.near_duplicates import representatives
 from pipeline.errors import SplitError
 from pipeline.labels.store import LabelStore, unflipped_id
 from schemas.digest import canonical_sha256
@@ -51,7 +52,8 @@ from schemas.layout import DatasetLayout
 from schemas.tables import SPLITS
 
 SPLIT_FORMAT_VERSION = 2  # 2: validation buildings and calibration parts (a split with neither is written as 1)
-_FRAME_COLUMNS = ["frame_id", "recording_id", "building", "flipped", "auto_label", "stamp_ns", "image_path"]
+_FRAME_COLUMNS = ["frame_id", "recording_id", "building", "flipped", "auto_label", "stamp_ns", "image_path",
+                  "sample_index", "view_group"]
 
 
 class SplitJsonPart(TypedDict):
@@ -65,6 +67,7 @@ class SplitJsonPart(TypedDict):
     calibration_frames: NotRequired[int]  # unflipped frames of the calibration parts (val/test, with calibration)
     calibration_auto_positive: NotRequired[int]  # their auto-positives (what a calibration may read)
     guard_frames: NotRequired[int]  # unflipped frames dropped around head boundaries
+    near_duplicates: NotRequired[int]  # frames collapsed into another frame's view (pipeline.dataset.near_duplicates)
 
 
 class CalibrationDoc(CalibrationJson):
@@ -173,6 +176,7 @@ class SplitCounts:
     calibration_frames: int = 0  # unflipped frames of the calibration parts (val/test with calibration)
     calibration_auto_positive: int = 0
     guard_frames: int = 0
+    near_duplicates: int = 0  # frames collapsed into another frame's view, in no queue
 
 
 @dataclass(frozen=True)
@@ -191,7 +195,9 @@ class SplitReport:
                  f"{self.info.target_positives} positives / {self.info.target_negatives} NO GO)"]
         for c in self.counts:
             lines.append(f"  {c.split:5s} {', '.join(c.buildings)}: {c.recordings} recordings, {c.frames} frames, "
-                         f"{c.auto_positive} auto-positive, {c.unlabeled} unlabelled, queue of {c.candidates}")
+                         f"{c.auto_positive} auto-positive, {c.unlabeled} unlabelled, queue of {c.candidates}"
+                         + (f"; {c.near_duplicates} near-duplicate frames collapsed into the view they repeat"
+                            if c.near_duplicates else ""))
             if self.info.calibration is not None and c.split != "train":
                 lines.append(f"        calibration part {c.calibration_frames} frames ({c.calibration_auto_positive} "
                              f"auto-positive), {c.guard_frames} guard frames dropped; queues from the rest")
@@ -272,6 +278,12 @@ def split_part(frames: pa.Table, info: SplitInfo, split: str, *, evaluation_only
     if not evaluation_only or info.calibration is None or split == "train":
         return part
     return part.filter(pa.array([r == "evaluation" for r in frame_roles(part, info)], pa.bool_()))
+
+
+def queue_part(frames: pa.Table, info: SplitInfo, split: str) -> pa.Table:
+    """The evaluation part of ``split`` less the near-duplicates of another frame's view
+    (:mod:`pipeline.dataset.near_duplicates`): the frames its queues are drawn from."""
+    return representatives(split_part(frames, info, split))[0]
 
 
 def check_no_overlap(frames: pa.Table, test_buildings: Sequence[str], val_buildings: Sequence[str] = ()) -> None:
@@ -433,7 +445,8 @@ def _write_queues(layout: DatasetLayout, frames: pa.Table, info: SplitInfo, spli
     """Step 4 of :func:`make_split`, per split: its seeded positive order and first candidate queue, written."""
     buildings = info.buildings(split)
     whole = split_part(frames, info, split, evaluation_only=False)
-    part = split_part(frames, info, split)
+    part = queue_part(frames, info, split)
+    collapsed = split_part(frames, info, split).num_rows - part.num_rows
     auto = part.column("auto_label")
     pos_ids = part.filter(pc.equal(auto, "positive")).column("frame_id").to_pylist()
     unl_ids = part.filter(pc.equal(auto, "unlabeled")).column("frame_id").to_pylist()
@@ -451,13 +464,16 @@ def _write_queues(layout: DatasetLayout, frames: pa.Table, info: SplitInfo, spli
     n_rec = len(set(whole.column("recording_id").to_pylist()))
     cal = [sum(cal_counts[b][k] for b in buildings if b in cal_counts)
            for k in ("calibration_frames", "calibration_auto_positive", "guard_frames")]
-    return SplitCounts(split, buildings, n_rec, whole.num_rows, len(pos_order), len(cand_order), len(queue), *cal)
+    return SplitCounts(split, buildings, n_rec, whole.num_rows, len(pos_order), len(cand_order), len(queue),
+                       calibration_frames=cal[0], calibration_auto_positive=cal[1], guard_frames=cal[2],
+                       near_duplicates=collapsed)
 
 
 def _split_part_json(c: SplitCounts, plan: CalibrationPlan | None) -> SplitJsonPart:
     """A split's entry of ``split.json`` from its counts."""
     part = SplitJsonPart(buildings=list(c.buildings), recordings=c.recordings, frames=c.frames,
-                         auto_positive=c.auto_positive, unlabeled=c.unlabeled)
+                         auto_positive=c.auto_positive, unlabeled=c.unlabeled,
+                         near_duplicates=c.near_duplicates)
     if plan is not None and c.split != "train":
         part["calibration_frames"], part["calibration_auto_positive"], part["guard_frames"] = \
             c.calibration_frames, c.calibration_auto_positive, c.guard_frames

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from simulator.floorplan import generate_building
 from simulator.localiser import JUMP_M, NOISE_XY_M, RATE_HZ, compose, inverse, localise
 from simulator.robot import drive
-from simulator.world import generate_building
 
 
 def test_corrections_map_the_odometry_onto_the_estimate_and_jumps_happen() -> None:
