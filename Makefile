@@ -7,12 +7,13 @@ DEMO_OUT ?= demo-out
 
 .PHONY: venv test demo lint bench clean
 
-$(STAMP): pyproject.toml requirements.lock
+# torch's CPU build first, then the locks and the package in one resolution: pip checks the pins against
+# pyproject.toml (no --no-deps), so a lock that disagrees with the package fails here.
+$(STAMP): pyproject.toml requirements.lock requirements-dev.lock
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet -r requirements.lock
-	$(BIN)/pip install --quiet --no-deps -e .
+	$(BIN)/pip install --quiet -r requirements.lock -r requirements-dev.lock -e '.[deploy,cluster,dev]'
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -23,6 +24,7 @@ lint: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/python scripts/lock.py --check
 	$(BIN)/python -m pytest -q
 
 demo: $(STAMP)

@@ -35,6 +35,7 @@ from torch import Tensor, nn
 
 from pipeline.images import load_frame_image
 from schemas.errors import GoNoGoError
+from schemas.extras import require_extra
 from schemas.io import atomic_write_bytes, atomic_write_text, read_parquet
 from schemas.layout import DatasetLayout, RunLayout, export_manifest_path
 from schemas.model_contract import (
@@ -149,9 +150,12 @@ def export_bytes(clf: GoNoGoClassifier, fmt: str, manifest: ExportManifest) -> b
 
     Raises:
         ExportError: an unknown format, or the exporter failed.
+        MissingExtraError: ``onnx`` without the deploy extra.
     """
     if fmt not in FORMATS:
         raise ExportError(fmt, "unknown export format", f"use one of {', '.join(FORMATS)}")
+    if fmt == "onnx":  # torch's dynamo exporter imports onnx and onnxscript: say which extra, not its traceback
+        require_extra("deploy", "--format onnx")
     module = ExportableClassifier(clf).eval()
     s = clf.image_size
     example = (torch.randint(0, 256, (2, 3, s, s), dtype=torch.uint8),)
@@ -199,9 +203,12 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
 
     Raises:
         ExportError: AnoGAN, an exporter failure, or the exported file disagrees with PyTorch.
+        MissingExtraError: ``onnx`` without the deploy extra.
         CheckpointError: the variant was not trained.
         ContractError: the dataset is gone.
     """
+    if fmt == "onnx":  # before any work: a missing extra is the first thing to say
+        require_extra("deploy", "--format onnx")
     t0 = time.perf_counter()
     run = RunLayout(Path(run_dir))
     path = run.checkpoint(variant)

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from schemas.extras import require_extra
 from schemas.layout import export_manifest_path
 from schemas.model_contract import INPUT_NAME, METADATA_KEY, PT2_EXTRA_FILE, ContractError, ExportManifest
 
@@ -76,6 +77,7 @@ def open_exported(path: Path, threads: int = 0) -> ExportedModel:
     if not path.is_file():
         raise ContractError(path, "model file not found", "check the path")
     if fmt == "onnx":
+        require_extra("deploy", f"{path}: an ONNX model", ("onnxruntime",))
         import onnxruntime as ort
 
         opts = ort.SessionOptions()

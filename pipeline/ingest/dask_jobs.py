@@ -27,6 +27,7 @@ from typing import Any
 
 from pipeline.errors import IngestError
 from pipeline.ingest.jobs import EventBoard, OnProgress, ProgressEvent, SourceOutcome, SourceTask, lost, run_task
+from schemas.extras import require_extra
 
 #: How often the driver looks for finished tasks and progress events (s).
 POLL_S = 0.05
@@ -54,11 +55,8 @@ class DaskExecutor:
         self._client: Any = None
 
     def __enter__(self) -> DaskExecutor:
-        try:
-            from distributed import Client, LocalCluster
-        except ImportError as err:
-            raise IngestError("--executor dask", "dask is not installed",
-                              "pip install 'gonogo-data[cluster]' (dask[distributed])") from err
+        require_extra("cluster", "--executor dask")
+        from distributed import Client, LocalCluster
         if self.scheduler:
             try:
                 self._client = Client(self.scheduler, timeout=30)  # type: ignore[no-untyped-call]
