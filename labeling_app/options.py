@@ -108,6 +108,14 @@ def parse_options(argv: list[str]) -> AppOptions:
                       int(ns.overlap_size), int(ns.overlap_seed), int(ns.min_view_ms), keys, token, ns.view)
 
 
+def start_hint(argv: list[str]) -> tuple[str, str]:
+    """How to start the app after an error about ``argv`` (installed, from a checkout), never suggesting a flag that
+    ``argv``'s error refused: with ``--allow-remote`` each person names themselves in the page, so no ``--annotator``.
+    """
+    app = "--dataset DIR --allow-remote" if "--allow-remote" in argv else "--dataset DIR --annotator NAME"
+    return f"gonogo-data label {app}", f"streamlit run labeling_app -- {app}"
+
+
 def is_loopback(address: str | None) -> bool:
     """True when ``address`` only accepts connections from this machine.
 

@@ -45,7 +45,14 @@ import streamlit as st
 from labeling_app.context import QUEUE_TITLES, Ctx, init_state
 from labeling_app.gate import annotator_ui, host_refusal, token_ui
 from labeling_app.grid_view import grid_ui
-from labeling_app.options import LABEL_VIEWS, QUEUE_KINDS, OptionsError, address_refusal, parse_options
+from labeling_app.options import (
+    LABEL_VIEWS,
+    QUEUE_KINDS,
+    OptionsError,
+    address_refusal,
+    parse_options,
+    start_hint,
+)
 from labeling_app.panels import PIXELATED_CSS
 from labeling_app.review_view import review_ui, status_ui
 from labeling_app.single_view import labeller_ui
@@ -90,8 +97,8 @@ def main() -> None:
     try:
         opts = parse_options(sys.argv[1:])
     except OptionsError as err:
-        fail("Wrong app arguments:", f"{esc(err)}. Start it as `streamlit run labeling_app -- --dataset DIR "
-             "--annotator NAME`.")
+        installed, checkout = start_hint(sys.argv[1:])
+        fail("Wrong app arguments:", f"{esc(err)}. Start it as `{installed}` (from a checkout: `{checkout}`).")
         return
     refusal = address_refusal(st.get_option("server.address"), opts, st.get_option("server.port"))
     if refusal:

@@ -21,6 +21,7 @@ add_global_options(
 
 def _register() -> None:
     # Each command family lives in its own module with a `register(app)` function.
+    from labeling_app import launch as label_cli
     from pipeline import cli_export, cli_ingest, cli_sets
     from simulator import cli as simulator_cli
 
@@ -28,6 +29,7 @@ def _register() -> None:
     cli_ingest.register(app)
     cli_sets.register(app)
     cli_export.register(app)
+    label_cli.register(app)
 
 
 _register()
