@@ -33,7 +33,7 @@ def _free_port() -> int:
 
 def _get(url: str) -> str | None:
     try:
-        with urllib.request.urlopen(url, timeout=2) as resp:  # noqa: S310 (a loopback URL the test built)
+        with urllib.request.urlopen(url, timeout=2) as resp:
             return resp.read().decode()
     except OSError:
         return None
