@@ -9,12 +9,15 @@ The kit is a top-level package of its own, beside the stages, because every stag
 It depends on ``typer``, ``rich`` and :mod:`schemas` only, never on a stage (``tests/clikit`` checks that).
 """
 
+from clikit.conventions import apply_conventions, choices
 from clikit.errors import debug_enabled, error_line, handle_errors
 from clikit.options import add_global_options, debug_callback, split_list
 from clikit.progress import console, make_progress
 
 __all__ = [
     "add_global_options",
+    "apply_conventions",
+    "choices",
     "console",
     "debug_callback",
     "debug_enabled",

@@ -43,10 +43,15 @@ def _print_version(value: bool) -> None:
 
 
 def add_global_options(app: typer.Typer, help_text: str) -> None:
-    """Give ``app`` the options every GoNoGo command line shares: ``--debug`` and ``--version``."""
+    """Give ``app`` the options every GoNoGo command line shares: ``--debug`` and ``--version``, and the shared
+    convention of :mod:`clikit.conventions` (``-h``, ``--debug`` after the subcommand too, shell completion)."""
+    from clikit.conventions import apply_conventions
+
+    apply_conventions(app)
 
     def main(
-        debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks on errors.")] = False,
+        debug: Annotated[bool, typer.Option(
+            "--debug", help="Show tracebacks on errors (also accepted after the subcommand).")] = False,
         version: Annotated[
             bool, typer.Option("--version", callback=_print_version, is_eager=True, help="Print the version.")
         ] = False,

@@ -1,0 +1,76 @@
+"""The command-line convention every GoNoGo tool shares, applied in one place (:func:`apply_conventions`).
+
+- ``-h`` as well as ``--help``, on every command (``help_option_names``, inherited by every subcommand).
+- ``--debug`` anywhere on the line: before the subcommand (the app's own option) or after it, as in
+  ``gonogo-data ingest logs/ -d ds --debug`` (:class:`ConventionGroup` takes it off the line before parsing).
+- Shell completion: ``--install-completion`` / ``--show-completion`` on each tool.
+- Choices are enumerations (:func:`choices`): typer shows them in help (``<a|b|c>``) and a bad value exits 2 with
+  the list.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from enum import StrEnum
+from typing import Any
+
+import typer
+from typer.core import TyperGroup
+
+from clikit.errors import DEBUG_ENV
+
+HELP_OPTIONS = ["-h", "--help"]
+CONTEXT_SETTINGS: dict[str, Any] = {"help_option_names": HELP_OPTIONS}
+
+
+def take_debug(args: Sequence[str]) -> tuple[list[str], bool]:
+    """``args`` without any ``--debug`` before a ``--`` separator, and whether there was one."""
+    out: list[str] = []
+    found = False
+    for i, arg in enumerate(args):
+        if arg == "--":
+            out.extend(args[i:])
+            break
+        if arg == "--debug":
+            found = True
+            continue
+        out.append(arg)
+    return out, found
+
+
+class ConventionGroup(TyperGroup):
+    """The tools' root group: accepts ``--debug`` after the subcommand too."""
+
+    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None,
+             complete_var: str | None = None, standalone_mode: bool = True, windows_expand_args: bool = True,
+             **extra: Any) -> Any:
+        import sys
+
+        rest, debug = take_debug(sys.argv[1:] if args is None else list(args))
+        if debug:
+            os.environ[DEBUG_ENV] = "1"
+        return super().main(rest, prog_name, complete_var, standalone_mode, windows_expand_args, **extra)
+
+
+def apply_conventions(app: typer.Typer) -> None:
+    """Give a tool's root ``app`` the shared convention: ``-h``, ``--debug`` anywhere, shell completion.
+
+    Set on the app after it is made (its ``TyperInfo`` and completion flag), so the tools' own
+    ``typer.Typer(...)`` lines need no change.
+    """
+    app.info.context_settings = dict(CONTEXT_SETTINGS)
+    app.info.cls = ConventionGroup
+    app._add_completion = True
+
+
+def choices(name: str, values: Iterable[str]) -> type[StrEnum]:
+    """A string enumeration of ``values`` for a typer option: shown in help, a bad value exits 2 with the list.
+
+    Members are ``str`` (``StrEnum``), equal to their value, so library calls take them as they are; pass
+    ``.value`` where a plain ``str`` must cross a process boundary.
+    """
+    members = {v: v for v in values}
+    enum = StrEnum(name, members)  # type: ignore[misc]
+    enum.__module__ = __name__
+    return enum
