@@ -141,7 +141,7 @@ def model_effect(random_ds: DatasetLayout, ranked_ds: DatasetLayout, run: Path, 
             shutil.rmtree(out)
         shutil.copytree(run, out)
         _cli("training.cli", "fc", "--dataset", ds.root, "--out", out, "--profile", profile)
-        _cli("training.cli", "evaluate", "--out", out, "--dataset", ds.root)
+        _cli("training.cli", "evaluate", "--model", out, "--dataset", ds.root)
         metrics = json.loads((out / "fc-RDF" / "metrics.json").read_text())
         acc[name] = float(metrics["test"]["accuracy"] if "test" in metrics else metrics["accuracy"])
     return acc

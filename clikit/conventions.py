@@ -67,10 +67,15 @@ def apply_conventions(app: typer.Typer) -> None:
 def choices(name: str, values: Iterable[str]) -> type[StrEnum]:
     """A string enumeration of ``values`` for a typer option: shown in help, a bad value exits 2 with the list.
 
-    Members are ``str`` (``StrEnum``), equal to their value, so library calls take them as they are; pass
-    ``.value`` where a plain ``str`` must cross a process boundary.
+    Members are ``str`` (``StrEnum``), equal to their value and printed as it, so library calls take them as they
+    are; a member pickles as its plain value, so one can cross to a worker process that never made the enum.
     """
     members = {v: v for v in values}
     enum = StrEnum(name, members)  # type: ignore[misc]
     enum.__module__ = __name__
+    enum.__reduce_ex__ = _reduce_to_str  # type: ignore[method-assign,assignment]
     return enum
+
+
+def _reduce_to_str(self: StrEnum, protocol: object) -> tuple[type[str], tuple[str]]:
+    return str, (self.value,)

@@ -36,7 +36,7 @@ def register(app: typer.Typer) -> None:
                                                          "MCAP the first seen).")] = None,
         odom_topic: Annotated[str | None, typer.Option(help="Odometry topic (default: as for the camera).")]
         = None,
-        dataset: Annotated[Path | None, typer.Option("--dataset", help="A run folder's dataset, if it moved (its "
+        dataset: Annotated[Path | None, typer.Option("--dataset", "-d", help="A run folder's dataset, if it moved (its "
                                                      "input contract comes from it).")] = None,
         calibration_frames: Annotated[int, typer.Option(help="A calibrated variant of a run folder: auto-positive "
                                                         "frames to see before calibrating online.")] = 30,

@@ -12,12 +12,22 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from clikit import error_line, handle_errors
+from clikit import choices, error_line, handle_errors
 from labeling_app.options import LABEL_VIEWS, QUEUE_KINDS, OptionsError, is_loopback, parse_options
+from schemas.tables import SPLITS
+
+if TYPE_CHECKING:
+    View = str
+    AppSplit = str
+    Queue = str
+else:
+    View = choices("View", LABEL_VIEWS)
+    AppSplit = choices("AppSplit", SPLITS)
+    Queue = choices("Queue", QUEUE_KINDS)
 
 SCRIPT = Path(__file__).resolve().parent / "streamlit_app.py"
 DEFAULT_PORT = 8501  # Streamlit's own default
@@ -64,11 +74,10 @@ def register(app: typer.Typer) -> None:
         token: Annotated[str | None, typer.Option(
             "--token", help="Access token with --allow-remote (default: GONOGO_APP_TOKEN, else generated and "
             "printed).")] = None,
-        view: Annotated[str, typer.Option(
-            "--view", help=f"Label one frame at a time or a page of thumbnails: {'|'.join(LABEL_VIEWS)}.")] = "single",
-        split: Annotated[str, typer.Option("--split", help="Split to start in: train|val|test.")] = "train",
-        queue: Annotated[str, typer.Option(
-            "--queue", help=f"Queue to start in: {'|'.join(QUEUE_KINDS)}.")] = "candidates",
+        view: Annotated[View, typer.Option(
+            "--view", help="Label one frame at a time (single) or a page of thumbnails (grid).")] = "single",
+        split: Annotated[AppSplit, typer.Option("--split", help="Split to start in.")] = "train",
+        queue: Annotated[Queue, typer.Option("--queue", help="Queue to start in.")] = "candidates",
         keys: Annotated[list[str] | None, typer.Option(
             "--keys", help="Remap keys: action=key,... e.g. go=1,no_go=0,unsure=2.")] = None,
     ) -> None:

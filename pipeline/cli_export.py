@@ -3,23 +3,32 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from clikit import handle_errors
+from clikit import choices, handle_errors
+
+if TYPE_CHECKING:
+    ExportFormat = str
+    ExportSplit = str
+    Include = str
+else:  # the values of pipeline.export.run.FORMATS, schemas.tables.SPLITS + all, pipeline.export.select.INCLUDE_CHOICES
+    ExportFormat = choices("ExportFormat", ("hf", "imagefolder", "labelstudio", "cvat", "mcap"))
+    ExportSplit = choices("ExportSplit", ("train", "val", "test", "all"))
+    Include = choices("Include", ("auto", "labeled", "all"))
 
 
 @handle_errors
 def export_cmd(
     dataset: Annotated[Path, typer.Option("--dataset", "-d", help="Dataset directory.")],
-    fmt: Annotated[str, typer.Option("--format", "-f", help="hf (Hugging Face datasets folder), imagefolder "
+    fmt: Annotated[ExportFormat, typer.Option("--format", "-f", help="hf (Hugging Face datasets folder), imagefolder "
                                      "(split/class/*.png), labelstudio (tasks + config), cvat (CVAT for images "
                                      "1.1 zip), mcap (one recording for Foxglove).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder (a .zip for cvat, a .mcap for mcap). An "
                                       "existing one is replaced only if it is an earlier export.")],
-    split: Annotated[str, typer.Option(help="train, val, test or all.")] = "all",
-    include: Annotated[str, typer.Option(help="auto: frames labelled by Algorithm 1 or a person (a hand label "
+    split: Annotated[ExportSplit, typer.Option(help="Which split's frames.")] = "all",
+    include: Annotated[Include, typer.Option(help="auto: frames labelled by Algorithm 1 or a person (a hand label "
                                          "wins); labeled: hand-labelled frames only; all: every frame (no class: "
                                          "-1).")] = "auto",
     flipped: Annotated[bool, typer.Option("--flipped", help="Also export the flipped twins (an augmentation).")

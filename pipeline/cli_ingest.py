@@ -15,11 +15,21 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from clikit import error_line, handle_errors
+from clikit import choices, error_line, handle_errors
 from pipeline.errors import IngestError
 
 if TYPE_CHECKING:
     from pipeline.ingest.engine import SourceResult
+
+    CameraProfile = str
+    SpeedSource = str
+    Lens = str
+    Executor = str
+else:  # the values of pipeline.ingest.crop.PROFILES, .topics.SPEED_SOURCES, schemas.camera.LENSES, .jobs.EXECUTORS
+    CameraProfile = choices("CameraProfile", ("auto", "theta-s-1280", "theta-s-1920", "dual-fisheye", "plain"))
+    SpeedSource = choices("SpeedSource", ("odometry", "cmd_vel"))
+    Lens = choices("Lens", ("front", "back"))
+    Executor = choices("Executor", ("local", "dask"))
 
 #: The order of the statuses in the summary line.
 STATUSES = ("ingested", "relabelled", "would ingest", "would relabel", "up to date", "failed")
@@ -71,13 +81,13 @@ def register(app: typer.Typer) -> None:
         sources: Annotated[list[Path], typer.Argument(
             help="Logs: ROS1 .bag, ROS2 bag folders or .db3, .mcap, videos (.mp4, .avi, .mkv ...) or folders "
                  "searched for them.", show_default=False)],
-        dataset: Annotated[Path, typer.Option("--dataset", help="Dataset directory (created if missing).")],
+        dataset: Annotated[Path, typer.Option("--dataset", "-d", help="Dataset directory (created if missing).")],
         camera_topic: Annotated[str | None, typer.Option(
             "--camera-topic", help="Camera topic (default: the only Image/CompressedImage topic).")] = None,
         odom_topic: Annotated[str | None, typer.Option(
             "--odom-topic", help="Motion topic: an Odometry, Twist or TwistStamped topic (default: the only Odometry "
                                  "topic).")] = None,
-        speed_source: Annotated[str, typer.Option(
+        speed_source: Annotated[SpeedSource, typer.Option(
             "--speed-source", help="odometry: label from odometry only; cmd_vel: a log without odometry labels from "
                                    "its cmd_vel topic (commanded speed: a robot pushing against a wall gets GO "
                                    "labels).")] = "odometry",
@@ -88,9 +98,10 @@ def register(app: typer.Typer) -> None:
         time_offset: Annotated[float | None, typer.Option(
             "--time-offset", help="Seconds from the odometry's first message to the video's first frame.")] = None,
         fps: Annotated[float, typer.Option("--fps", help="Sampling rate of the time grid.")] = 3.0,
-        camera: Annotated[str, typer.Option(
-            "--camera", help="Crop profile: auto, theta-s-1280, theta-s-1920, dual-fisheye, plain.")] = "auto",
-        lens: Annotated[str, typer.Option("--lens", help="Lens of a dual-fisheye camera: front or back.")] = "front",
+        camera: Annotated[CameraProfile, typer.Option(
+            "--camera", help="Crop profile (auto: theta-s-* for a dual-fisheye 1280x720 / 1920x1080 frame, else "
+            "plain).")] = "auto",
+        lens: Annotated[Lens, typer.Option("--lens", help="Lens of a dual-fisheye camera.")] = "front",
         lens_center: Annotated[str | None, typer.Option(
             "--lens-center", help="dual-fisheye: centre 'x,y' (px, full frame) of the chosen lens.")] = None,
         lens_radius: Annotated[float | None, typer.Option(
@@ -112,7 +123,7 @@ def register(app: typer.Typer) -> None:
         jobs: Annotated[int, typer.Option(
             "--jobs", help="Sources ingested at once, each in its own process (0: as many as cores are free; "
                            "1: one after another in this process).")] = 0,
-        executor: Annotated[str, typer.Option(
+        executor: Annotated[Executor, typer.Option(
             "--executor", help="local: this machine (--jobs processes); dask: tasks on a dask cluster (needs "
                                "gonogo-data[cluster]; a local one of --jobs workers unless --scheduler).")] = "local",
         scheduler: Annotated[str | None, typer.Option(

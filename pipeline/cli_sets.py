@@ -9,11 +9,17 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 from rich.console import Console
 
-from clikit import handle_errors, split_list
+from clikit import choices, handle_errors, split_list
 
 if TYPE_CHECKING:
     from pipeline.ranking import RankReport
     from schemas.layout import DatasetLayout
+
+    Order = str
+    Split = str
+else:  # the values of pipeline.ranking.ORDERS and schemas.tables.SPLITS
+    Order = choices("Order", ("random", "anomaly", "model"))
+    Split = choices("Split", ("train", "val", "test"))
 
 DatasetOpt = Annotated[Path, typer.Option("--dataset", "-d", help="Dataset directory.")]
 
@@ -72,7 +78,7 @@ def sets_cmd(
     dataset: DatasetOpt,
     annotator: Annotated[str | None, typer.Option(help="Use this annotator's labels (default: the first to "
                                                   "label each split).")] = None,
-    order: Annotated[str | None, typer.Option(
+    order: Annotated[Order | None, typer.Option(
         "--order", help="Order of the train NO GO candidates: random (the seeded order), anomaly (the unsupervised "
         "anomaly score of --model's GAN and Gen^-1, trainable before any label) or model (P(NO GO) of its FC "
         "variant). Default: keep the current order. Val and test always stay random.")] = None,
@@ -144,8 +150,8 @@ def import_cmd(
     dataset: DatasetOpt,
     annotator: Annotated[str | None, typer.Option(help="Who gave these labels (default: the file's "
                                                   "`annotator` column).")] = None,
-    queue: Annotated[str | None, typer.Option(help="Label only this split's candidate queue, in order, until "
-                                              "the NO GO target is met (train, val or test).")] = None,
+    queue: Annotated[Split | None, typer.Option(help="Label only this split's candidate queue, in order, until "
+                                                "the NO GO target is met.")] = None,
     strict: Annotated[bool, typer.Option(help="Refuse the whole file when any row is unknown or bad.")] = False,
 ) -> None:
     """Import labels keyed by `frame_id`, or by `recording` + `stamp_ns` (nearest sampled frame).

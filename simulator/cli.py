@@ -3,15 +3,24 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from clikit import handle_errors
+from clikit import choices, handle_errors
 from schemas.camera import THETA_S_PROFILES
 
 FORMATS = ("rosbag1", "rosbag2-sqlite3", "rosbag2-mcap", "mcap", "video")
 CAMERAS = tuple(THETA_S_PROFILES)
+
+if TYPE_CHECKING:
+    LogFormat = str
+    SimCamera = str
+    ImageKind = str
+else:
+    LogFormat = choices("LogFormat", FORMATS)
+    SimCamera = choices("SimCamera", CAMERAS)
+    ImageKind = choices("ImageKind", ("jpeg", "raw"))  # simulator.simulate.IMAGES
 
 
 def register(app: typer.Typer) -> None:
@@ -22,7 +31,7 @@ def register(app: typer.Typer) -> None:
 @handle_errors
 def simulate_command(
     out: Annotated[Path, typer.Argument(help="Output folder (created; must be empty or absent).")],
-    fmt: Annotated[str, typer.Option("--format", help="rosbag1, rosbag2-sqlite3, rosbag2-mcap, mcap or video.")] = (
+    fmt: Annotated[LogFormat, typer.Option("--format", help="Log format to write.")] = (
         "rosbag1"
     ),
     buildings: Annotated[int, typer.Option("--buildings", min=1, help="Number of buildings.")] = 4,
@@ -31,10 +40,10 @@ def simulate_command(
         int, typer.Option("--recordings-per-building", min=1, help="Recordings per building.")
     ] = 1,
     seed: Annotated[int, typer.Option("--seed", help="Seed: the same seed gives the same logs and truth.")] = 0,
-    camera: Annotated[str, typer.Option("--camera", help="theta-s-1280 (1280x720) or theta-s-1920 (1920x1080).")] = (
+    camera: Annotated[SimCamera, typer.Option("--camera", help="THETA S at 1280x720 or 1920x1080.")] = (
         "theta-s-1280"
     ),
-    image: Annotated[str, typer.Option("--image", help="jpeg (CompressedImage) or raw (Image bgr8).")] = "jpeg",
+    image: Annotated[ImageKind, typer.Option("--image", help="jpeg (CompressedImage) or raw (Image bgr8).")] = "jpeg",
     workers: Annotated[int, typer.Option("--workers", min=1, help="Render processes.")] = 2,
 ) -> None:
     """Simulate tele-operated robot logs in several buildings, with ground truth.

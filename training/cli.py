@@ -2,7 +2,7 @@
 
     gonogo-train all --dataset DIR --out RUN_DIR [--profile cpu|paper] [--set gan.steps=50 ...]
     gonogo-train gan|invgen|fc --dataset DIR --out RUN_DIR
-    gonogo-train evaluate --out RUN_DIR
+    gonogo-train evaluate --model RUN_DIR
     gonogo-train sweep --dataset DIR --out RUN_DIR --seeds 0,1,2 [--profile cpu] [--set ...]
 
 Each command parses its options, calls one library function and prints a summary.
@@ -13,15 +13,15 @@ from __future__ import annotations
 import importlib
 import importlib.util
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
-from clikit import add_global_options, handle_errors, split_list
+from clikit import add_global_options, choices, handle_errors, split_list
 from schemas.layout import RunLayout
-from training.config import apply_overrides, resolve_config
+from training.config import PROFILES, apply_overrides, resolve_config
 from training.errors import RunError
 from training.run import RunContext, open_run, read_run_info
 
@@ -29,11 +29,15 @@ app = typer.Typer(help="Train and evaluate GONet (DCGAN, Gen^-1, FC layer) on a 
                   no_args_is_help=True, add_completion=False)
 out_console = Console()
 
-DatasetOpt = Annotated[Path | None, typer.Option("--dataset", help="Dataset directory DIR (with `sets/`); "
+DatasetOpt = Annotated[Path | None, typer.Option("--dataset", "-d", help="Dataset directory DIR (with `sets/`); "
                                                  "default: the one the run was made on.")]
 OutOpt = Annotated[Path, typer.Option("--out", help="Run directory RUN_DIR.")]
-ProfileOpt = Annotated[str, typer.Option("--profile", help="cpu (wall-clock budgets, 2 cores) or paper "
-                                         "(Tables I-III, 128x128, batch 100; for a GPU).")]
+if TYPE_CHECKING:
+    Profile = str
+else:
+    Profile = choices("Profile", PROFILES)
+ProfileOpt = Annotated[Profile, typer.Option("--profile", help="cpu (wall-clock budgets, 2 cores) or paper "
+                                             "(Tables I-III, 128x128, batch 100; for a GPU).")]
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Config override section.key=value, e.g. "
                                                   "gan.steps=200, fc.subsets=R,RDF or calibration=none "
                                                   "(repeatable).")]
@@ -127,10 +131,27 @@ def fc_cmd(out: OutOpt, dataset: DatasetOpt = None, profile: ProfileOpt = "cpu",
         typer.echo(f"{u.variant}: a_th {u.threshold:.4f}")
 
 
+def _run_to_read(model: Path | None, old_out: Path | None) -> Path:
+    """``--model RUN_DIR`` (a run to read), or the deprecated ``--out`` with a warning; exactly one of them."""
+    if model is not None and old_out is not None:
+        raise typer.BadParameter("give the run once, as --model RUN_DIR", param_hint="--out")
+    if old_out is not None:
+        typer.echo("warning: --out on evaluate is deprecated (a run to read is --model); use --model RUN_DIR",
+                   err=True)
+        return old_out
+    if model is None:
+        raise typer.BadParameter("the training run to evaluate is required: --model RUN_DIR", param_hint="--model")
+    return model
+
+
 @app.command("evaluate")
 @handle_errors
 def evaluate_cmd(
-    out: OutOpt, dataset: DatasetOpt = None, sets: SetOpt = None,
+    model: Annotated[Path | None, typer.Option("--model", help="Training run RUN_DIR to evaluate.",
+                                               show_default=False)] = None,
+    old_out: Annotated[Path | None, typer.Option("--out", hidden=True, help="Deprecated spelling of --model.")
+                       ] = None,
+    dataset: DatasetOpt = None, sets: SetOpt = None,
     variants: Annotated[list[str] | None, typer.Option("--variants", help="Only these variants "
                                                        "(comma-separated or repeated).")] = None,
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Also draw RUN_DIR/figures.")] = True,
@@ -139,6 +160,7 @@ def evaluate_cmd(
     figures, table4.md."""
     from training.evaluate import evaluate_run
 
+    out = _run_to_read(model, old_out)
     run = RunLayout(out)
     info = read_run_info(run)
     from training.config import TrainConfig
@@ -170,7 +192,7 @@ def sweep_cmd(
                                       "and table4.parquet.")],
     seeds: Annotated[list[str], typer.Option("--seeds", help="Seeds to run, comma-separated or repeated "
                                              "(--seeds 0,1,2 or --seeds 0 --seeds 1).")],
-    dataset: Annotated[Path | None, typer.Option("--dataset", help="Dataset directory DIR (with `sets/`); "
+    dataset: Annotated[Path | None, typer.Option("--dataset", "-d", help="Dataset directory DIR (with `sets/`); "
                                                  "default: the one of the sweep's earlier call.")] = None,
     profile: ProfileOpt = "cpu", sets: SetOpt = None,
     restart: Annotated[bool, typer.Option("--restart", help="Train every seed again from scratch (finished "

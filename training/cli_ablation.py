@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from clikit import handle_errors, split_list
+from clikit import choices, handle_errors, split_list
+from training.config import PROFILES
+
+if TYPE_CHECKING:
+    Profile = str
+else:
+    Profile = choices("Profile", PROFILES)
 
 
 def register(app: typer.Typer) -> None:
@@ -16,9 +22,10 @@ def register(app: typer.Typer) -> None:
     @app.command("ablation")
     @handle_errors
     def ablation(
-        dataset: Annotated[Path, typer.Option("--dataset", help="Dataset directory DIR (with materialised sets).")],
+        dataset: Annotated[Path, typer.Option("--dataset", "-d",
+                                              help="Dataset directory DIR (with materialised sets).")],
         out: Annotated[Path, typer.Option("--out", help="Run directory RUN_DIR; existing parts are reused.")],
-        profile: Annotated[str, typer.Option(
+        profile: Annotated[Profile, typer.Option(
             "--profile", help="cpu (2-core budgets) or paper (Tables I-III), for a new RUN_DIR; an existing run "
                               "keeps its stored config.")] = "cpu",
         anogan_steps: Annotated[int, typer.Option("--anogan-steps", min=1, help="Adam steps of AnoGAN's z search.")]

@@ -3,18 +3,17 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from clikit import handle_errors
+from clikit import choices, handle_errors
 from schemas.model_contract import FORMATS
 
-
-def _format(value: str) -> str:
-    if value not in FORMATS:
-        raise typer.BadParameter(f"use one of {', '.join(FORMATS)}", param_hint="--format")
-    return value
+if TYPE_CHECKING:
+    ModelFormat = str
+else:
+    ModelFormat = choices("ModelFormat", FORMATS)
 
 
 def register(app: typer.Typer) -> None:
@@ -27,10 +26,10 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option("--out", help="File to write (.onnx or .pt2); FILE.json is written "
                                           "beside it.")],
         variant: Annotated[str, typer.Option("--variant", help="Trained variant to export.")] = "fc-RDF",
-        fmt: Annotated[str, typer.Option("--format", help="onnx (onnxruntime) or pt2 (torch.export).",
-                                         callback=_format)] = "onnx",
-        dataset: Annotated[Path | None, typer.Option("--dataset", help="The run's dataset, if it moved (the input "
-                                                     "contract and the check frames come from it).")] = None,
+        fmt: Annotated[ModelFormat, typer.Option("--format", help="onnx (onnxruntime) or pt2 (torch.export).")
+                       ] = "onnx",
+        dataset: Annotated[Path | None, typer.Option("--dataset", "-d", help="The run's dataset, if it moved (the "
+                                                     "input contract and the check frames come from it).")] = None,
         building: Annotated[str | None, typer.Option("--building", help="A calibrated variant: bake this "
                                                      "building's statistics (default: the train buildings' "
                                                      "pooled ones).")] = None,

@@ -131,14 +131,28 @@ def test_other_architecture_in_same_run_is_refused(run_copy: Path, gonet_dataset
 def test_evaluate_rereads_the_run(run_copy: Path) -> None:
     run = RunLayout(run_copy)
     run.metrics("fc-R").unlink()
-    result = CliRunner().invoke(app, ["evaluate", "--out", str(run_copy), "--variants", "fc-R,unsup-RD",
+    result = CliRunner().invoke(app, ["evaluate", "--model", str(run_copy), "--variants", "fc-R,unsup-RD",
                                       "--set", "eval.speed_seconds=0.02", "--no-figures"])
     assert result.exit_code == 0, result.output
     assert run.metrics("fc-R").exists() and "fc-R" in result.output
+    assert "deprecated" not in result.stderr
+
+
+def test_evaluate_still_takes_the_old_out_spelling_with_a_warning(run_copy: Path) -> None:
+    result = CliRunner().invoke(app, ["evaluate", "--out", str(run_copy), "--variants", "fc-R",
+                                      "--set", "eval.speed_seconds=0.02", "--no-figures"])
+    assert result.exit_code == 0, result.output
+    assert "warning: --out on evaluate is deprecated (a run to read is --model); use --model RUN_DIR" in result.stderr
+    assert "--out" not in CliRunner().invoke(app, ["evaluate", "-h"]).output  # hidden
+
+
+def test_evaluate_needs_the_run_to_read() -> None:
+    result = CliRunner().invoke(app, ["evaluate"])
+    assert result.exit_code == 2 and "--model RUN_DIR" in result.output
 
 
 def test_every_command_has_help() -> None:
     runner = CliRunner()
     for cmd in ("gan", "invgen", "fc", "evaluate", "all"):
         result = runner.invoke(app, [cmd, "--help"])
-        assert result.exit_code == 0 and "--out" in result.output
+        assert result.exit_code == 0 and ("--model" if cmd == "evaluate" else "--out") in result.output
