@@ -42,12 +42,13 @@ def _print_version(value: bool) -> None:
         raise typer.Exit()
 
 
-def add_global_options(app: typer.Typer, help_text: str) -> None:
+def add_global_options(app: typer.Typer, help_text: str, *, name: str | None = None) -> None:
     """Give ``app`` the options every GoNoGo command line shares: ``--debug`` and ``--version``, and the shared
-    convention of :mod:`clikit.conventions` (``-h``, ``--debug`` after the subcommand too, shell completion)."""
+    convention of :mod:`clikit.conventions` (``-h``, ``--debug`` after the subcommand too, shell completion,
+    one-line usage errors). ``name``: the tool's command (``gonogo-data``), as its messages name it."""
     from clikit.conventions import apply_conventions
 
-    apply_conventions(app)
+    apply_conventions(app, name=name)
 
     def main(
         debug: Annotated[bool, typer.Option(

@@ -26,7 +26,8 @@ MapOpt = Annotated[Path, typer.Option("--map", help="Costmap folder (MAP_DIR) wr
 
 
 add_global_options(
-    app, "GoNoGo costmaps (the paper's Sec. IV-G): vision-only costmaps for navigation, static and replayed."
+    app, "GoNoGo costmaps (the paper's Sec. IV-G): vision-only costmaps for navigation, static and replayed.",
+    name="gonogo-map",
 )
 
 

@@ -15,7 +15,8 @@ app = typer.Typer(
 
 
 add_global_options(
-    app, "GoNoGo Data: ingest robot logs, auto-label with Algorithm 1, split, label and build training sets."
+    app, "GoNoGo Data: ingest robot logs, auto-label with Algorithm 1, split, label and build training sets.",
+    name="gonogo-data",
 )
 
 

@@ -45,7 +45,7 @@ RestartOpt = Annotated[bool, typer.Option("--restart", help="Ignore existing che
                                           "train from scratch.")]
 
 
-add_global_options(app, "Train and evaluate GONet.")
+add_global_options(app, "Train and evaluate GONet.", name="gonogo-train")
 
 
 def _context(dataset: Path | None, out: Path, profile: str, sets: list[str] | None, restart: bool) -> RunContext:

@@ -26,9 +26,9 @@ def test_export_command_writes_and_reports_counts(labelled_template: Labelled, t
 def test_export_command_errors_are_one_line(labelled_template: Labelled, tmp_path: Path) -> None:
     root = str(labelled_template.ds.layout.root)
     result = CliRunner().invoke(app, ["export", "--dataset", root, "--format", "coco", "--out", str(tmp_path / "x")])
-    assert result.exit_code == 1
-    assert result.stderr == "error: --format: unknown format 'coco'; use one of hf, imagefolder, labelstudio, " \
-        "cvat, mcap\n"
+    assert result.exit_code == 2  # a usage error: one line, with the list of formats
+    assert result.stderr == ("error: gonogo-data export: invalid value for '--format' / '-f': 'coco' is not one of "
+                             "'hf', 'imagefolder', 'labelstudio', 'cvat', 'mcap'; see gonogo-data export -h\n")
     result = CliRunner().invoke(app, ["export", "--dataset", root, "--format", "imagefolder", "--out",
                                       str(tmp_path / "x"), "--include", "all"])
     assert result.exit_code == 1 and result.stderr.startswith("error: --include all: imagefolder has a folder")

@@ -150,8 +150,9 @@ def test_cli_labels_import_errors(ds: FactoryDataset, tmp_path: Path) -> None:
     assert res.stderr == ("error: val: this dataset's split has no validation buildings; re-run `gonogo-data split` "
                           "with --val-buildings B (labels are kept)\n")
     res = _run("labels", "import", truth, "--dataset", d, "--annotator", "a", "--queue", "dev")
-    assert res.exit_code == 1 and res.stderr == ("error: 'dev': not a split (one of train, val, test); "
-                                                 "use train, val or test\n")
+    assert res.exit_code == 2 and res.stderr == ("error: gonogo-data labels import: invalid value for '--queue': "
+                                                 "'dev' is not one of 'train', 'val', 'test'; see gonogo-data "
+                                                 "labels import -h\n")
     res = _run("labels", "import", truth, "--dataset", d, "--annotator", "a", "--strict")
     assert res.exit_code == 1 and "nothing was imported" in res.stderr
     assert not ds.layout.labels_db.exists() or LabelStore(ds.layout.labels_db).count() == 0

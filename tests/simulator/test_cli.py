@@ -25,9 +25,10 @@ def test_cli_simulate_writes_logs_and_prints_per_building_counts(tmp_path: Path)
 
 def test_cli_simulate_bad_format_is_one_error_line(tmp_path: Path) -> None:
     result = runner.invoke(app, ["simulate", str(tmp_path / "x"), "--format", "rosbag3"])
-    assert result.exit_code == 1
+    assert result.exit_code == 2  # a usage error, listing the formats
     assert result.stderr.strip().splitlines() == [
-        "error: rosbag3: unknown log format; use one of rosbag1, rosbag2-sqlite3, rosbag2-mcap, mcap, video"
+        "error: gonogo-data simulate: invalid value for '--format': 'rosbag3' is not one of 'rosbag1', "
+        "'rosbag2-sqlite3', 'rosbag2-mcap', 'mcap', 'video'; see gonogo-data simulate -h"
     ]
     assert not (tmp_path / "x").exists()
 
