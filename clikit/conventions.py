@@ -22,8 +22,8 @@ from typing import Any
 
 import typer
 from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
-from typer.exceptions import Abort
 from typer.core import TyperGroup
+from typer.exceptions import Abort
 
 from clikit.errors import DEBUG_ENV
 
@@ -52,6 +52,7 @@ def usage_line(err: UsageError) -> str:
     where = ctx.command_path if ctx is not None else "usage"
     message = " ".join(err.format_message().split())
     message = re.sub(r"\bValue error, ", "", message).rstrip(".")
+    message = re.sub(r"\. Did you mean (.*?)\??$", r" (did you mean \1?)", message)
     message = message[:1].lower() + message[1:]
     return f"{where}: {message}; see {where} -h"
 

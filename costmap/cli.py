@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from clikit import add_global_options, handle_errors, make_progress
+from clikit import add_global_options, choices, handle_errors, make_progress
 from costmap.build import CostmapParams
 from costmap.evaluate import ObstacleScores, PathCheck
 from costmap.grid import LogOddsParams
@@ -51,10 +51,12 @@ def _xy(value: str, name: str) -> tuple[float, float]:
     return xy
 
 
-def _algorithm(value: str) -> str:
-    if value not in ALGORITHMS:
-        raise typer.BadParameter(f"use one of {', '.join(ALGORITHMS)}", param_hint="--algorithm")
-    return value
+if TYPE_CHECKING:
+    Algorithm = str
+    Device = str
+else:
+    Algorithm = choices("Algorithm", ALGORITHMS)
+    Device = choices("Device", ("cpu", "cuda"))
 
 
 @app.command("costmap")
@@ -83,10 +85,11 @@ def costmap_cmd(
     threshold: Annotated[float, typer.Option(help="p_go below this is NO GO.")] = 0.5,
     p_hit: Annotated[float, typer.Option(help="Occupancy probability of a NO GO observation.")] = 0.7,
     p_miss: Annotated[float, typer.Option(help="Occupancy probability of a GO observation.")] = 0.4,
-    algorithm: Annotated[str, typer.Option(help="Planner: astar or dijkstra.", callback=_algorithm)] = "astar",
+    algorithm: Annotated[Algorithm, typer.Option(help="Planner.")] = "astar",
     plan_unknown: Annotated[bool, typer.Option("--plan-unknown", help="Let the first -> goal plan cross "
                                                "never-observed cells (the replay always may).")] = False,
-    device: Annotated[str | None, typer.Option(help="cpu or cuda (default: cuda when present).")] = None,
+    device: Annotated[Device | None, typer.Option(help="Where to run the model (default: cuda when present).")
+                      ] = None,
     chunk_size: Annotated[int, typer.Option(help="Frames loaded into memory at once.", min=1)] = 256,
     batch_size: Annotated[int, typer.Option(help="Frames per forward pass.", min=1)] = 64,
     force: Annotated[bool, typer.Option(help="Rebuild even if MAP_DIR holds this costmap already.")] = False,
@@ -149,7 +152,7 @@ def plan_cmd(
     map_dir: MapOpt,
     start: Annotated[str, typer.Option(help="Start x,y (m, the costmap's odometry frame).")],
     goal: Annotated[str, typer.Option(help="Goal x,y (m).")],
-    algorithm: Annotated[str, typer.Option(help="astar or dijkstra.", callback=_algorithm)] = "astar",
+    algorithm: Annotated[Algorithm, typer.Option(help="Planner.")] = "astar",
     allow_unknown: Annotated[bool, typer.Option("--allow-unknown/--known-only",
                                                 help="Also plan through never-observed cells (at cost 252, as "
                                                 "global_planner's allow_unknown); default: observed cells only.")]
