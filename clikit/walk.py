@@ -55,3 +55,59 @@ def _walk(command: Any, name: str) -> Iterator[CommandEntry]:
     for sub_name, sub in subcommands.items():
         if not getattr(sub, "hidden", False):
             yield from _walk(sub, f"{name} {sub_name}")
+
+
+def _type_name(param: Any) -> str:
+    enum = option_enum(param)
+    if enum is not None:
+        return "|".join(str(m.value) for m in enum)
+    if getattr(param, "is_flag", False):
+        return "flag"
+    annotation = getattr(getattr(param, "type_descriptor", None), "annotation", None)
+    names = {"Path": "PATH", "int": "INT", "float": "FLOAT", "str": "TEXT", "bool": "flag"}
+    stack = [annotation]
+    while stack:
+        current = stack.pop()
+        if isinstance(current, type) and current.__name__ in names:
+            return names[current.__name__]
+        stack.extend(get_args(current))
+    return "TEXT"
+
+
+def _default(param: Any) -> str:
+    if param.required:
+        return "required"
+    default = param.default
+    if default is None or default == [] or getattr(param, "show_default", True) is False:
+        return ""
+    if isinstance(default, bool):
+        on, off = param.opts[0], (param.secondary_opts or [""])[0]
+        return on if default else off
+    return f"`{default.value if isinstance(default, Enum) else default}`"
+
+
+def _cell(text: str) -> str:
+    return " ".join(text.split()).replace("|", "\\|")
+
+
+def markdown_section(entry: CommandEntry) -> str:
+    """A starting ``docs/cli.md`` section for ``entry``: heading, help, arguments and an option table."""
+    help_text = entry.help.replace("\b\n", "").replace("\b", "")
+    summary, _, rest = help_text.partition("\n\n")
+    lines = [f"### `{entry.name}`", "", " ".join(summary.split()), ""]
+    if rest.strip():
+        lines += ["```", *[line.strip() for line in rest.strip().splitlines() if line.strip()], "```", ""]
+    arguments = [p for p in entry.command.params if p.param_type_name == "argument"]
+    for arg in arguments:
+        lines.append(f"- `{str(arg.name).upper()}`: {_cell(getattr(arg, 'help', '') or '')}")
+    if arguments:
+        lines.append("")
+    if entry.options:
+        lines += ["| option | value | default | what |", "|---|---|---|---|"]
+        for p in entry.options:
+            names = ", ".join(f"`{o}`" for o in [*p.opts, *p.secondary_opts])
+            value = _type_name(p)
+            lines.append(f"| {names} | {_cell(value) if value != 'flag' else ''} | {_default(p)} | "
+                         f"{_cell(p.help or '')} |")
+        lines.append("")
+    return "\n".join(lines)

@@ -146,7 +146,9 @@ def status_cmd(
 
 @handle_errors
 def import_cmd(
-    file: Annotated[Path, typer.Argument(help="CSV or Parquet file of labels.")],
+    file: Annotated[Path, typer.Argument(help="Labels: a CSV or Parquet file (frame_id, or recording + stamp_ns; "
+                                         "an imagefolder export's metadata.csv too), a Label Studio JSON export "
+                                         "(.json) or a CVAT for images 1.1 export (.xml, or the .zip holding it).")],
     dataset: DatasetOpt,
     annotator: Annotated[str | None, typer.Option(help="Who gave these labels (default: the file's "
                                                   "`annotator` column).")] = None,
