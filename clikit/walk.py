@@ -81,7 +81,7 @@ def _default(param: Any) -> str:
     if default is None or default == [] or getattr(param, "show_default", True) is False:
         return ""
     if isinstance(default, bool):
-        on, off = param.opts[0], (param.secondary_opts or [""])[0]
+        on, off = str(param.opts[0]), str((param.secondary_opts or [""])[0])
         return on if default else off
     return f"`{default.value if isinstance(default, Enum) else default}`"
 
