@@ -7,6 +7,8 @@ other source is still ingested).
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import sys
 from collections import Counter
 from collections.abc import Sequence
@@ -65,6 +67,22 @@ def summary_line(results: Sequence[SourceResult]) -> str:
     else:
         tail = f"{frames:,} frames, {sum(r.positives for r in ok):,} positive"
     return f"summary: {', '.join(parts) or 'no recording'}; {tail}"
+
+
+def results_json(dataset: Path, results: Sequence[SourceResult]) -> dict[str, object]:
+    """``ingest --json``: every source's result and the summary's counts, for a script to read."""
+    counts = Counter(r.status for r in results)
+    ok = [r for r in results if r.ok]
+    sources = []
+    for r in results:
+        row = dataclasses.asdict(r)
+        row["path"] = str(r.path)
+        row["warnings"] = list(r.warnings)
+        sources.append(row)
+    return {"dataset": str(dataset), "sources": sources,
+            "summary": {"statuses": dict(sorted(counts.items())), "frames": sum(r.frames for r in ok),
+                        "positives": sum(r.positives for r in ok),
+                        "estimate": any(r.status.startswith("would") for r in ok)}}
 
 
 def _warning_line(message: str) -> None:
@@ -134,6 +152,9 @@ def register(app: typer.Typer) -> None:
         ] = True,
         dry_run: Annotated[bool, typer.Option(
             "--dry-run", help="Show what would be ingested (topics, clock, camera profile); write nothing.")] = False,
+        as_json: Annotated[bool, typer.Option(
+            "--json", help="Print one JSON object (per source: status, frames, positives, topics, clock, camera, "
+            "building, recording id, seconds, warnings, error; and the summary) instead of the lines.")] = False,
         force: Annotated[bool, typer.Option(
             "--force", help="Re-ingest even where hand labels cannot be re-attached to a new frame (they stay in "
             "labels.sqlite, detached; without it such a re-ingest is refused and changes nothing).")] = False,
@@ -162,9 +183,12 @@ def register(app: typer.Typer) -> None:
             time_offset_s=time_offset, on_error=error_line, on_warning=_warning_line, jobs=jobs,
             executor=executor, scheduler=scheduler,
         )
-        for res in results:
-            if res.ok:
-                typer.echo(res.summary())
-        typer.echo(summary_line(results))
+        if as_json:
+            typer.echo(json.dumps(results_json(dataset, results), indent=2, default=str))
+        else:
+            for res in results:
+                if res.ok:
+                    typer.echo(res.summary())
+            typer.echo(summary_line(results))
         if any(not r.ok for r in results) or not results:
             raise typer.Exit(code=1)

@@ -5,6 +5,7 @@ Every log here is real, written by :mod:`tests.logfixtures` (rosbags' writers, t
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -63,6 +64,27 @@ def test_every_ingest_ends_with_one_summary_line(tmp_path: Path) -> None:
     res = _ingest(tmp_path / "logs", "--dataset", ds, "--v-th", "0.65", "--dry-run")
     assert res.exit_code == 0, res.output
     assert re.fullmatch(r"summary: 1 would ingest, 2 up to date; about [\d,]+ frames", _summary(res))
+
+
+def test_ingest_json_is_one_object_a_script_can_read(tmp_path: Path) -> None:
+    logs = tmp_path / "logs" / "alpha"
+    write_log(logs / "a.bag", "rosbag1", n_frames=60, width=160, height=120)
+    bad = write_garbage(logs / "garbage.bag")
+    ds = tmp_path / "ds"
+    res = _ingest(tmp_path / "logs", "-d", ds, "--json")
+    assert res.exit_code == 1
+    doc = json.loads(res.stdout)  # stdout is the JSON alone; errors stay on stderr
+    assert any(line.startswith(f"error: {bad}: ") for line in res.stderr.splitlines())
+    by_path = {Path(s["path"]).name: s for s in doc["sources"]}
+    good = by_path["a.bag"]
+    frames, positives = _counts(ds)
+    assert good["status"] == "ingested" and good["frames"] == frames and good["positives"] == positives
+    assert good["building"] == "alpha" and good["recording_id"] and good["time_base"]
+    assert by_path["garbage.bag"]["status"] == "failed" and by_path["garbage.bag"]["error"]
+    assert doc["summary"] == {"statuses": {"failed": 1, "ingested": 1}, "frames": frames, "positives": positives,
+                              "estimate": False}
+    dry = json.loads(_ingest(tmp_path / "logs" / "alpha" / "a.bag", "-d", ds, "--dry-run", "--json").stdout)
+    assert dry["sources"][0]["status"] == "up to date" and dry["summary"]["statuses"] == {"up to date": 1}
 
 
 def test_an_ingest_where_everything_fails_still_ends_with_its_summary(tmp_path: Path) -> None:
