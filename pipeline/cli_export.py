@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from clikit import choices, handle_errors
+from clikit.jsonout import echo_json
 
 if TYPE_CHECKING:
     ExportFormat = str
@@ -44,6 +45,7 @@ def export_cmd(
                                                          "/data/local-files/?d=).")] = None,
     recording: Annotated[str | None, typer.Option(help="mcap: the recording (recording_id or source name).")
                          ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as one JSON object.")] = False,
 ) -> None:
     """Export the dataset for other tools: Hugging Face, ImageFolder, Label Studio, CVAT, Foxglove (MCAP).
 
@@ -65,7 +67,7 @@ def export_cmd(
                                           recording=recording))
     for line in report.warnings:
         typer.echo(f"warning: {line}", err=True)
-    typer.echo(report.render())
+    echo_json(report) if as_json else typer.echo(report.render())
 
 
 def register(app: typer.Typer) -> None:

@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 
 from clikit import choices, handle_errors, split_list
+from clikit.jsonout import echo_json
 
 if TYPE_CHECKING:
     from pipeline.ranking import RankReport
@@ -57,6 +58,7 @@ def split_cmd(
     calibration_guard_s: Annotated[float, typer.Option(
         "--calibration-guard-s", help="Seconds of frames dropped either side of a calibration boundary inside a "
         "recording (at least 30).")] = 30.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as one JSON object.")] = False,
 ) -> None:
     """Split frames into train/val/test by building and draw the positive sample and the NO GO candidate queue.
 
@@ -70,7 +72,7 @@ def split_cmd(
                         val_buildings=split_list(val_buildings), seed=seed, positives=positives, negatives=negatives,
                         calibration=calibration, guard_s=calibration_guard_s)
     _warn(list(report.warnings))
-    _out().print(report.render())
+    echo_json(report) if as_json else _out().print(report.render())
 
 
 @handle_errors
@@ -85,6 +87,7 @@ def sets_cmd(
     model: Annotated[Path | None, typer.Option("--model", help="Training run RUN_DIR that scores the candidates "
                                                "(with --order anomaly|model).")] = None,
     variant: Annotated[str, typer.Option(help="FC variant for --order model.")] = "fc-RDF",
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as one JSON object.")] = False,
 ) -> None:
     """Materialise sets/<split>/labeled.parquet (train, val, test) and sets/train/gan_pool.parquet; optionally rank
     the train NO GO candidates by a model first.
@@ -104,11 +107,15 @@ def sets_cmd(
     if model is not None and order not in ("anomaly", "model"):
         raise typer.BadParameter("--model is for --order anomaly or model", param_hint="--model")
     layout = open_dataset(dataset, write=True)
-    if order is not None:
-        _out().print(_rank(layout, order, model, variant).render())
+    ranking = _rank(layout, order, model, variant) if order is not None else None
+    if ranking is not None and not as_json:
+        _out().print(ranking.render())
     report = materialise_sets(layout, annotator=annotator)
     _warn(list(report.warnings))
-    _out().print(report.render())
+    if as_json:
+        echo_json({"ranking": ranking, "sets": report})
+    else:
+        _out().print(report.render())
 
 
 def _rank(layout: DatasetLayout, order: str, model: Path | None, variant: str) -> RankReport:
@@ -155,6 +162,7 @@ def import_cmd(
     queue: Annotated[Split | None, typer.Option(help="Label only this split's candidate queue, in order, until "
                                                 "the NO GO target is met.")] = None,
     strict: Annotated[bool, typer.Option(help="Refuse the whole file when any row is unknown or bad.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as one JSON object.")] = False,
 ) -> None:
     """Import labels keyed by `frame_id`, or by `recording` + `stamp_ns` (nearest sampled frame).
 
@@ -169,7 +177,7 @@ def import_cmd(
 
     report = import_labels(open_dataset(dataset, write=True), file, annotator=annotator, queue=queue, strict=strict)
     _warn([*report.problem_lines(), *report.warnings])
-    _out().print(report.render())
+    echo_json(report) if as_json else _out().print(report.render())
 
 
 @handle_errors

@@ -20,6 +20,7 @@ from rich.console import Console
 from rich.table import Table
 
 from clikit import add_global_options, choices, handle_errors, split_list
+from clikit.jsonout import echo_json
 from schemas.layout import RunLayout
 from training.config import PROFILES, apply_overrides, resolve_config
 from training.errors import RunError
@@ -155,6 +156,8 @@ def evaluate_cmd(
     variants: Annotated[list[str] | None, typer.Option("--variants", help="Only these variants "
                                                        "(comma-separated or repeated).")] = None,
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Also draw RUN_DIR/figures.")] = True,
+    as_json: Annotated[bool, typer.Option("--json", help="Print each variant's metrics as one JSON object.")
+                       ] = False,
 ) -> None:
     """Evaluate the run's variants on sets/test (and sets/val when the split has one): metrics.json, model cards,
     figures, table4.md."""
@@ -168,7 +171,7 @@ def evaluate_cmd(
     config = apply_overrides(TrainConfig.from_dict(info["config"]), sets)
     ds = dataset if dataset is not None else Path(info["data"]["path"])
     rows = evaluate_run(open_run(ds, out, config), variants=split_list(variants) or None, figures=figures)
-    _print_rows(rows)
+    echo_json({"run": out, "variants": rows}) if as_json else _print_rows(rows)
 
 
 @app.command("all")
@@ -197,6 +200,7 @@ def sweep_cmd(
     profile: ProfileOpt = "cpu", sets: SetOpt = None,
     restart: Annotated[bool, typer.Option("--restart", help="Train every seed again from scratch (finished "
                                           "seeds too).")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the sweep's report as one JSON object.")] = False,
 ) -> None:
     """Run `all` once per seed into RUN_DIR/seed-K/ and write Table IV as mean, sample sd, min, max over seeds.
 
@@ -214,6 +218,9 @@ def sweep_cmd(
         raise typer.BadParameter(f"{err.problem}; {err.hint}", param_hint="--seeds") from err
     report = run_sweep(SweepOptions(run_dir=out, seeds=seed_list, dataset=dataset, profile=profile,
                                     overrides=tuple(sets or ()), restart=restart))
+    if as_json:
+        echo_json(report)
+        return
     for line in report.summary_lines():
         typer.echo(line)
 

@@ -32,3 +32,12 @@ def test_export_command_errors_are_one_line(labelled_template: Labelled, tmp_pat
     result = CliRunner().invoke(app, ["export", "--dataset", root, "--format", "imagefolder", "--out",
                                       str(tmp_path / "x"), "--include", "all"])
     assert result.exit_code == 1 and result.stderr.startswith("error: --include all: imagefolder has a folder")
+
+
+def test_export_json_reports_what_was_written(labelled_template: Labelled, tmp_path: Path) -> None:
+    out = tmp_path / "ls"
+    result = CliRunner().invoke(app, ["export", "-d", str(labelled_template.ds.layout.root), "--format",
+                                      "labelstudio", "--out", str(out), "--split", "test", "--json"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["format"] == "labelstudio" and doc["frames"] == 12 and doc["out"] == str(out)

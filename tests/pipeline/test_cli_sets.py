@@ -174,3 +174,21 @@ def test_cli_commands_have_help() -> None:
     for args in (["split"], ["sets"], ["status"], ["labels", "import"], ["labels", "export"]):
         res = _run(*args, "--help")
         assert res.exit_code == 0 and "Example: gonogo-data" in res.stdout, args
+
+
+def test_split_import_and_sets_print_one_json_object_with_json(ds: FactoryDataset, tmp_path: Path) -> None:
+    d = ds.layout.root
+    res = _run("split", "-d", d, "--test-buildings", "beta,gamma", "--seed", "1", "--positives", "10",
+               "--negatives", "3", "--json")
+    assert res.exit_code == 0, res.output
+    split = json.loads(res.stdout)
+    assert isinstance(split, dict) and split  # the split's report, field by field
+    truth = write_truth_csv(ds, tmp_path / "truth_labels.csv")
+    res = _run("labels", "import", truth, "-d", d, "--annotator", "sim-truth", "--queue", "train", "--json")
+    assert res.exit_code == 0, res.output
+    imported = json.loads(res.stdout)
+    assert imported["rows"] > imported["matched"] > 0 and "warning:" in res.stderr and "warning:" not in res.stdout
+    res = _run("sets", "-d", d, "--json")
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["ranking"] is None and isinstance(doc["sets"], dict)

@@ -138,6 +138,15 @@ def test_evaluate_rereads_the_run(run_copy: Path) -> None:
     assert "deprecated" not in result.stderr
 
 
+def test_evaluate_json_is_one_object_per_variant(run_copy: Path) -> None:
+    result = CliRunner().invoke(app, ["evaluate", "--model", str(run_copy), "--variants", "fc-R", "--json",
+                                      "--set", "eval.speed_seconds=0.02", "--no-figures"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["run"] == str(run_copy) and [v["variant"] for v in doc["variants"]] == ["fc-R"]
+    assert 0.0 <= doc["variants"][0]["accuracy"] <= 1.0
+
+
 def test_evaluate_still_takes_the_old_out_spelling_with_a_warning(run_copy: Path) -> None:
     result = CliRunner().invoke(app, ["evaluate", "--out", str(run_copy), "--variants", "fc-R",
                                       "--set", "eval.speed_seconds=0.02", "--no-figures"])
