@@ -213,7 +213,11 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
     run = RunLayout(Path(run_dir))
     path = run.checkpoint(variant)
     if not path.exists():
-        raise CheckpointError(path, f"variant {variant!r} not trained in this run", "pick a trained variant")
+        trained = sorted(d.name for d in run.root.iterdir() if d.name not in ("gan", "invgen")
+                         and (d / "checkpoint.pt").is_file()) if run.root.is_dir() else []
+        raise CheckpointError(path, f"variant {variant!r} not trained in this run",
+                              f"pick one of its trained variants: {', '.join(trained)}" if trained else
+                              "train the run first (gonogo-train all)")
     ckpt = load_checkpoint(path)
     if ckpt.kind == "anogan":
         raise ExportError(variant, "AnoGAN scores each image by a gradient search, not a feed-forward graph",

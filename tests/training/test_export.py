@@ -103,7 +103,7 @@ def test_export_cli_prints_the_contract_and_the_check(tiny_run: Path, tmp_path: 
     assert "crop theta-s-1280 1280x720 front lens -> 128 px (key " in result.stdout
     assert "checked under its runtime against PyTorch (float32) on 35 frames of the test split" in result.stdout
     bad = CliRunner().invoke(app, ["export", "--model", str(tiny_run), "--out", str(out), "--format", "tflite"])
-    assert bad.exit_code == 2 and "use one of onnx, pt2" in bad.output
+    assert bad.exit_code == 2 and "'tflite' is not one of 'onnx', 'pt2'" in bad.output
 
 
 def test_export_refuses_anogan_and_untrained_variants(run_copy: Path, tmp_path: Path) -> None:
@@ -113,6 +113,7 @@ def test_export_refuses_anogan_and_untrained_variants(run_copy: Path, tmp_path: 
     result = CliRunner().invoke(app, ["export", "--model", str(run_copy), "--variant", "resnet50", "--out",
                                       str(tmp_path / "r.onnx")])
     assert result.exit_code == 1 and "variant 'resnet50' not trained in this run" in result.stderr
+    assert "; pick one of its trained variants: anogan-RD, fc-D, " in result.stderr  # the list, not a guess
     assert not (tmp_path / "a.onnx").exists() and not (tmp_path / "r.onnx").exists()
 
 
