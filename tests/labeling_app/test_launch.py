@@ -87,7 +87,7 @@ def test_label_passes_the_app_options_it_checks() -> None:
 @pytest.mark.parametrize(("extra", "message"), [
     (["--annotator", "ann", "--allow-remote"], "--annotator with --allow-remote"),
     (["--token", "x" * 20], "--token is for --allow-remote"),
-    (["--view", "wall"], "invalid choice: 'wall'"),
+    (["--view", "wall"], "'wall' is not one of 'single', 'grid'"),
     (["--address", "0.0.0.0"], "--address 0.0.0.0: not a loopback address; pass --allow-remote"),
 ])
 def test_label_refuses_bad_options_before_starting(tmp_path: Path, extra: list[str], message: str) -> None:

@@ -110,4 +110,4 @@ def test_ablation_cli_reports_bad_arguments(gonet_dataset: FactoryDataset, tmp_p
     assert result.exit_code == 1
     assert f"error: {tmp_path / 'none.pth'}: --resnet-weights-50: file not found" in result.output
     result = runner.invoke(app, _args(gonet_dataset, tmp_path / "run", "--profile", "gpu"))
-    assert result.exit_code == 1 and "error: --profile: 'gpu' unknown" in result.output
+    assert result.exit_code == 2 and "'gpu' is not one of 'cpu', 'paper'" in result.output

@@ -173,7 +173,7 @@ def test_sets_order_refusals(unsup: tuple[FactoryDataset, Path], tmp_path: Path)
     res = _data("sets", "--dataset", ds.layout.root, "--order", "anomaly")
     assert res.exit_code == 2 and "needs --model RUN_DIR" in res.output
     res = _data("sets", "--dataset", ds.layout.root, "--order", "sideways")
-    assert res.exit_code == 2 and "not one of random, anomaly, model" in res.output
+    assert res.exit_code == 2 and "'sideways' is not one of 'random', 'anomaly', 'model'" in res.output
     empty = tmp_path / "empty-run"
     empty.mkdir()
     res = _data("sets", "--dataset", ds.layout.root, "--order", "anomaly", "--model", empty)

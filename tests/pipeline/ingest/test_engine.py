@@ -333,11 +333,12 @@ def test_ingest_ambiguous_camera_topic_lists_candidates(tmp_path: Path) -> None:
 
 def test_ingest_options_out_of_range_are_usage_errors(tmp_path: Path) -> None:
     write_log(tmp_path / "b" / "x.bag", "rosbag1", n_frames=10, width=160, height=120)
-    for args, text in [(["--fps", "0"], "--fps: 0 is not positive"), (["--camera", "gopro"], "unknown profile"),
+    for args, text in [(["--fps", "0"], "--fps: 0 is not positive"),
+                       (["--camera", "gopro"], "'gopro' is not one of 'auto', 'theta-s-1280'"),
                        (["--v-th", "-1"], "--v-th"), (["--lens-center", "1,2,3"], "is not 'x,y'"),
                        (["--camera", "theta-s-1280"], "frames are 160x120 but theta-s-1280 expects 1280x720")]:
         res = run_ingest(tmp_path / "b" / "x.bag", "--dataset", tmp_path / "ds", *args)
-        assert res.exit_code == 1, (args, res.output)
+        assert res.exit_code == (2 if "gopro" in args else 1), (args, res.output)
         assert text in res.stderr and res.stderr.startswith("error: "), (args, res.stderr)
     assert frame_level(0) == 30  # the fixtures' contract this file relies on
 

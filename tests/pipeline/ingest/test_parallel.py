@@ -133,14 +133,15 @@ def test_jobs_resolve_relative_paths_in_the_drivers_folder(logs: Path, tmp_path:
 
 
 @pytest.mark.parametrize(("args", "message"), [
-    (("--executor", "ray"), "error: --executor: unknown executor 'ray'; use one of local, dask"),
+    (("--executor", "ray"), "error: gonogo-data ingest: invalid value for '--executor': 'ray' is not one of "
+                            "'local', 'dask'; see gonogo-data ingest -h"),
     (("--scheduler", "tcp://127.0.0.1:1"), "error: --scheduler: a scheduler address is for --executor dask"),
     (("--jobs", "-1"), "error: --jobs: -1 is negative"),
 ])
 def test_bad_executor_options_are_refused_before_any_source(logs: Path, tmp_path: Path, args: tuple[str, ...],
                                                             message: str) -> None:
     res = run_ingest(logs, "--dataset", tmp_path / "ds", *args)
-    assert res.exit_code == 1 and message in res.stderr
+    assert res.exit_code == (2 if args[0] == "--executor" else 1) and message in res.stderr
     assert not (tmp_path / "ds").exists()
 
 

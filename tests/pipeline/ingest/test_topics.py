@@ -76,10 +76,10 @@ def test_a_folder_mixing_both_kinds_ingests_the_odometry_log_and_refuses_the_oth
 def test_bad_speed_source_is_an_error_line(tmp_path: Path) -> None:
     truth = _both(tmp_path / "alpha" / "both.bag")
     res = run_ingest(truth.path, "--dataset", tmp_path / "ds", "--speed-source", "twist")
-    assert res.exit_code == 1
+    assert res.exit_code == 2  # a usage error, listing the choices
     assert _errors(res.stderr) == [
-        "error: --speed-source: 'twist' is not odometry or cmd_vel; pass --speed-source odometry or --speed-source "
-        "cmd_vel"
+        "error: gonogo-data ingest: invalid value for '--speed-source': 'twist' is not one of 'odometry', "
+        "'cmd_vel'; see gonogo-data ingest -h"
     ]
 
 
