@@ -116,10 +116,20 @@ class SourceResult:
     warnings: tuple[str, ...] = field(default=())
     camera_topic: str = ""
     motion_topic: str = ""
+    duration_s: float = 0.0  # a dry run: the motion topic's span, as `ros2 bag info` gives a log's duration
+    topics: tuple[tuple[str, str, int], ...] = field(default=())  # a dry run: (topic, type, messages) of the log
 
     @property
     def ok(self) -> bool:
         return self.status != "failed"
+
+    def topic_summary(self) -> str:
+        """A dry run's duration and messages per topic with their rates, as ``ros2 bag info`` shows them."""
+        if not self.topics:
+            return ""
+        d = self.duration_s
+        rows = [f"{t} ({kind}) {n:,} messages" + (f" {n / d:.1f} Hz" if d > 0 else "") for t, kind, n in self.topics]
+        return f"; duration {d:.1f} s; topics: " + ", ".join(rows)
 
     def summary(self) -> str:
         """One line for the terminal."""
@@ -128,7 +138,8 @@ class SourceResult:
         if self.status.startswith("would"):
             return (f"{self.path}: {self.status}: about {self.frames} frames from {self.camera_topic}, motion "
                     f"{self.motion_topic}, time base {self.time_base}, speed {self.speed_source}, camera "
-                    f"{self.camera_profile}, building {self.building}, recording {self.recording_id}")
+                    f"{self.camera_profile}, building {self.building}, recording {self.recording_id}"
+                    + self.topic_summary())
         pct = f" ({100 * self.positives / self.frames:.0f}%)" if self.frames else ""
         return (f"{self.path}: {self.status}: {self.frames} frames, {self.positives} positive{pct}, "
                 f"time base {self.time_base}, speed {self.speed_source}, camera {self.camera_profile}, "

@@ -188,9 +188,12 @@ class RecordingIngest:
                             max_gap_s=p.max_odom_gap_s)
         for w in track.warnings:
             self.warn(w)
+        span = motion.log_time_ns[-1] - motion.log_time_ns[0] if len(motion) >= 2 else 0
         return SourceResult(self.path, "would relabel" if relabel else "would ingest", rid, building,
                             min(frames, choice.camera.count), 0, clock.base.kind, track.source, crop.profile,
-                            camera_topic=choice.camera.topic, motion_topic=choice.motion.topic)
+                            camera_topic=choice.camera.topic, motion_topic=choice.motion.topic,
+                            duration_s=float(span) / 1e9,
+                            topics=tuple((t.topic, t.msgtype, t.count) for t in reader.topics()))
 
     def _relabel(self, rid: str, row: dict[str, Any], motion: MotionSeries, choice: TopicChoice, building: str,
                  params_json: str, started: float) -> Ingested:

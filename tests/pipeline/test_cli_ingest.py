@@ -87,6 +87,21 @@ def test_ingest_json_is_one_object_a_script_can_read(tmp_path: Path) -> None:
     assert dry["sources"][0]["status"] == "up to date" and dry["summary"]["statuses"] == {"up to date": 1}
 
 
+def test_a_dry_run_shows_the_duration_and_each_topics_messages_and_rate(tmp_path: Path) -> None:
+    log = write_log(tmp_path / "alpha" / "c.bag", "rosbag1", n_frames=60, width=160, height=120)
+    res = _ingest(tmp_path / "alpha" / "c.bag", "-d", tmp_path / "ds", "--dry-run", "--json")
+    assert res.exit_code == 0, res.output
+    source = json.loads(res.stdout)["sources"][0]
+    assert source["status"] == "would ingest" and source["duration_s"] > 0
+    topics = {t: (kind, n) for t, kind, n in source["topics"]}
+    camera_kind, camera_n = topics[source["camera_topic"]]
+    assert camera_kind.startswith("sensor_msgs/msg/") and camera_n == 60
+    line = _ingest(log.path, "-d", tmp_path / "ds", "--dry-run").stdout.splitlines()[0]
+    assert f"; duration {source['duration_s']:.1f} s; topics: " in line
+    assert f"{source['camera_topic']} ({camera_kind}) 60 messages {60 / source['duration_s']:.1f} Hz" in line
+    assert not (tmp_path / "ds").exists()
+
+
 def test_an_ingest_where_everything_fails_still_ends_with_its_summary(tmp_path: Path) -> None:
     res = _ingest(write_garbage(tmp_path / "alpha" / "g.mcap"), tmp_path / "missing.bag", "--dataset", tmp_path / "ds")
     assert res.exit_code == 1
