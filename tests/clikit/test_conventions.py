@@ -44,7 +44,8 @@ def _app() -> typer.Typer:
 
 @pytest.fixture(autouse=True)
 def _no_debug(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.delenv(DEBUG_ENV, raising=False)
+    # setenv (not delenv): monkeypatch then removes what --debug sets, so later tests see no debug mode
+    monkeypatch.setenv(DEBUG_ENV, "0")
 
 
 def test_minus_h_is_help_on_the_tool_and_its_commands() -> None:
