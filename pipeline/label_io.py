@@ -101,8 +101,10 @@ class ImportReport:
 
     def render(self) -> str:
         """Human-readable summary."""
-        lines = [f"{self.file.name}: {self.rows} rows, {self.matched} matched to frames, {self.written} labels "
-                 f"written, {self.unchanged} unchanged, {self.superseded} superseded by a nearer row"]
+        lines = [f"{self.file.name}: {self.rows} rows; {self.matched} match {self.frames} sampled frames"
+                 + (f" ({self.superseded} rows were not the nearest to their frame in time and were not used)"
+                    if self.superseded else "")
+                 + f"; {self.written} labels written, {self.unchanged} unchanged"]
         if self.queue is not None:
             lines.append(f"  queue {self.queue}/candidates: walked {self.queue_walked} frames "
                          f"({self.queue_not_in_file} not in the file, {self.queue_extended} added to the queue), "

@@ -188,6 +188,10 @@ def test_split_import_and_sets_print_one_json_object_with_json(ds: FactoryDatase
     assert res.exit_code == 0, res.output
     imported = json.loads(res.stdout)
     assert imported["rows"] > imported["matched"] > 0 and "warning:" in res.stderr and "warning:" not in res.stdout
+    again = _run("labels", "import", truth, "-d", d, "--annotator", "sim-truth")  # the human line: rows vs frames
+    assert again.stdout.splitlines()[0].startswith(
+        f"truth_labels.csv: {imported['rows']} rows; {imported['matched']} match ")
+    assert "rows were not the nearest to their frame in time and were not used" in again.stdout
     res = _run("sets", "-d", d, "--json")
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
