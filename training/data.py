@@ -317,10 +317,11 @@ def gan_training_pool(dataset: Path | DatasetLayout, image_size: int, cfg: GanCo
         pick = np.random.default_rng(seed + 13).choice(len(go_in_pool), size=n_hold, replace=False) \
             if go_in_pool else np.empty(0, np.int64)
         exclude = frozenset(go_in_pool[i] for i in pick.tolist())
-        note = f"{len(exclude)} of the labeled set's {len(go_in_pool)} positives in it held out for a_th"
+        note = (f"{len(exclude)} of the labeled set's {len(go_in_pool)} GO frames in the pool held out for a_th "
+                "(fitted on images the GAN has not seen)")
         if cfg.exclude_labeled:
-            note = (f"the labeled set holds {dropped} of its {len(ids)} images: all kept (too few would be left) "
-                    f"but {note}")
+            note = (f"{dropped} of the GAN pool's {len(ids)} images are in the labeled set; leaving them out would "
+                    f"leave fewer than half, so they stay in the pool, but {note}")
     pool = load_gan_pool(layout, image_size, cfg.pool_limit, seed, exclude)
     used = {unflipped_id(f) for f in pool.frame_ids}
     return GanTrainingPool(pool=pool, threshold_ids=tuple(sorted(labeled_go - used)), note=note)

@@ -166,7 +166,8 @@ def test_gan_training_pool_keeps_positives_out_for_a_th_in_every_profile(
     assert len(selected.threshold_ids) == math.ceil(cfg.threshold_holdout * n_go_in_pool)
     assert len(selected.pool) == len(full) - 2 * len(selected.threshold_ids)
     assert f"{len(selected.threshold_ids)} of the labeled set's" in selected.note
-    assert ("all kept" in selected.note) == (profile == "cpu")
+    assert ("so they stay in the pool, but" in selected.note) == (profile == "cpu")
+    assert "GO frames in the pool held out for a_th (fitted on images the GAN has not seen)" in selected.note
 
 
 def test_gan_training_pool_leaves_the_labeled_set_out_when_the_pool_allows(tmp_path: Path) -> None:
