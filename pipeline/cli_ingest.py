@@ -143,7 +143,7 @@ def register(app: typer.Typer) -> None:
                            "1: one after another in this process).")] = 0,
         executor: Annotated[Executor, typer.Option(
             "--executor", help="local: this machine (--jobs processes); dask: tasks on a dask cluster (needs "
-                               "gonogo-data[cluster]; a local one of --jobs workers unless --scheduler).")] = "local",
+                               "the cluster extra; a local one of --jobs workers unless --scheduler).")] = "local",
         scheduler: Annotated[str | None, typer.Option(
             "--scheduler", help="--executor dask: the address of a running dask scheduler, e.g. tcp://host:8786 "
                                 "(logs and dataset on a file system every worker shares, absolute paths).")] = None,
