@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from clikit import handle_errors
+from clikit import choices, handle_errors
 
 ORDERS = ("random", "anomaly", "model")
+if TYPE_CHECKING:
+    Order = str
+else:
+    Order = choices("Order", ORDERS)
 
 
 def register(app: typer.Typer) -> None:
@@ -21,7 +25,7 @@ def register(app: typer.Typer) -> None:
         dataset: Annotated[Path, typer.Option("--dataset", "-d", help="Dataset directory.")],
         model: Annotated[Path | None, typer.Option("--model", help="Training run RUN_DIR that scores the "
                                                    "candidates (with --order anomaly|model).")] = None,
-        order: Annotated[str, typer.Option(
+        order: Annotated[Order, typer.Option(
             "--order", help="anomaly (the unsupervised anomaly score of --model's GAN and Gen^-1, trainable before "
             "any label), model (P(NO GO) of its FC variant) or random (the seeded order back). Val and test always "
             "stay random.")] = "anomaly",
@@ -33,8 +37,6 @@ def register(app: typer.Typer) -> None:
         Example: gonogo-train rank --model runs/unsup --dataset DIR --order anomaly
         Example: gonogo-train rank --model runs/demo --dataset DIR --order model --variant fc-RDF
         """
-        if order not in ORDERS:
-            raise typer.BadParameter(f"{order!r} is not one of {', '.join(ORDERS)}", param_hint="--order")
         if order in ("anomaly", "model") and model is None:
             raise typer.BadParameter(f"--order {order} needs --model RUN_DIR (a training run)",
                                      param_hint="--model")

@@ -35,6 +35,7 @@ from torch import Tensor, nn
 
 from pipeline.dataset.images import load_frame_image
 from schemas.errors import GoNoGoError
+from schemas.extras import require_extra
 from schemas.io import atomic_write_bytes, atomic_write_text, read_parquet
 from schemas.layout import DatasetLayout, RunLayout, export_manifest_path
 from schemas.model_contract import (
@@ -150,9 +151,12 @@ def export_bytes(clf: GoNoGoClassifier, fmt: str, manifest: ExportManifest) -> b
 
     Raises:
         ModelExportError: an unknown format, or the exporter failed.
+        MissingExtraError: ``onnx`` without the deploy extra.
     """
     if fmt not in FORMATS:
         raise ModelExportError(fmt, "unknown export format", f"use one of {', '.join(FORMATS)}")
+    if fmt == "onnx":  # torch's dynamo exporter imports onnx and onnxscript: say which extra, not its traceback
+        require_extra("deploy", "--format onnx")
     module = ExportableClassifier(clf).eval()
     s = clf.image_size
     example = (torch.randint(0, 256, (2, 3, s, s), dtype=torch.uint8),)
@@ -200,14 +204,21 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
 
     Raises:
         ModelExportError: AnoGAN, an exporter failure, or the exported file disagrees with PyTorch.
+        MissingExtraError: ``onnx`` without the deploy extra.
         CheckpointError: the variant was not trained.
         ContractError: the dataset is gone.
     """
+    if fmt == "onnx":  # before any work: a missing extra is the first thing to say
+        require_extra("deploy", "--format onnx")
     t0 = time.perf_counter()
     run = RunLayout(Path(run_dir))
     path = run.checkpoint(variant)
     if not path.exists():
-        raise CheckpointError(path, f"variant {variant!r} not trained in this run", "pick a trained variant")
+        trained = sorted(d.name for d in run.root.iterdir() if d.name not in ("gan", "invgen")
+                         and (d / "checkpoint.pt").is_file()) if run.root.is_dir() else []
+        raise CheckpointError(path, f"variant {variant!r} not trained in this run",
+                              f"pick one of its trained variants: {', '.join(trained)}" if trained else
+                              "train the run first (gonogo-train all)")
     ckpt = load_checkpoint(path)
     if ckpt.kind == "anogan":
         raise ModelExportError(variant, "AnoGAN scores each image by a gradient search, not a feed-forward graph",

@@ -15,12 +15,14 @@ app = typer.Typer(
 
 
 add_global_options(
-    app, "GoNoGo Data: ingest robot logs, auto-label with Algorithm 1, split, label and build training sets."
+    app, "GoNoGo Data: ingest robot logs, auto-label with Algorithm 1, split, label and build training sets.",
+    name="gonogo-data",
 )
 
 
 def _register() -> None:
     # Each command family lives in its own module with a `register(app)` function.
+    from labeling_app import launch as label_cli  # gonogo-data label: the one import of the app (a command line)
     from pipeline.cli import export as cli_export
     from pipeline.cli import ingest as cli_ingest
     from pipeline.cli import sets as cli_sets
@@ -30,6 +32,7 @@ def _register() -> None:
     cli_ingest.register(app)
     cli_sets.register(app)
     cli_export.register(app)
+    label_cli.register(app)
 
 
 _register()

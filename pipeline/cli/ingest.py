@@ -7,6 +7,8 @@ other source is still ingested).
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import sys
 from collections import Counter
 from collections.abc import Sequence
@@ -15,12 +17,25 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from clikit import error_line, handle_errors
+from clikit import choices, error_line, handle_errors
 from pipeline.errors import IngestError
 from schemas.safe_text import terminal_safe
 
 if TYPE_CHECKING:
     from pipeline.ingest.engine import SourceResult
+
+    CameraProfile = str
+    SpeedSource = str
+    Lens = str
+    Executor = str
+    PoseSource = str
+else:  # the values of pipeline.ingest.crop.PROFILES, .topics.SPEED_SOURCES, schemas.camera.LENSES, .jobs.EXECUTORS,
+    # schemas.tables.POSE_SOURCES (and auto)
+    CameraProfile = choices("CameraProfile", ("auto", "theta-s-1280", "theta-s-1920", "dual-fisheye", "plain"))
+    SpeedSource = choices("SpeedSource", ("odometry", "cmd_vel"))
+    Lens = choices("Lens", ("front", "back"))
+    Executor = choices("Executor", ("local", "dask"))
+    PoseSource = choices("PoseSource", ("auto", "odometry", "tf", "amcl", "trajectory"))
 
 #: The order of the statuses in the summary line.
 STATUSES = ("ingested", "relabelled", "would ingest", "would relabel", "up to date", "failed")
@@ -58,6 +73,22 @@ def summary_line(results: Sequence[SourceResult]) -> str:
     return f"summary: {', '.join(parts) or 'no recording'}; {tail}"
 
 
+def results_json(dataset: Path, results: Sequence[SourceResult]) -> dict[str, object]:
+    """``ingest --json``: every source's result and the summary's counts, for a script to read."""
+    counts = Counter(r.status for r in results)
+    ok = [r for r in results if r.ok]
+    sources = []
+    for r in results:
+        row = dataclasses.asdict(r)
+        row["path"] = str(r.path)
+        row["warnings"] = list(r.warnings)
+        sources.append(row)
+    return {"dataset": str(dataset), "sources": sources,
+            "summary": {"statuses": dict(sorted(counts.items())), "frames": sum(r.frames for r in ok),
+                        "positives": sum(r.positives for r in ok),
+                        "estimate": any(r.status.startswith("would") for r in ok)}}
+
+
 def _warning_line(message: str) -> None:
     sys.stderr.write(f"warning: {terminal_safe(message)}\n")
     sys.stderr.flush()
@@ -68,13 +99,13 @@ def ingest_command(
     sources: Annotated[list[Path], typer.Argument(
         help="Logs: ROS1 .bag, ROS2 bag folders or .db3, .mcap, videos (.mp4, .avi, .mkv ...) or folders "
              "searched for them.", show_default=False)],
-    dataset: Annotated[Path, typer.Option("--dataset", help="Dataset directory (created if missing).")],
+    dataset: Annotated[Path, typer.Option("--dataset", "-d", help="Dataset directory (created if missing).")],
     camera_topic: Annotated[str | None, typer.Option(
         "--camera-topic", help="Camera topic (default: the only Image/CompressedImage topic).")] = None,
     odom_topic: Annotated[str | None, typer.Option(
         "--odom-topic", help="Motion topic: an Odometry, Twist or TwistStamped topic (default: the only Odometry "
                              "topic).")] = None,
-    speed_source: Annotated[str, typer.Option(
+    speed_source: Annotated[SpeedSource, typer.Option(
         "--speed-source", help="odometry: label from odometry only; cmd_vel: a log without odometry labels from "
                                "its cmd_vel topic (commanded speed: a robot pushing against a wall gets GO "
                                "labels).")] = "odometry",
@@ -85,9 +116,10 @@ def ingest_command(
     time_offset: Annotated[float | None, typer.Option(
         "--time-offset", help="Seconds from the odometry's first message to the video's first frame.")] = None,
     fps: Annotated[float, typer.Option("--fps", help="Sampling rate of the time grid.")] = 3.0,
-    camera: Annotated[str, typer.Option(
-        "--camera", help="Crop profile: auto, theta-s-1280, theta-s-1920, dual-fisheye, plain.")] = "auto",
-    lens: Annotated[str, typer.Option("--lens", help="Lens of a dual-fisheye camera: front or back.")] = "front",
+    camera: Annotated[CameraProfile, typer.Option(
+        "--camera", help="Crop profile (auto: theta-s-* for a dual-fisheye 1280x720 / 1920x1080 frame, else "
+        "plain).")] = "auto",
+    lens: Annotated[Lens, typer.Option("--lens", help="Lens of a dual-fisheye camera.")] = "front",
     lens_center: Annotated[str | None, typer.Option(
         "--lens-center", help="dual-fisheye: centre 'x,y' (px, full frame) of the chosen lens.")] = None,
     lens_radius: Annotated[float | None, typer.Option(
@@ -101,7 +133,7 @@ def ingest_command(
     max_odom_gap: Annotated[float, typer.Option(
         "--max-odom-gap", help="Longest motion gap (s) interpolated across; frames in longer gaps get NaN speed.")
     ] = 0.5,
-    pose_source: Annotated[str, typer.Option(
+    pose_source: Annotated[PoseSource, typer.Option(
         "--pose-source", help="Map-frame poses from: auto (the first the log has of trajectory, tf, amcl), "
                               "odometry (none), tf (map -> odom on /tf), amcl (/amcl_pose), trajectory "
                               "(--trajectory FILE).")] = "auto",
@@ -119,9 +151,9 @@ def ingest_command(
     jobs: Annotated[int, typer.Option(
         "--jobs", help="Sources ingested at once, each in its own process (0: as many as cores are free; "
                        "1: one after another in this process).")] = 0,
-    executor: Annotated[str, typer.Option(
+    executor: Annotated[Executor, typer.Option(
         "--executor", help="local: this machine (--jobs processes); dask: tasks on a dask cluster (needs "
-                           "gonogo-data[cluster]; a local one of --jobs workers unless --scheduler).")] = "local",
+                           "the cluster extra; a local one of --jobs workers unless --scheduler).")] = "local",
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", help="--executor dask: the address of a running dask scheduler, e.g. tcp://host:8786 "
                             "(logs and dataset on a file system every worker shares, absolute paths).")] = None,
@@ -130,6 +162,9 @@ def ingest_command(
     ] = True,
     dry_run: Annotated[bool, typer.Option(
         "--dry-run", help="Show what would be ingested (topics, clock, camera profile); write nothing.")] = False,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print one JSON object (per source: status, frames, positives, topics, clock, camera, "
+        "building, recording id, seconds, warnings, error; and the summary) instead of the lines.")] = False,
     force: Annotated[bool, typer.Option(
         "--force", help="Re-ingest even where hand labels cannot be re-attached to a new frame (they stay in "
         "labels.sqlite, detached; without it such a re-ingest is refused and changes nothing).")] = False,
@@ -163,10 +198,13 @@ def ingest_command(
         time_offset_s=time_offset, on_error=error_line, on_warning=_warning_line, jobs=jobs,
         executor=executor, scheduler=scheduler,
     )
-    for res in results:
-        if res.ok:
-            typer.echo(terminal_safe(res.summary()))  # paths and building names from the file system
-    typer.echo(summary_line(results))
+    if as_json:
+        typer.echo(json.dumps(results_json(dataset, results), indent=2, default=str))
+    else:
+        for res in results:
+            if res.ok:
+                typer.echo(terminal_safe(res.summary()))  # paths and building names from the file system
+        typer.echo(summary_line(results))
     if any(not r.ok for r in results) or not results:
         raise typer.Exit(code=1)
 

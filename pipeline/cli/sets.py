@@ -4,14 +4,22 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
 from rich.text import Text
 
-from clikit import handle_errors, split_list
+from clikit import choices, handle_errors, split_list
+from clikit.jsonout import echo_json
 from schemas.safe_text import terminal_safe
+
+if TYPE_CHECKING:
+    Order = str
+    Split = str
+else:  # the values of pipeline.curation.ranking.ORDERS (anomaly, model: pointed to gonogo-train rank) and SPLITS
+    Order = choices("Order", ("random", "anomaly", "model"))
+    Split = choices("Split", ("train", "val", "test"))
 
 DatasetOpt = Annotated[Path, typer.Option("--dataset", "-d", help="Dataset directory.")]
 
@@ -54,6 +62,7 @@ def split_cmd(
     calibration_guard_s: Annotated[float, typer.Option(
         "--calibration-guard-s", help="Seconds of frames dropped either side of a calibration boundary inside a "
         "recording (at least 30).")] = 30.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as one JSON object.")] = False,
 ) -> None:
     """Split frames into train/val/test by building and draw the positive sample and the NO GO candidate queue.
 
@@ -67,7 +76,7 @@ def split_cmd(
                         val_buildings=split_list(val_buildings), seed=seed, positives=positives, negatives=negatives,
                         calibration=calibration, guard_s=calibration_guard_s)
     _warn(list(report.warnings))
-    _print(report.render())
+    echo_json(report) if as_json else _print(report.render())
 
 
 @handle_errors
@@ -75,9 +84,10 @@ def sets_cmd(
     dataset: DatasetOpt,
     annotator: Annotated[str | None, typer.Option(help="Use this annotator's labels (default: the first to "
                                                   "label each split).")] = None,
-    order: Annotated[str | None, typer.Option(
+    order: Annotated[Order | None, typer.Option(
         "--order", help="random: put the train NO GO candidates back in the seeded order. Ranking by a model is "
         "`gonogo-train rank --model RUN --dataset DIR`. Default: keep the current order.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as one JSON object.")] = False,
 ) -> None:
     """Materialise sets/<split>/labeled.parquet (train, val, test) and sets/train/gan_pool.parquet; optionally put
     the train NO GO candidates back in their seeded order first.
@@ -95,11 +105,15 @@ def sets_cmd(
                                  "by a model with `gonogo-train rank --model RUN --dataset DIR --order "
                                  f"{order}`", param_hint="--order")
     layout = open_dataset(dataset, write=True)
-    if order is not None:
-        _print(restore_seeded_order(layout).render())
+    ranking = restore_seeded_order(layout) if order is not None else None
+    if ranking is not None and not as_json:
+        _print(ranking.render())
     report = materialise_sets(layout, annotator=annotator)
     _warn(list(report.warnings))
-    _print(report.render())
+    if as_json:
+        echo_json({"ranking": ranking, "sets": report})
+    else:
+        _print(report.render())
 
 
 @handle_errors
@@ -124,13 +138,16 @@ def status_cmd(
 
 @handle_errors
 def import_cmd(
-    file: Annotated[Path, typer.Argument(help="CSV or Parquet file of labels.")],
+    file: Annotated[Path, typer.Argument(help="Labels: a CSV or Parquet file (frame_id, or recording + stamp_ns; "
+                                         "an imagefolder export's metadata.csv too), a Label Studio JSON export "
+                                         "(.json) or a CVAT for images 1.1 export (.xml, or the .zip holding it).")],
     dataset: DatasetOpt,
     annotator: Annotated[str | None, typer.Option(help="Who gave these labels (default: the file's "
                                                   "`annotator` column).")] = None,
-    queue: Annotated[str | None, typer.Option(help="Label only this split's candidate queue, in order, until "
-                                              "the NO GO target is met (train, val or test).")] = None,
+    queue: Annotated[Split | None, typer.Option(help="Label only this split's candidate queue, in order, until "
+                                                "the NO GO target is met.")] = None,
     strict: Annotated[bool, typer.Option(help="Refuse the whole file when any row is unknown or bad.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as one JSON object.")] = False,
 ) -> None:
     """Import labels keyed by `frame_id`, or by `recording` + `stamp_ns` (nearest sampled frame).
 
@@ -148,7 +165,7 @@ def import_cmd(
     report = (import_labels(layout, file, annotator=annotator, strict=strict) if queue is None else
               import_queue_labels(layout, file, annotator=annotator, queue=queue, strict=strict))
     _warn([*report.problem_lines(), *report.warnings])
-    _print(report.render())
+    echo_json(report) if as_json else _print(report.render())
 
 
 @handle_errors

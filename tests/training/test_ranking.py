@@ -94,7 +94,7 @@ def test_rank_order_anomaly_ranks_every_train_candidate_by_a(unsup: tuple[Factor
     ds, run = unsup
     before = json.loads(ds.layout.split_json.read_text())
     test_queue = ds.layout.candidates("test").read_bytes()
-    res = _rank( "--dataset", ds.layout.root, "--order", "anomaly", "--model", run)
+    res = _rank("--dataset", ds.layout.root, "--order", "anomaly", "--model", run)
     assert res.exit_code == 0, res.output
     assert "train candidates ranked by anomaly" in res.stdout and "val and test keep their seeded random" in res.stdout
     queue = read_queue_ids(ds.layout, "train", "candidates")
@@ -136,7 +136,7 @@ def test_rank_order_anomaly_ranks_every_train_candidate_by_a(unsup: tuple[Factor
 
 def test_ranked_labelling_then_fc_in_the_same_run(unsup: tuple[FactoryDataset, Path], tmp_path: Path) -> None:
     ds, run = unsup
-    assert _rank( "--dataset", ds.layout.root, "--order", "anomaly", "--model", run).exit_code == 0
+    assert _rank("--dataset", ds.layout.root, "--order", "anomaly", "--model", run).exit_code == 0
     truth = tmp_path / "truth.csv"
     truth.write_text("frame_id,label\n" + "".join(f"{f},{'go' if t else 'no_go'}\n" for f, t in ds.truth.items()))
     report = import_queue_labels(ds.layout, truth, annotator="sim", queue="train")
@@ -154,7 +154,7 @@ def test_ranked_labelling_then_fc_in_the_same_run(unsup: tuple[FactoryDataset, P
     res = _train("fc", "--dataset", ds.layout.root, "--out", run, "--profile", "cpu", "--set", "fc.subsets=RDF")
     assert res.exit_code == 1 and "holds a run trained on other sets" in res.output
     # once an FC layer exists, it ranks too: P(NO GO) = 1 - P(GO)
-    res = _rank( "--dataset", ds.layout.root, "--order", "model", "--model", run, "--variant", "fc-RDF")
+    res = _rank("--dataset", ds.layout.root, "--order", "model", "--model", run, "--variant", "fc-RDF")
     assert res.exit_code == 0, res.output
     scores = read_candidate_scores(ds.layout, "train")
     from training.inference import load_classifier
@@ -175,15 +175,15 @@ def test_ranked_labelling_then_fc_in_the_same_run(unsup: tuple[FactoryDataset, P
 
 def test_rank_order_refusals(unsup: tuple[FactoryDataset, Path], tmp_path: Path) -> None:
     ds, run = unsup
-    res = _rank( "--dataset", ds.layout.root, "--order", "anomaly")
+    res = _rank("--dataset", ds.layout.root, "--order", "anomaly")
     assert res.exit_code == 2 and "needs --model RUN_DIR" in res.output
-    res = _rank( "--dataset", ds.layout.root, "--order", "sideways")
-    assert res.exit_code == 2 and "not one of random, anomaly, model" in res.output
+    res = _rank("--dataset", ds.layout.root, "--order", "sideways")
+    assert res.exit_code == 2 and "'sideways' is not one of 'random', 'anomaly', 'model'" in res.output
     empty = tmp_path / "empty-run"
     empty.mkdir()
-    res = _rank( "--dataset", ds.layout.root, "--order", "anomaly", "--model", empty)
+    res = _rank("--dataset", ds.layout.root, "--order", "anomaly", "--model", empty)
     assert res.exit_code == 1 and "the anomaly ranking needs the run's GAN and Gen^-1" in res.output
-    res = _rank( "--dataset", ds.layout.root, "--order", "model", "--model", run)
+    res = _rank("--dataset", ds.layout.root, "--order", "model", "--model", run)
     assert res.exit_code == 1 and "variant 'fc-RDF' not trained in this run" in res.output
     res = _data("sets", "--dataset", ds.layout.root, "--order", "anomaly", "--model", run)
     # the data layer runs no model: no --model option

@@ -5,6 +5,7 @@ Every log here is real, written by :mod:`tests.logfixtures` (rosbags' writers, t
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -63,6 +64,42 @@ def test_every_ingest_ends_with_one_summary_line(tmp_path: Path) -> None:
     res = _ingest(tmp_path / "logs", "--dataset", ds, "--v-th", "0.65", "--dry-run")
     assert res.exit_code == 0, res.output
     assert re.fullmatch(r"summary: 1 would ingest, 2 up to date; about [\d,]+ frames", _summary(res))
+
+
+def test_ingest_json_is_one_object_a_script_can_read(tmp_path: Path) -> None:
+    logs = tmp_path / "logs" / "alpha"
+    write_log(logs / "a.bag", "rosbag1", n_frames=60, width=160, height=120)
+    bad = write_garbage(logs / "garbage.bag")
+    ds = tmp_path / "ds"
+    res = _ingest(tmp_path / "logs", "-d", ds, "--json")
+    assert res.exit_code == 1
+    doc = json.loads(res.stdout)  # stdout is the JSON alone; errors stay on stderr
+    assert any(line.startswith(f"error: {bad}: ") for line in res.stderr.splitlines())
+    by_path = {Path(s["path"]).name: s for s in doc["sources"]}
+    good = by_path["a.bag"]
+    frames, positives = _counts(ds)
+    assert good["status"] == "ingested" and good["frames"] == frames and good["positives"] == positives
+    assert good["building"] == "alpha" and good["recording_id"] and good["time_base"]
+    assert by_path["garbage.bag"]["status"] == "failed" and by_path["garbage.bag"]["error"]
+    assert doc["summary"] == {"statuses": {"failed": 1, "ingested": 1}, "frames": frames, "positives": positives,
+                              "estimate": False}
+    dry = json.loads(_ingest(tmp_path / "logs" / "alpha" / "a.bag", "-d", ds, "--dry-run", "--json").stdout)
+    assert dry["sources"][0]["status"] == "up to date" and dry["summary"]["statuses"] == {"up to date": 1}
+
+
+def test_a_dry_run_shows_the_duration_and_each_topics_messages_and_rate(tmp_path: Path) -> None:
+    log = write_log(tmp_path / "alpha" / "c.bag", "rosbag1", n_frames=60, width=160, height=120)
+    res = _ingest(tmp_path / "alpha" / "c.bag", "-d", tmp_path / "ds", "--dry-run", "--json")
+    assert res.exit_code == 0, res.output
+    source = json.loads(res.stdout)["sources"][0]
+    assert source["status"] == "would ingest" and source["duration_s"] > 0
+    topics = {t: (kind, n) for t, kind, n in source["topics"]}
+    camera_kind, camera_n = topics[source["camera_topic"]]
+    assert camera_kind.startswith("sensor_msgs/msg/") and camera_n == 60
+    line = _ingest(log.path, "-d", tmp_path / "ds", "--dry-run").stdout.splitlines()[0]
+    assert f"; duration {source['duration_s']:.1f} s; topics: " in line
+    assert f"{source['camera_topic']} ({camera_kind}) 60 messages {60 / source['duration_s']:.1f} Hz" in line
+    assert not (tmp_path / "ds").exists()
 
 
 def test_an_ingest_where_everything_fails_still_ends_with_its_summary(tmp_path: Path) -> None:

@@ -150,8 +150,9 @@ def test_cli_labels_import_errors(ds: FactoryDataset, tmp_path: Path) -> None:
     assert res.stderr == ("error: val: this dataset's split has no validation buildings; re-run `gonogo-data split` "
                           "with --val-buildings B (labels are kept)\n")
     res = _run("labels", "import", truth, "--dataset", d, "--annotator", "a", "--queue", "dev")
-    assert res.exit_code == 1 and res.stderr == ("error: 'dev': not a split (one of train, val, test); "
-                                                 "use train, val or test\n")
+    assert res.exit_code == 2 and res.stderr == ("error: gonogo-data labels import: invalid value for '--queue': "
+                                                 "'dev' is not one of 'train', 'val', 'test'; see gonogo-data "
+                                                 "labels import -h\n")
     res = _run("labels", "import", truth, "--dataset", d, "--annotator", "a", "--strict")
     assert res.exit_code == 1 and "nothing was imported" in res.stderr
     assert not ds.layout.labels_db.exists() or LabelStore(ds.layout.labels_db).count() == 0
@@ -173,3 +174,25 @@ def test_cli_commands_have_help() -> None:
     for args in (["split"], ["sets"], ["status"], ["labels", "import"], ["labels", "export"]):
         res = _run(*args, "--help")
         assert res.exit_code == 0 and "Example: gonogo-data" in res.stdout, args
+
+
+def test_split_import_and_sets_print_one_json_object_with_json(ds: FactoryDataset, tmp_path: Path) -> None:
+    d = ds.layout.root
+    res = _run("split", "-d", d, "--test-buildings", "beta,gamma", "--seed", "1", "--positives", "10",
+               "--negatives", "3", "--json")
+    assert res.exit_code == 0, res.output
+    split = json.loads(res.stdout)
+    assert isinstance(split, dict) and split  # the split's report, field by field
+    truth = write_truth_csv(ds, tmp_path / "truth_labels.csv")
+    res = _run("labels", "import", truth, "-d", d, "--annotator", "sim-truth", "--queue", "train", "--json")
+    assert res.exit_code == 0, res.output
+    imported = json.loads(res.stdout)
+    assert imported["rows"] > imported["matched"] > 0 and "warning:" in res.stderr and "warning:" not in res.stdout
+    again = _run("labels", "import", truth, "-d", d, "--annotator", "sim-truth")  # the human line: rows vs frames
+    assert again.stdout.splitlines()[0].startswith(
+        f"truth_labels.csv: {imported['rows']} rows; {imported['matched']} match ")
+    assert "rows were not the nearest to their frame in time and were not used" in again.stdout
+    res = _run("sets", "-d", d, "--json")
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["ranking"] is None and isinstance(doc["sets"], dict)
