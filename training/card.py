@@ -174,8 +174,9 @@ def gonet_summary(ckpt: Checkpoint) -> str:
                    "building)." if ckpt.extra.get("calibration", "none") != "none" else "."))
     return (f"Unsupervised GONet: anomaly score A from {'+'.join(subset)} (eq. 5), GO when A < a_th (eq. 6); "
             f"a_th chosen without negatives as the {float(ckpt.extra.get('percentile', 0)):g}th percentile of A on "
-            "training positives that the GAN and Gen^-1 never trained on. `predict_go` returns "
-            "sigmoid((a_th - A) / scale).")
+            "training positives that the GAN and Gen^-1 never trained on (our rule, not the paper's, which fixes "
+            "a_th = 0.17; the evaluation's a_th rule, ours, the paper's or chosen on the validation buildings, is "
+            "stated under the metrics). `predict_go` returns sigmoid((a_th - A) / scale).")
 
 
 def gonet_variant_stage(ckpt: Checkpoint) -> str:
@@ -188,7 +189,7 @@ def gonet_variant_stage(ckpt: Checkpoint) -> str:
                 f"{e.get('n_val')} hold-out frames; {e.get('holdout', 'hold-out drawn frame by frame')})")
     source = e.get("threshold_positives", f"{e.get('n_positives')} training positives")
     return (f"\n- a_th = {float(e['threshold']):.4f}, the {float(e.get('percentile', 0)):g}th percentile of A on "
-            f"{source}; lambda {e.get('lam')}")
+            f"{source} (our rule); lambda {e.get('lam')} (AnoGAN's value: the paper states none)")
 
 
 CALIBRATION_KINDS = {  # metrics.json calibration kind -> what it does (the card's words)

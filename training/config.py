@@ -25,6 +25,8 @@ FEATURES = ("R", "D", "F")
 # every non-empty subset of {R, D, F}, in the paper's order
 FEATURE_SUBSETS = ("R", "D", "F", "RD", "RF", "DF", "RDF")
 UNSUP_SUBSETS = ("R", "D", "RD")
+# a_th rules of the unsupervised variants (training.threshold_rule): ours, the paper's fixed 0.17, chosen on val
+UNSUP_THRESHOLD_RULES = ("percentile", "paper", "val")
 
 
 @dataclass(frozen=True)
@@ -185,8 +187,14 @@ class EvalConfig:
     """Evaluation on the test split (Table IV)."""
 
     unsup_subsets: tuple[str, ...] = UNSUP_SUBSETS  # unsupervised variants unsup-<subset> (A of eq. 5)
-    unsup_percentile: float = 95.0  # a_th = this percentile of A on the training positives
-    paper_threshold: float = 0.17  # the paper's fixed a_th, reported alongside
+    # a_th = this percentile of A on the train positives kept out of the GAN pool: OUR rule, not the paper's
+    unsup_percentile: float = 95.0
+    paper_threshold: float = 0.17  # the paper's fixed a_th ("set to 0.17", section III), on the paper's scale of A
+    # which a_th the unsupervised variants and the trivial reconstructors use (training.threshold_rule):
+    # "percentile" (ours), "paper" (the fixed 0.17), or "val": the one of the two with the higher accuracy on the
+    # validation buildings (ours where there are none)
+    unsup_threshold: str = "val"
+    reconstructors: bool = True  # also score the trivial reconstructors (mean image, PCA-k, nearest GO frame)
     speed_batch: int = 64  # batch of the batched speed measurement
     speed_seconds: float = 3.0  # seconds per speed measurement
     compile: bool = False  # torch.compile the pipeline for the speed measurement
@@ -196,6 +204,9 @@ class EvalConfig:
         for s in self.unsup_subsets:
             if s not in UNSUP_SUBSETS:
                 raise ConfigError("eval.unsup_subsets", f"{s!r} unknown", f"use {UNSUP_SUBSETS}")
+        if self.unsup_threshold not in UNSUP_THRESHOLD_RULES:
+            raise ConfigError("eval.unsup_threshold", f"{self.unsup_threshold!r} unknown",
+                              f"use one of {', '.join(UNSUP_THRESHOLD_RULES)}")
 
 
 @dataclass(frozen=True)
@@ -310,15 +321,30 @@ SETTING_CHOICES: tuple[SettingChoice, ...] = (
     SettingChoice("paper", "calibration", "none", "the paper's pipeline, which calibrates nothing per building; not "
                   "measured on a validation building in this profile"),
     SettingChoice("cpu", "features.lam", "0.1",
-                  "the paper's lambda of A (eq. 5), kept as chosen on validation building building_d of the second "
-                  "world (simulate seed 1, three seeds): no lambda from 0 to 1, percentile (90, 95, 99) or a_th from "
-                  "the building's own auto-positives gave the unsupervised variant more than 0.500 there, the AUROC "
+                  "AnoGAN's lambda (the paper states none for eq. 5), kept as chosen on validation building "
+                  "building_d of the second world (simulate seed 1, three seeds): no lambda from 0 to 1, "
+                  "percentile (90, 95, 99) or a_th from the building's own auto-positives gave the unsupervised "
+                  "variant more than 0.500 there, the AUROC "
                   "of -A being 0.01-0.06 (its NO GO frames reconstruct better than its GO frames), so nothing argued "
                   "for another value (docs/unsupervised.md); the test building was not looked at for it"),
     SettingChoice("cpu", "eval.unsup_percentile", "95.0",
-                  "the paper's rule (a_th at the 95th percentile of A on positives), kept as chosen on validation "
-                  "building building_d of the second world with features.lam (docs/unsupervised.md): no "
-                  "percentile did better there"),
+                  "our rule, not the paper's (the paper fixes a_th = 0.17): a_th at the 95th percentile of A on "
+                  "train positives kept out of the GAN pool, kept as chosen on validation building building_d of "
+                  "the second world with features.lam (docs/unsupervised.md): no percentile did better there"),
+    SettingChoice("cpu", "eval.unsup_threshold", "val",
+                  "a choice made on the validation buildings of each run, between our percentile rule and the "
+                  "paper's fixed a_th = 0.17 (the higher validation accuracy; ours without validation buildings), "
+                  "since the paper's 0.17 is on the paper's scale of A and ours on another; the AUROC of A, which "
+                  "no cut changes, is the primary figure (training.threshold_rule)"),
+    SettingChoice("cpu", "augment.stages", "fc",
+                  "the paper's augmentation (the flipped twins of the GAN pool, nothing else) for the GAN and "
+                  "Gen^-1, the photometric jitter (gains, contrast, brightness, channel shuffle for half and grey "
+                  "for a tenth of the images) only for the FC layer's copies; `augment.stages=gan,invgen,fc` is the "
+                  "option. Reason: with the jitter the GAN models every colour order of the buildings and X' is "
+                  "the same colourful average for every input (the reconstruction probe of issue 24); without it "
+                  "the reconstruction ratio fell from 1.05 to 0.75 on the second world (one seed, "
+                  "docs/unsupervised.md), at the price of the FC variants' transfer there (R+D+F 0.560 against "
+                  "0.980, one seed, seen on the test building before this choice: not a validation result)"),
 )
 #: How the settings of a profile without a SettingChoice entry came about.
 PROFILE_PROVENANCE: dict[str, str] = {
@@ -339,7 +365,7 @@ def setting_choices(config: dict[str, Any]) -> list[str]:
         node: Any = config
         for part in c.key.split("."):
             node = node.get(part) if isinstance(node, dict) else None
-        used = "n/a" if node is None else str(node)
+        used = "n/a" if node is None else ",".join(map(str, node)) if isinstance(node, list | tuple) else str(node)
         if used == c.value:
             lines.append(f"- `{c.key} = {used}`: the {profile} profile's default, {c.how}.")
         else:
@@ -361,9 +387,11 @@ def cpu_profile() -> TrainConfig:
       schedule from being won by Dis;
     * fixed step counts (GAN 1,200, Gen^-1 1,100) with wall-clock budgets (480 s, 240 s, FC 60 s) only as a
       ceiling on slower machines, so a run is the same run wherever it has the time;
-    * photometric augmentation (:class:`AugmentConfig`: gains, contrast, brightness, a random channel order
-      for half of the images, 10 % grey) for the GAN, Gen^-1 and the FC layer, whose copies are also blurred
-      and noisy; the train labeled set's frames are left out of the GAN's pool (``gan.exclude_labeled``);
+    * the GAN and Gen^-1 train with the paper's augmentation, the pool's flipped twins only; photometric
+      augmentation (:class:`AugmentConfig`: gains, contrast, brightness, a random channel order for half of the
+      images, 10 % grey) for the FC layer's copies only, which are also blurred and noisy
+      (``augment.stages=gan,invgen,fc`` puts the GAN and Gen^-1 back on it: :data:`SETTING_CHOICES`); the train
+      labeled set's frames are left out of the GAN's pool (``gan.exclude_labeled``);
     * bf16 autocast + channels_last where the CPU has native bf16 (``precision="auto"``), float32 elsewhere;
     * no per-building calibration (``calibration="none"``), chosen on the validation building
       (:data:`SETTING_CHOICES`, ``docs/calibration.md``).
@@ -379,7 +407,7 @@ def cpu_profile() -> TrainConfig:
         gan=GanConfig(steps=1200, budget_s=480.0, pool_limit=0, real_label=0.9, exclude_labeled=True),
         invgen=InvGenConfig(steps=1100, budget_s=240.0),
         fc=FCConfig(budget_s=60.0, epochs=200, patience=25),
-        augment=AugmentConfig(stages=AUGMENT_STAGES, brightness=0.35, contrast=0.4, gain=0.35,
+        augment=AugmentConfig(stages=("fc",), brightness=0.35, contrast=0.4, gain=0.35,
                               channel_shuffle=0.5, grayscale=0.1, fc_blur=True, fc_noise=8.0),
         eval=EvalConfig(speed_seconds=1.0),
     )

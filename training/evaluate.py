@@ -50,6 +50,7 @@ from training.run import RunContext
 from training.runtime import Runtime, busy_warning, make_runtime
 from training.speed import TIMING_METHOD, Throughput, measure_classifier
 from training.table4 import write_table4
+from training.threshold_rule import RuleChoice, choose_rule
 from training.train_fc import unseen_positives
 
 
@@ -200,6 +201,14 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     res = residual_summary(test.feats, test.go, cfg.features.lam)
     log(f"evaluate: {res.line()}")
     recon = run_reconstruction_check(ctx, backbone, rt, log)
+    if cfg.eval.reconstructors:
+        from training.baselines.reconstructor_rows import baseline_residuals, run_reconstructors
+
+        recon_rows = run_reconstructors(ctx.run, ctx.dataset, cfg, backbone, test.data,
+                                        sets["val"].data if "val" in sets else None, log)
+        if recon is not None and recon_rows:
+            recon = recon.with_baselines(baseline_residuals(recon_rows))
+            log(f"evaluate: {recon.line()}")
     stages = backbone_stages(backbone)
     configured = [f"fc-{s}" for s in cfg.fc.subsets] + [f"unsup-{s}" for s in cfg.eval.unsup_subsets]
     names = variants or [v for v in configured if ctx.run.checkpoint(v).exists()]
@@ -226,11 +235,19 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         common = {"hardware": rt.description, "timing_method": TIMING_METHOD, "profile": cfg.profile,
                   "image_size": cfg.model.image_size, **res.values}
         scores = {k: score_set(ckpt, es, cal if calibrated else None) for k, es in sets.items()}
+        rule: RuleChoice | None = None
+        if ckpt.kind == "unsup" and not calibrated:
+            scores, rule = apply_threshold_rule(ckpt, scores, sets, cfg.eval.unsup_threshold)
         if ckpt.kind == "fc":
             row, extra_md = _fc_row(variant, ckpt, test.go, scores["test"], speed, backbone, common)
             fc_histories[variant] = ckpt.history
         else:
             row, extra_md = _unsup_row(variant, ckpt, test, scores["test"], speed, common)
+            if rule is not None:
+                row.update(threshold=rule.threshold, percentile_threshold=float(ckpt.extra["threshold"]),
+                           threshold_rule=rule.to_dict())
+                extra_md += (f"\n\nThe primary figure of an unsupervised variant is the AUROC of -A (test "
+                             f"{_f(row['auroc'])}); the accuracy is at a_th = {rule.threshold:.4f}, {rule.why}.")
         row["calibration"] = calibration_block(ckpt, cal if calibrated else None, sets)
         if recon is not None:
             row["reconstruction"] = recon.to_dict()
@@ -294,6 +311,19 @@ def score_set(ckpt: Checkpoint, es: EvalSet, cal: RunCalibration | None) -> Scor
         th_row[mask], scale_row[mask] = th_b, scale_b
         thresholds[b] = th_b
     return Scores(a < th_row, (th_row - a) / scale_row, thresholds)
+
+
+def apply_threshold_rule(ckpt: Checkpoint, scores: dict[str, Scores], sets: dict[str, EvalSet],
+                         configured: str) -> tuple[dict[str, Scores], RuleChoice]:
+    """An uncalibrated unsupervised variant's cut by the configured a_th rule (:mod:`training.threshold_rule`):
+    ours (the checkpoint's percentile a_th), the paper's fixed a_th, or the better of the two on the val split."""
+    e = ckpt.extra
+    val = scores.get("val")
+    rule = choose_rule(configured, float(e["threshold"]), float(e.get("paper_threshold", 0.17)),
+                       float(e.get("percentile", 95.0)), -val.score if val is not None else None,
+                       sets["val"].go if val is not None else None)
+    out = {k: Scores(-s.score < rule.threshold, s.score, {"all": rule.threshold}) for k, s in scores.items()}
+    return out, rule
 
 
 def split_block(es: EvalSet, scores: Scores) -> dict[str, Any]:

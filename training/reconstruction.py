@@ -49,6 +49,24 @@ class ReconstructionCheck:
     r_s: float
     mean_image_r_s: float
     n: int
+    # the trivial reconstructors' mean R_s on the same positives (training.baselines.reconstructors), name -> R_s
+    baselines: tuple[tuple[str, float], ...] = ()
+
+    def with_baselines(self, residuals: Mapping[str, float]) -> ReconstructionCheck:
+        """The same check with the trivial reconstructors' R_s beside it."""
+        return ReconstructionCheck(self.r_s, self.mean_image_r_s, self.n, tuple(sorted(residuals.items())))
+
+    def baseline_ratios(self) -> dict[str, float]:
+        """R_s of X - X' over each trivial reconstructor's R_s (below 1: X' is closer than it)."""
+        return {k: (self.r_s / v if v > 0 else float("inf")) for k, v in self.baselines}
+
+    def baselines_line(self) -> str:
+        """'; against ...' for :meth:`line`, empty without baselines."""
+        if not self.baselines:
+            return ""
+        parts = ", ".join(f"{k} R_s {v:.4f} (ratio {self.r_s / v:.2f})" if v > 0 else f"{k} R_s 0"
+                          for k, v in self.baselines)
+        return f"; against the trivial reconstructors: {parts}"
 
     @property
     def ratio(self) -> float:
@@ -66,7 +84,8 @@ class ReconstructionCheck:
                    "--set invgen.budget_s=0)"
                    if self.poor else "X' is closer to X than the mean image is")
         return (f"reconstruction check: R_s {self.r_s:.4f} on {self.n} unseen train positives against "
-                f"{self.mean_image_r_s:.4f} for their mean image (ratio {self.ratio_text}): {verdict}")
+                f"{self.mean_image_r_s:.4f} for their mean image (ratio {self.ratio_text}): {verdict}"
+                f"{self.baselines_line()}")
 
     @property
     def ratio_text(self) -> str:
@@ -75,13 +94,19 @@ class ReconstructionCheck:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ReconstructionCheck:
         """From a ``metrics.json`` ``reconstruction`` entry (:meth:`to_dict`)."""
-        return cls(float(d["r_s"]), float(d["mean_image_r_s"]), int(d["n"]))
+        base = d.get("baselines") or {}
+        return cls(float(d["r_s"]), float(d["mean_image_r_s"]), int(d["n"]),
+                   tuple(sorted((str(k), float(v)) for k, v in base.items())))
 
     def to_dict(self) -> dict[str, Any]:
         """For metrics.json: an infinite ratio (identical positives, so their mean image is exact) as None."""
         ratio = self.ratio if math.isfinite(self.ratio) else None
-        return {"r_s": self.r_s, "mean_image_r_s": self.mean_image_r_s, "n": self.n, "ratio": ratio,
-                "poor": self.poor}
+        out: dict[str, Any] = {"r_s": self.r_s, "mean_image_r_s": self.mean_image_r_s, "n": self.n,
+                               "ratio": ratio, "poor": self.poor}
+        if self.baselines:
+            out["baselines"] = dict(self.baselines)
+            out["baseline_ratios"] = {k: (v if math.isfinite(v) else None) for k, v in self.baseline_ratios().items()}
+        return out
 
 
 def check_reconstruction(images_u8: Tensor, r_s: npt.NDArray[np.float64] | Tensor,

@@ -77,7 +77,10 @@ def test_config_roundtrip_and_unknown_keys() -> None:
 
 def test_config_augmentation_on_in_cpu_off_in_paper() -> None:
     cpu, paper = resolve_config("cpu"), resolve_config("paper")
-    assert all(cpu.augment.on(s) for s in ("gan", "invgen", "fc")) and cpu.augment.fc_copies > 0
+    # the GAN and Gen^-1 train with the paper's augmentation (flipped twins only); the jitter is the FC layer's
+    assert cpu.augment.on("fc") and not cpu.augment.on("gan") and not cpu.augment.on("invgen")
+    assert cpu.augment.fc_copies > 0
+    assert resolve_config("cpu", ["augment.stages=gan,invgen,fc"]).augment.on("gan")
     assert paper.augment.stages == () and not any(paper.augment.on(s) for s in ("gan", "invgen", "fc"))
     only_fc = resolve_config("cpu", ["augment.stages=fc", "augment.gain=0.1"])
     assert only_fc.augment.stages == ("fc",) and only_fc.augment.gain == 0.1 and not only_fc.augment.on("gan")
