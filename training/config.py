@@ -332,12 +332,13 @@ SETTING_CHOICES: tuple[SettingChoice, ...] = (
                   "train positives kept out of the GAN pool, kept as chosen on validation building building_d of "
                   "the second world with features.lam (docs/unsupervised.md): no percentile did better there"),
     SettingChoice("cpu", "eval.unsup_threshold", "val",
-                  "a choice made on the validation buildings of each run, between our percentile rule and the "
+                  "chosen on validation buildings, those of each run: between our percentile rule and the "
                   "paper's fixed a_th = 0.17 (the higher validation accuracy; ours without validation buildings), "
                   "since the paper's 0.17 is on the paper's scale of A and ours on another; the AUROC of A, which "
                   "no cut changes, is the primary figure (training.threshold_rule)"),
     SettingChoice("cpu", "augment.stages", "fc",
-                  "the paper's augmentation (the flipped twins of the GAN pool, nothing else) for the GAN and "
+                  "not measured on a validation building in this profile: the paper's augmentation (the flipped "
+                  "twins of the GAN pool, nothing else) for the GAN and "
                   "Gen^-1, the photometric jitter (gains, contrast, brightness, channel shuffle for half and grey "
                   "for a tenth of the images) only for the FC layer's copies; `augment.stages=gan,invgen,fc` is the "
                   "option. Reason: with the jitter the GAN models every colour order of the buildings and X' is "

@@ -266,7 +266,7 @@ def test_every_setting_choice_is_its_profiles_default_and_the_card_says_how() ->
         node: Any = cfg
         for part in c.key.split("."):
             node = node[part]
-        assert str(node) == c.value, c
+        assert (",".join(node) if isinstance(node, list) else str(node)) == c.value, c
         assert "chosen on validation building" in c.how or "not measured on a validation building" in c.how
         lines = setting_choices(cfg)
         assert any(f"`{c.key} = {c.value}`: the {c.profile} profile's default" in line for line in lines)

@@ -82,7 +82,7 @@ def test_choose_k_picks_the_validation_best() -> None:
 def test_evaluate_writes_the_reconstructor_rows_and_table4_shows_them(tiny_run: Path) -> None:
     run = RunLayout(tiny_run)
     rows = {v: json.loads(run.metrics(v).read_text()) for v in ("recon-mean", "recon-pca", "recon-nn")}
-    for v, row in rows.items():
+    for row in rows.values():
         assert row["method"] == "trivial reconstructor" and row["n_test"] > 0
         assert row["threshold_rule"]["rule"] in ("percentile", "paper")
         assert row["auroc"] is None or 0.0 <= row["auroc"] <= 1.0
