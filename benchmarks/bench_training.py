@@ -2,8 +2,10 @@
 
 Times
 
-- a **DCGAN step** (Dis then Gen update, batch 100) at the paper's 128x128 / width 64 and at the cpu
-  profile's 64x64 / width 32, in float32 (the baseline) and with bf16 autocast + channels_last;
+- a **DCGAN step** (Dis then Gen update, batch 100) and a **Gen^-1 step** at the paper's 128x128 / width 64 and
+  at the cpu profile's 64x64 / width 32: today's code against the fast step of :mod:`training.gan_step` (fused
+  Adam, channels_last, optionally ``torch.compile``), interleaved rounds in the same run, with the achieved
+  GFLOP/s and the share of the float32 roof (:mod:`benchmarks.gan_speed`);
 - the **R+D+F feed-forward pipeline** (Gen^-1, Gen, Dis, FC layer; uint8 RGB in, probability out) at batch 1 and
   batched, in every mode of ``--modes``: float32 / bf16 autocast, contiguous / channels_last (``cl``), eager /
   ``torch.compile`` (``compile``);
@@ -16,7 +18,8 @@ Prints images/s and the ratio against the float32 eager baseline measured in the
 89.7 Hz on a TITAN X).
 
     python -m benchmarks.bench_training [--steps 3] [--seconds 2] [--sizes 128,64] [--threads 0]
-        [--modes fp32,fp32+cl,fp32+compile,bf16,bf16+cl,bf16+cl+compile] [--no-gan]
+        [--modes fp32,fp32+cl,fp32+compile,bf16,bf16+cl,bf16+cl+compile] [--no-gan] [--no-pipeline]
+        [--rounds 5] [--gan-steps 2] [--compile]
 
 On a machine busy with other work, two threads wait on each other and every figure drops many times over
 (`os.getloadavg()` shows it); compare ratios within one run only.
@@ -31,9 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch.utils.flop_counter import FlopCounterMode
 
+from benchmarks.gan_speed import run_gan_benchmark
 from training.classifier import GoNoGoClassifier
 from training.config import FeatureConfig, ModelConfig
 from training.features import GONetBackbone
@@ -66,34 +69,12 @@ class Mode:
         return Runtime(device=device, bf16=self.bf16, channels_last=self.channels_last)
 
 
-def gan_rate(cfg: ModelConfig, rt: Runtime, steps: int, batch: int = 100) -> float:
-    """Images/s of DCGAN steps (after one warm-up step)."""
-    torch.manual_seed(0)
-    gen, dis = rt.prepare(Generator(cfg)), rt.prepare(Discriminator(cfg))
-    opt_g = torch.optim.Adam(gen.parameters(), 2e-4, betas=(0.5, 0.999))
-    opt_d = torch.optim.Adam(dis.parameters(), 2e-4, betas=(0.5, 0.999))
-    real = rt.batch(torch.rand(batch, 3, cfg.image_size, cfg.image_size) * 2 - 1)
-    ones, zeros = torch.ones(batch, dtype=torch.long), torch.zeros(batch, dtype=torch.long)
-
-    def step() -> None:
-        z = torch.randn(batch, cfg.nz)
-        with rt.autocast():
-            fake = gen(z)
-            loss_d = F.cross_entropy(dis(real).float(), ones) + F.cross_entropy(dis(fake.detach()).float(), zeros)
-        opt_d.zero_grad()
-        loss_d.backward()  # type: ignore[no-untyped-call]
-        opt_d.step()
-        with rt.autocast():
-            loss_g = F.cross_entropy(dis(fake).float(), ones)
-        opt_g.zero_grad()
-        loss_g.backward()  # type: ignore[no-untyped-call]
-        opt_g.step()
-
-    step()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        step()
-    return steps * batch / (time.perf_counter() - t0)
+def _loadavg() -> str:
+    """The 1/5/15-minute load averages (the machine may be shared: state it beside every figure)."""
+    try:
+        return " / ".join(f"{v:.1f}" for v in os.getloadavg())
+    except OSError:
+        return "n/a"
 
 
 def make_pipeline(cfg: ModelConfig, rt: Runtime) -> GoNoGoClassifier:
@@ -143,29 +124,31 @@ def main() -> None:
     ap.add_argument("--sizes", default="128,64")
     ap.add_argument("--modes", default=",".join(MODES), help=f"comma-separated, of {', '.join(MODES)}")
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = every core; 1 on a busy machine)")
-    ap.add_argument("--no-gan", action="store_true", help="skip the DCGAN step timing")
+    ap.add_argument("--no-gan", action="store_true", help="skip the DCGAN and Gen^-1 step timings")
+    ap.add_argument("--no-pipeline", action="store_true", help="skip the feed-forward pipeline timings")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the training-step timings")
+    ap.add_argument("--gan-steps", type=int, default=2, help="steps per variant and round")
+    ap.add_argument("--compile", action="store_true", help="also time the torch.compile'd fast step")
     args = ap.parse_args()
     make_runtime("cpu", "fp32", args.threads)  # sets the thread count
     modes = [Mode.parse(m) for m in args.modes.split(",")]
     if not cpu_bf16_supported():
         print("this CPU has no bf16 matrix instructions: float32 modes only")
         modes = [m for m in modes if not m.bf16]
-    print(f"threads {torch.get_num_threads()}, torch {torch.__version__}, load {os.getloadavg()[0]:.1f}")
+    print(f"threads {torch.get_num_threads()}, torch {torch.__version__}, load {_loadavg()}")
+    sizes = {s: SIZES[s] for s in (int(v) for v in args.sizes.split(","))}
+    if not args.no_gan:
+        for line in run_gan_benchmark(sizes, batch=100, steps=args.gan_steps, rounds=args.rounds,
+                                      threads=torch.get_num_threads(), seconds=args.seconds, compile=args.compile):
+            print(line, flush=True)
+        print(f"load after the training steps: {_loadavg()}")
+    if args.no_pipeline:
+        return
     roof = {"fp32": gemm_gflops(torch.float32, args.seconds)}
     if any(m.bf16 for m in modes):
         roof["bf16"] = gemm_gflops(torch.bfloat16, args.seconds)
     print("compute roof (2048x2048 matrix product): " + ", ".join(f"{k} {v:.0f} GFLOP/s" for k, v in roof.items()))
-    for size in (int(s) for s in args.sizes.split(",")):
-        cfg = SIZES[size]
-        if not args.no_gan:
-            base = 0.0
-            for m in (Mode.parse("fp32"), Mode.parse("bf16+cl")):
-                if m.bf16 and not cpu_bf16_supported():
-                    continue
-                rate = gan_rate(cfg, m.runtime(torch.device("cpu")), args.steps)
-                base = base or rate
-                print(f"DCGAN step {size}x{size} width {cfg.width} {m.name:>16}: {rate:7.1f} images/s "
-                      f"(x{rate / base:.2f} vs fp32)")
+    for size, cfg in sizes.items():
         flops = pipeline_flops(cfg)
         print(f"R+D+F pipeline {size}x{size}: {flops / 1e9:.2f} GFLOP per image")
         base1 = baseb = 0.0

@@ -75,6 +75,8 @@ class GanConfig:
     threshold_holdout: float = 0.25  # else: share of the labeled set's positives kept out of the pool for a_th
     real_label: float = 1.0  # Dis's target for real images; 0.9 = one-sided label smoothing (keeps Dis from winning)
     checkpoint_every_s: float = 60.0  # write a checkpoint at least this often
+    # torch.compile the GAN's and Gen^-1's networks (training.gan_step; same maths, the first steps compile)
+    compile: bool = False
 
     def __post_init__(self) -> None:
         if not 0.5 < self.real_label <= 1.0:

@@ -8,13 +8,13 @@ batch 100. Writes ``RUN_DIR/gan/checkpoint.pt`` (resumable) and a sample grid fi
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 
 from training.checkpoint import load_checkpoint, new_checkpoint
 from training.data import augment, gan_training_pool, shuffled_batches
 from training.errors import TrainingDataError
+from training.gan_step import DcganStep, StepOptions, make_adam
 from training.loop import Log, StageResult, default_log, run_steps, stage_complete
-from training.model import Discriminator, Generator, to_model_input
+from training.model import Discriminator, Generator
 from training.run import RunContext
 from training.runtime import busy_warning, make_runtime, seed_everything
 
@@ -69,40 +69,22 @@ def train_gan(ctx: RunContext, *, restart: bool = False, log: Log = default_log)
     rt.prepare(dis)
     gen.train()
     dis.train()
-    betas = (cfg.gan.beta1, 0.999)
-    opt_g = torch.optim.Adam(gen.parameters(), lr=cfg.gan.lr, betas=betas)
-    opt_d = torch.optim.Adam(dis.parameters(), lr=cfg.gan.lr, betas=betas)
+    opt_g = make_adam(gen.parameters(), cfg.gan.lr, cfg.gan.beta1, rt.device)
+    opt_d = make_adam(dis.parameters(), cfg.gan.lr, cfg.gan.beta1, rt.device)
     if ckpt.optimizers:
         opt_g.load_state_dict(ckpt.optimizers["generator"])
         opt_d.load_state_dict(ckpt.optimizers["discriminator"])
-    ones = torch.ones(bs, dtype=torch.long, device=rt.device)
-    zeros = torch.zeros(bs, dtype=torch.long, device=rt.device)
-    # cross_entropy's label_smoothing e gives the true class 1 - e/2: real_label 0.9 <=> e = 0.2
-    smooth = 2.0 * (1.0 - cfg.gan.real_label)
+    # the step of eq. 1, built once (training.gan_step: fused Adam, the runtime's memory format)
+    dcgan = DcganStep(gen, dis, opt_g, opt_d, rt, real_label=cfg.gan.real_label,
+                      options=StepOptions.for_runtime(rt, compile=cfg.gan.compile))
     batches = shuffled_batches(pool.images, bs, gen_seed)
 
     def step(_: int) -> dict[str, float]:
         batch = next(batches)
         if cfg.augment.on("gan"):
             batch = augment(batch, cfg.augment, gen_seed)
-        real = rt.batch(to_model_input(batch))
-        z = torch.randn(bs, cfg.model.nz, generator=gen_seed).to(rt.device)
-        with rt.autocast():
-            fake = gen(z)
-            logits_real = dis(real)
-            logits_fake = dis(fake.detach())
-            loss_d = F.cross_entropy(logits_real.float(), ones, label_smoothing=smooth) + \
-                F.cross_entropy(logits_fake.float(), zeros)
-        opt_d.zero_grad(set_to_none=True)
-        loss_d.backward()  # type: ignore[no-untyped-call]
-        opt_d.step()
-        with rt.autocast():
-            loss_g = F.cross_entropy(dis(fake).float(), ones)
-        opt_g.zero_grad(set_to_none=True)
-        loss_g.backward()  # type: ignore[no-untyped-call]
-        opt_g.step()
-        d_real = (logits_real.argmax(1) == 1).float().mean()
-        return {"loss_d": float(loss_d.detach()), "loss_g": float(loss_g.detach()), "d_acc_real": float(d_real)}
+        loss_d, loss_g, d_real = dcgan(batch, torch.randn(bs, cfg.model.nz, generator=gen_seed)).tolist()
+        return {"loss_d": loss_d, "loss_g": loss_g, "d_acc_real": d_real}
 
     def sync() -> None:
         ckpt.modules = {"generator": {k: v.detach().cpu() for k, v in gen.state_dict().items()},

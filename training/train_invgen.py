@@ -8,13 +8,12 @@ Minimises (1 - lambda) mean|X - Gen(z)| + lambda mean|f(X) - f(Gen(z))| with z =
 
 from __future__ import annotations
 
-import torch
-
 from training.checkpoint import build_module, load_checkpoint, new_checkpoint
 from training.data import augment, gan_training_pool, shuffled_batches
 from training.errors import CheckpointError, TrainingDataError
+from training.gan_step import InvGenStep, StepOptions, make_adam
 from training.loop import Log, StageResult, default_log, run_steps, stage_complete
-from training.model import Discriminator, Generator, InverseGenerator, to_model_input
+from training.model import Discriminator, Generator, InverseGenerator
 from training.run import RunContext
 from training.runtime import busy_warning, make_runtime, seed_everything
 
@@ -70,7 +69,7 @@ def train_invgen(ctx: RunContext, *, restart: bool = False, log: Log = default_l
         inv.load_state_dict(ckpt.modules["invgen"])
     rt.prepare(inv)
     inv.train()
-    opt = torch.optim.Adam(inv.parameters(), lr=cfg.invgen.lr, betas=(cfg.invgen.beta1, 0.999))
+    opt = make_adam(inv.parameters(), cfg.invgen.lr, cfg.invgen.beta1, rt.device)
     if ckpt.optimizers:
         opt.load_state_dict(ckpt.optimizers["invgen"])
     lam = cfg.invgen.lam
@@ -78,24 +77,15 @@ def train_invgen(ctx: RunContext, *, restart: bool = False, log: Log = default_l
         log(f"warning: {busy}")
     log(f"invgen: {len(pool)} positives{kept}, batch {bs}, lambda {lam}, {rt.description}")
     batches = shuffled_batches(pool.images, bs, gen_seed)
+    # the step of eq. 2, built once (training.gan_step: fused Adam, the runtime's memory format)
+    inv_step = InvGenStep(inv, gen, dis, opt, rt, lam=lam, options=StepOptions.for_runtime(rt, compile=cfg.gan.compile))
 
     def step(_: int) -> dict[str, float]:
         batch = next(batches)
         if cfg.augment.on("invgen"):
             batch = augment(batch, cfg.augment, gen_seed)
-        x = rt.batch(to_model_input(batch))
-        with rt.autocast():
-            x_rec = gen(inv(x))
-            f_x = dis.features(x)
-            f_rec = dis.features(x_rec)
-            loss_r = (x - x_rec.float()).abs().mean()
-            loss_d = (f_x.float() - f_rec.float()).abs().mean()
-            loss = (1.0 - lam) * loss_r + lam * loss_d
-        opt.zero_grad(set_to_none=True)
-        loss.backward()  # type: ignore[no-untyped-call]
-        opt.step()
-        return {"loss": float(loss.detach()), "residual": float(loss_r.detach()),
-                "feature_residual": float(loss_d.detach())}
+        loss, loss_r, loss_d = inv_step(batch).tolist()
+        return {"loss": loss, "residual": loss_r, "feature_residual": loss_d}
 
     def sync() -> None:
         ckpt.modules = {"invgen": {k: v.detach().cpu() for k, v in inv.state_dict().items()}}

@@ -1,0 +1,207 @@
+"""DCGAN and Gen^-1 training steps: today's code against the fast step (:mod:`training.gan_step`), same run.
+
+Each variant is timed in rounds, interleaved (round r runs every variant once, in turn), so that a machine whose
+load changes during the run slows every variant alike; each figure is the median over rounds, and the ratio
+against today's code is the median of the per-round ratios (with their range). Time is measured twice: wall clock
+and the process's CPU time. On a machine shared with other work the CPU time is the steadier one (a thread
+waiting for a core is not charged), so the achieved GFLOP/s and the share of the float32 roof are computed on CPU
+time, per thread, against a matrix product timed the same way with the same threads.
+
+"Today's code" is the step as ``training.train_gan`` / ``training.train_invgen`` wrote it before the fast path:
+Adam's per-parameter loop, built inside the stage.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch.utils.flop_counter import FlopCounterMode
+
+from training.config import ModelConfig
+from training.gan_step import DcganStep, InvGenStep, StepOptions, make_adam
+from training.model import Discriminator, Generator, InverseGenerator, to_model_input
+from training.runtime import Runtime
+
+Step = Callable[[], None]
+CPU = torch.device("cpu")
+
+
+def _batch(cfg: ModelConfig, n: int) -> torch.Tensor:
+    return torch.randint(0, 256, (n, 3, cfg.image_size, cfg.image_size), dtype=torch.uint8,
+                         generator=torch.Generator().manual_seed(0))
+
+
+def today_gan_step(cfg: ModelConfig, batch: int) -> Step:
+    """The DCGAN step of ``training.train_gan`` before the fast path (float32, contiguous)."""
+    torch.manual_seed(0)
+    gen, dis = Generator(cfg), Discriminator(cfg)
+    opt_g = torch.optim.Adam(gen.parameters(), lr=2e-4, betas=(0.5, 0.999))
+    opt_d = torch.optim.Adam(dis.parameters(), lr=2e-4, betas=(0.5, 0.999))
+    ones, zeros = torch.ones(batch, dtype=torch.long), torch.zeros(batch, dtype=torch.long)
+    u8 = _batch(cfg, batch)
+
+    def step() -> None:
+        real = to_model_input(u8)
+        z = torch.randn(batch, cfg.nz)
+        fake = gen(z)
+        logits_real = dis(real)
+        loss_d = F.cross_entropy(logits_real.float(), ones, label_smoothing=0.2) + \
+            F.cross_entropy(dis(fake.detach()).float(), zeros)
+        opt_d.zero_grad(set_to_none=True)
+        loss_d.backward()  # type: ignore[no-untyped-call]
+        opt_d.step()
+        loss_g = F.cross_entropy(dis(fake).float(), ones)
+        opt_g.zero_grad(set_to_none=True)
+        loss_g.backward()  # type: ignore[no-untyped-call]
+        opt_g.step()
+        float(loss_d.detach()), float(loss_g.detach()), float((logits_real.argmax(1) == 1).float().mean())
+
+    return step
+
+
+def fast_gan_step(cfg: ModelConfig, batch: int, options: StepOptions) -> Step:
+    """:class:`training.gan_step.DcganStep` as ``training.train_gan`` runs it."""
+    torch.manual_seed(0)
+    gen, dis = Generator(cfg), Discriminator(cfg)
+    rt = Runtime(CPU, bf16=False, channels_last=options.channels_last)
+    step = DcganStep(gen, dis, make_adam(gen.parameters(), 2e-4, 0.5, CPU, options.fused),
+                     make_adam(dis.parameters(), 2e-4, 0.5, CPU, options.fused), rt, real_label=0.9, options=options)
+    u8 = _batch(cfg, batch)
+    return lambda: step(u8, torch.randn(batch, cfg.nz)).tolist() and None
+
+
+def _frozen(cfg: ModelConfig) -> tuple[Generator, Discriminator]:
+    torch.manual_seed(0)
+    gen, dis = Generator(cfg), Discriminator(cfg)
+    for m in (gen, dis):
+        m.eval()
+        for p in m.parameters():
+            p.requires_grad_(False)
+    return gen, dis
+
+
+def today_invgen_step(cfg: ModelConfig, batch: int) -> Step:
+    """The Gen^-1 step of ``training.train_invgen`` before the fast path."""
+    gen, dis = _frozen(cfg)
+    inv = InverseGenerator(cfg)
+    opt = torch.optim.Adam(inv.parameters(), lr=2e-4, betas=(0.5, 0.999))
+    u8 = _batch(cfg, batch)
+
+    def step() -> None:
+        x = to_model_input(u8)
+        x_rec = gen(inv(x))
+        loss_r = (x - x_rec.float()).abs().mean()
+        loss_d = (dis.features(x).float() - dis.features(x_rec).float()).abs().mean()
+        loss = 0.9 * loss_r + 0.1 * loss_d
+        opt.zero_grad(set_to_none=True)
+        loss.backward()  # type: ignore[no-untyped-call]
+        opt.step()
+        float(loss.detach()), float(loss_r.detach()), float(loss_d.detach())
+
+    return step
+
+
+def fast_invgen_step(cfg: ModelConfig, batch: int, options: StepOptions) -> Step:
+    gen, dis = _frozen(cfg)
+    inv = InverseGenerator(cfg)
+    rt = Runtime(CPU, bf16=False, channels_last=options.channels_last)
+    step = InvGenStep(inv, gen, dis, make_adam(inv.parameters(), 2e-4, 0.5, CPU, options.fused), rt, lam=0.1,
+                      options=options)
+    u8 = _batch(cfg, batch)
+    return lambda: step(u8).tolist() and None
+
+
+def step_flops(make: Callable[[], Step]) -> float:
+    """Floating-point operations (2 per multiply-add) of one step, forward and backward (the optimiser's
+    element-wise work is not counted)."""
+    step = make()
+    with FlopCounterMode(display=False) as counter:
+        step()
+    return float(counter.get_total_flops())
+
+
+def gemm_cpu_gflops(seconds: float, n: int = 1024) -> float:
+    """GFLOP/s of a float32 n x n matrix product per CPU-second of this process (the roof, timed as the steps)."""
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    torch.mm(a, b)
+    calls, w0, c0 = 0, time.perf_counter(), time.process_time()
+    while time.perf_counter() - w0 < seconds or calls < 3:
+        torch.mm(a, b)
+        calls += 1
+    return 2 * n**3 * calls / max(time.process_time() - c0, 1e-9) / 1e9
+
+
+@dataclass(frozen=True)
+class Timing:
+    """One variant's rounds: images per wall-second and per CPU-second, and the ratio to the baseline."""
+
+    name: str
+    wall: list[float]
+    cpu: list[float]
+
+    def ratio(self, base: Timing, cpu: bool = True) -> tuple[float, float, float]:
+        a, b = (self.cpu, base.cpu) if cpu else (self.wall, base.wall)
+        r = [x / y for x, y in zip(a, b, strict=True)]
+        return statistics.median(r), min(r), max(r)
+
+
+def interleaved(variants: dict[str, Step], batch: int, steps: int, rounds: int) -> dict[str, Timing]:
+    """Warm every variant up (two steps: a compiled one compiles here), then ``rounds`` rounds of ``steps`` steps
+    per variant, in turn."""
+    for step in variants.values():
+        step()
+        step()
+    wall: dict[str, list[float]] = {k: [] for k in variants}
+    cpu: dict[str, list[float]] = {k: [] for k in variants}
+    for _ in range(rounds):
+        for k, step in variants.items():
+            w0, c0 = time.perf_counter(), time.process_time()
+            for _ in range(steps):
+                step()
+            n = steps * batch
+            wall[k].append(n / (time.perf_counter() - w0))
+            cpu[k].append(n / max(time.process_time() - c0, 1e-9))
+    return {k: Timing(k, wall[k], cpu[k]) for k in variants}
+
+
+def report(title: str, timings: dict[str, Timing], flops_per_image: float, roof: float, threads: int) -> list[str]:
+    """Lines: per variant images/s (wall, per CPU-second), GFLOP/s per thread and share of the roof, ratios."""
+    base = next(iter(timings.values()))
+    lines = [f"{title}: {flops_per_image / 1e6:.0f} MFLOP per image (forward + backward)"]
+    for t in timings.values():
+        cpu_rate = statistics.median(t.cpu)
+        gflops = cpu_rate * flops_per_image / 1e9  # per CPU-second = per thread-second
+        rc, lo, hi = t.ratio(base)
+        rw = t.ratio(base, cpu=False)[0]
+        lines.append(f"  {t.name:>22}: {statistics.median(t.wall):7.1f} img/s wall, {cpu_rate:7.1f} img/s "
+                     f"per thread-second | {gflops:5.1f} GFLOP/s per thread = {100 * gflops / roof:3.0f}% of the fp32 "
+                     f"roof | x{rc:.2f} vs today (CPU time; rounds {lo:.2f}-{hi:.2f}), x{rw:.2f} (wall)")
+    return lines
+
+
+def run_gan_benchmark(sizes: dict[int, ModelConfig], *, batch: int, steps: int, rounds: int, threads: int,
+                      seconds: float, compile: bool) -> list[str]:
+    """Every size: the DCGAN and the Gen^-1 step, today's against the fast variants; the lines to print."""
+    roof = gemm_cpu_gflops(seconds)
+    lines = [f"fp32 roof (1024x1024 matrix product, per CPU-second = per thread): {roof:.1f} GFLOP/s with "
+             f"{threads} thread(s)"]
+    fast = {"fast (fused Adam)": StepOptions(channels_last=False),
+            "fast + channels_last": StepOptions(channels_last=True)}
+    if compile:
+        fast["fast + compile"] = StepOptions(channels_last=False, compile=True)
+    for size, cfg in sizes.items():
+        gan = {"today": today_gan_step(cfg, batch), **{k: fast_gan_step(cfg, batch, o) for k, o in fast.items()}}
+        flops = step_flops(lambda cfg=cfg: today_gan_step(cfg, batch)) / batch
+        lines += report(f"DCGAN step {size}x{size} width {cfg.width}, batch {batch}",
+                        interleaved(gan, batch, steps, rounds), flops, roof, threads)
+        inv = {"today": today_invgen_step(cfg, batch),
+               **{k: fast_invgen_step(cfg, batch, o) for k, o in fast.items()}}
+        flops = step_flops(lambda cfg=cfg: today_invgen_step(cfg, batch)) / batch
+        lines += report(f"Gen^-1 step {size}x{size} width {cfg.width}, batch {batch}",
+                        interleaved(inv, batch, steps, rounds), flops, roof, threads)
+    return lines
