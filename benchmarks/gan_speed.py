@@ -169,13 +169,15 @@ def interleaved(variants: dict[str, Step], batch: int, steps: int, rounds: int) 
     return {k: Timing(k, wall[k], cpu[k]) for k in variants}
 
 
-def report(title: str, timings: dict[str, Timing], flops_per_image: float, roof: float, threads: int) -> list[str]:
-    """Lines: per variant images/s (wall, per CPU-second), GFLOP/s per thread and share of the roof, ratios."""
+def report(title: str, timings: dict[str, Timing], flops: dict[str, float], roof: float) -> list[str]:
+    """Lines: per variant images/s (wall, per CPU-second), GFLOP/s per thread and share of the roof (on the
+    variant's own operations per image), ratios against the first variant (today's)."""
     base = next(iter(timings.values()))
-    lines = [f"{title}: {flops_per_image / 1e6:.0f} MFLOP per image (forward + backward)"]
+    per = ", ".join(f"{k} {v / 1e6:.0f}" for k, v in flops.items())
+    lines = [f"{title}: MFLOP per image (forward + backward): {per}"]
     for t in timings.values():
         cpu_rate = statistics.median(t.cpu)
-        gflops = cpu_rate * flops_per_image / 1e9  # per CPU-second = per thread-second
+        gflops = cpu_rate * flops[t.name] / 1e9  # per CPU-second = per thread-second
         rc, lo, hi = t.ratio(base)
         rw = t.ratio(base, cpu=False)[0]
         lines.append(f"  {t.name:>22}: {statistics.median(t.wall):7.1f} img/s wall, {cpu_rate:7.1f} img/s "
@@ -194,14 +196,22 @@ def run_gan_benchmark(sizes: dict[int, ModelConfig], *, batch: int, steps: int, 
             "fast + channels_last": StepOptions(channels_last=True)}
     if compile:
         fast["fast + compile"] = StepOptions(channels_last=False, compile=True)
+    def uncompiled(o: StepOptions) -> StepOptions:  # the operations counted are those of the eager step
+        return StepOptions(channels_last=o.channels_last, fused=o.fused)
+
     for size, cfg in sizes.items():
         gan = {"today": today_gan_step(cfg, batch), **{k: fast_gan_step(cfg, batch, o) for k, o in fast.items()}}
-        flops = step_flops(lambda cfg=cfg: today_gan_step(cfg, batch)) / batch
+        flops = {"today": step_flops(lambda cfg=cfg: today_gan_step(cfg, batch)) / batch,
+                 **{k: step_flops(lambda cfg=cfg, o=o: fast_gan_step(cfg, batch, uncompiled(o))) / batch
+                    for k, o in fast.items()}}
         lines += report(f"DCGAN step {size}x{size} width {cfg.width}, batch {batch}",
-                        interleaved(gan, batch, steps, rounds), flops, roof, threads)
+                        interleaved(gan, batch, steps, rounds), flops, roof)
         inv = {"today": today_invgen_step(cfg, batch),
                **{k: fast_invgen_step(cfg, batch, o) for k, o in fast.items()}}
-        flops = step_flops(lambda cfg=cfg: today_invgen_step(cfg, batch)) / batch
+        flops = {"today": step_flops(lambda cfg=cfg: today_invgen_step(cfg, batch)) / batch,
+                 **{k: step_flops(lambda cfg=cfg, o=o: fast_invgen_step(cfg, batch, uncompiled(o))) / batch
+                    for k, o in fast.items()}}
         lines += report(f"Gen^-1 step {size}x{size} width {cfg.width}, batch {batch}",
-                        interleaved(inv, batch, steps, rounds), flops, roof, threads)
+                        interleaved(inv, batch, steps, rounds), flops, roof)
+    lines.append(f"threads {threads}")
     return lines

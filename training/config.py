@@ -338,6 +338,14 @@ SETTING_CHOICES: tuple[SettingChoice, ...] = (
                   "paper's fixed a_th = 0.17 (the higher validation accuracy; ours without validation buildings), "
                   "since the paper's 0.17 is on the paper's scale of A and ours on another; the AUROC of A, which "
                   "no cut changes, is the primary figure (training.threshold_rule)"),
+    SettingChoice("cpu", "gan.batch_size", "40",
+                  "not measured on a validation building in this profile: sized so that the GAN's 1,200 steps end "
+                  "within its 480 s budget on 2 idle AVX2 cores (about 130 images/s with the fast step: "
+                  "docs/gan_speed.md), where batch 100 needed about 1,000 s and the budget cut it at half its steps; "
+                  "the paper's batch is 100"),
+    SettingChoice("cpu", "invgen.batch_size", "32",
+                  "not measured on a validation building in this profile: sized so that Gen^-1's 1,100 steps end "
+                  "within its 240 s budget on 2 idle AVX2 cores (docs/gan_speed.md); the paper's batch is 100"),
     SettingChoice("cpu", "augment.stages", "fc",
                   "not measured on a validation building in this profile: the paper's augmentation (the flipped "
                   "twins of the GAN pool, nothing else) for the GAN and "
@@ -388,8 +396,10 @@ def cpu_profile() -> TrainConfig:
       widths (``model.image_size=64``, ``model.width=32``: f(X) is 256 x 4 x 4), batch 100;
     * a tanh generator output and one-sided label smoothing of Dis (real label 0.9), which keep a short GAN
       schedule from being won by Dis;
-    * fixed step counts (GAN 1,200, Gen^-1 1,100) with wall-clock budgets (480 s, 240 s, FC 60 s) only as a
-      ceiling on slower machines, so a run is the same run wherever it has the time;
+    * fixed step counts (GAN 1,200 at batch 40, Gen^-1 1,100 at batch 32) with wall-clock budgets (480 s, 240 s,
+      FC 60 s) only as a ceiling on slower machines, so a run is the same run wherever it has the time; the
+      batches are sized so that both schedules end inside their budgets on 2 idle AVX2 cores (docs/gan_speed.md:
+      at batch 100 the GAN needed about 1,000 s and Gen^-1 about 650 s there);
     * the GAN and Gen^-1 train with the paper's augmentation, the pool's flipped twins only; photometric
       augmentation (:class:`AugmentConfig`: gains, contrast, brightness, a random channel order for half of the
       images, 10 % grey) for the FC layer's copies only, which are also blurred and noisy
@@ -407,8 +417,8 @@ def cpu_profile() -> TrainConfig:
         precision="auto",
         calibration="none",
         model=ModelConfig(image_size=64, width=32, gen_output="tanh"),
-        gan=GanConfig(steps=1200, budget_s=480.0, pool_limit=0, real_label=0.9, exclude_labeled=True),
-        invgen=InvGenConfig(steps=1100, budget_s=240.0),
+        gan=GanConfig(steps=1200, batch_size=40, budget_s=480.0, pool_limit=0, real_label=0.9, exclude_labeled=True),
+        invgen=InvGenConfig(steps=1100, batch_size=32, budget_s=240.0),
         fc=FCConfig(budget_s=60.0, epochs=200, patience=25),
         augment=AugmentConfig(stages=("fc",), brightness=0.35, contrast=0.4, gain=0.35,
                               channel_shuffle=0.5, grayscale=0.1, fc_blur=True, fc_noise=8.0),

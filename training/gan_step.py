@@ -11,6 +11,8 @@ What is faster, with the same maths (equal within float32 rounding, ``tests/trai
   multi-tensor ``foreach`` form) instead of one small loop per parameter;
 * channels_last tensors where the convolution library is faster with them (``channels_last``; measured per
   machine by ``benchmarks/bench_training``);
+* no weight gradients of Dis in Gen's pass: the original step computed them and threw them away (Dis's next
+  update starts from cleared gradients), so only the gradient through Dis to the fakes is computed there;
 * the losses' and accuracy's scalars returned as one tensor read once per step (no extra synchronisation);
 * optionally ``torch.compile`` of the networks (``compile``): where it compiles (a C++ compiler is needed on
   CPU), the first steps pay for the compilation.
@@ -54,8 +56,10 @@ class StepOptions:
 
     @staticmethod
     def for_runtime(rt: Runtime, compile: bool = False) -> StepOptions:
-        """The options a runtime implies: channels_last as the runtime has it, fused Adam."""
-        return StepOptions(channels_last=rt.channels_last, fused=True, compile=compile)
+        """The options a runtime implies: fused Adam; channels_last where the runtime has it, and on a CPU in
+        float32 too (the training steps ran 1.08-1.16x faster with it on the 2-core AVX2 machines,
+        ``benchmarks/bench_training``, docs/gan_speed.md; the feed-forward pipeline keeps the runtime's format)."""
+        return StepOptions(channels_last=rt.channels_last or rt.device.type == "cpu", fused=True, compile=compile)
 
 
 def _maybe_compile(module: nn.Module, on: bool) -> nn.Module:
@@ -83,6 +87,11 @@ class DcganStep:
         # cross_entropy's label_smoothing e gives the true class 1 - e/2: real_label 0.9 <=> e = 0.2
         self.smooth = 2.0 * (1.0 - real_label)
         self._labels: dict[int, tuple[Tensor, Tensor]] = {}
+        self._dis_params = [p for p in dis.parameters() if p.requires_grad]
+
+    def _freeze_dis(self, frozen: bool) -> None:
+        for p in self._dis_params:
+            p.requires_grad_(not frozen)
 
     def labels(self, n: int) -> tuple[Tensor, Tensor]:
         if n not in self._labels:
@@ -110,10 +119,16 @@ class DcganStep:
         self.opt_d.zero_grad(set_to_none=True)
         loss_d.backward()  # type: ignore[no-untyped-call]
         self.opt_d.step()
-        with rt.autocast():
-            loss_g = F.cross_entropy(self._dis(fake).float(), ones)
-        self.opt_g.zero_grad(set_to_none=True)
-        loss_g.backward()  # type: ignore[no-untyped-call]
+        # Gen's pass: Dis's own weight gradients would be thrown away (the next step clears them before Dis's
+        # update), so they are not computed: only the gradient through Dis to the fakes is
+        self._freeze_dis(True)
+        try:
+            with rt.autocast():
+                loss_g = F.cross_entropy(self._dis(fake).float(), ones)
+            self.opt_g.zero_grad(set_to_none=True)
+            loss_g.backward()  # type: ignore[no-untyped-call]
+        finally:
+            self._freeze_dis(False)
         self.opt_g.step()
         d_real = (logits_real.detach().argmax(1) == 1).float().mean()
         return torch.stack([loss_d.detach(), loss_g.detach(), d_real]).cpu()

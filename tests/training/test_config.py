@@ -34,7 +34,9 @@ def test_config_cpu_profile_has_fixed_steps_and_budget_ceilings() -> None:
     assert cfg.gan.budget_s == 480 and cfg.invgen.budget_s == 240 and cfg.fc.budget_s == 60
     assert cfg.gan.exclude_labeled and cfg.augment.channel_shuffle > 0
     assert not resolve_config("paper").augment.stages and not resolve_config("paper").gan.exclude_labeled
-    assert cfg.gan.batch_size == 100
+    # batches sized so that the schedules end inside their budgets on 2 idle AVX2 cores (docs/gan_speed.md)
+    assert (cfg.gan.batch_size, cfg.invgen.batch_size) == (40, 32)
+    assert resolve_config("paper").gan.batch_size == 100
     assert (cfg.model.image_size, cfg.model.width, cfg.model.gen_output, cfg.gan.real_label) == (64, 32, "tanh", 0.9)
 
 
