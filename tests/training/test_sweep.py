@@ -82,7 +82,8 @@ def test_sweep_table_matches_the_seeds_metrics(sweep_run: tuple[Path, str]) -> N
     out, _ = sweep_run
     layout = RunLayout(out)
     rows = read_parquet(TABLE4_SWEEP, layout.table4_parquet).to_pylist()
-    assert sorted({r["variant"] for r in rows}) == sorted(VARIANTS)
+    # the trivial reconstructors' rows come with every evaluation (training.baselines.reconstructor_rows)
+    assert sorted({r["variant"] for r in rows}) == sorted([*VARIANTS, "recon-mean", "recon-nn", "recon-pca"])
     seen = set()
     for row in rows:
         values = [_metrics(layout.seed_run(s), row["variant"])[row["metric"]] for s in (0, 1)]
@@ -91,7 +92,9 @@ def test_sweep_table_matches_the_seeds_metrics(sweep_run: tuple[Path, str]) -> N
         assert row["std"] == pytest.approx(np.std(values, ddof=1))  # the sample standard deviation
         assert (row["min"], row["max"]) == (min(values), max(values))
         seen.add((row["variant"], row["metric"]))
-    assert seen == {(v, m) for v in VARIANTS for m in SWEEP_METRICS}  # every metric the runs record
+    recon = {v for v in seen if v[0].startswith("recon-")}  # no speed is measured for them: no Hz / MB rows
+    assert seen - recon == {(v, m) for v in VARIANTS for m in SWEEP_METRICS}  # every metric the runs record
+    assert {m for _, m in recon} >= {"accuracy", "auroc", "recall_go", "recall_no_go"}
     by = {(r["variant"], r["metric"]): r for r in rows}
     assert by[("fc-RDF", "accuracy")]["paper_value"] == 0.9425  # Table IV, R+D+F
     assert by[("fc-RDF", "f1")]["paper_value"] == 0.9433 and by[("fc-RDF", "hz_batch1")]["paper_value"] == 89.69
