@@ -17,6 +17,7 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import torch
 import torch.nn.functional as F
@@ -72,7 +73,11 @@ def fast_gan_step(cfg: ModelConfig, batch: int, options: StepOptions) -> Step:
     step = DcganStep(gen, dis, make_adam(gen.parameters(), 2e-4, 0.5, CPU, options.fused),
                      make_adam(dis.parameters(), 2e-4, 0.5, CPU, options.fused), rt, real_label=0.9, options=options)
     u8 = _batch(cfg, batch)
-    return lambda: step(u8, torch.randn(batch, cfg.nz)).tolist() and None
+
+    def run() -> None:
+        step(u8, torch.randn(batch, cfg.nz)).tolist()
+
+    return run
 
 
 def _frozen(cfg: ModelConfig) -> tuple[Generator, Discriminator]:
@@ -113,7 +118,11 @@ def fast_invgen_step(cfg: ModelConfig, batch: int, options: StepOptions) -> Step
     step = InvGenStep(inv, gen, dis, make_adam(inv.parameters(), 2e-4, 0.5, CPU, options.fused), rt, lam=0.1,
                       options=options)
     u8 = _batch(cfg, batch)
-    return lambda: step(u8).tolist() and None
+
+    def run() -> None:
+        step(u8).tolist()
+
+    return run
 
 
 def step_flops(make: Callable[[], Step]) -> float:
@@ -201,15 +210,15 @@ def run_gan_benchmark(sizes: dict[int, ModelConfig], *, batch: int, steps: int, 
 
     for size, cfg in sizes.items():
         gan = {"today": today_gan_step(cfg, batch), **{k: fast_gan_step(cfg, batch, o) for k, o in fast.items()}}
-        flops = {"today": step_flops(lambda cfg=cfg: today_gan_step(cfg, batch)) / batch,
-                 **{k: step_flops(lambda cfg=cfg, o=o: fast_gan_step(cfg, batch, uncompiled(o))) / batch
+        flops = {"today": step_flops(partial(today_gan_step, cfg, batch)) / batch,
+                 **{k: step_flops(partial(fast_gan_step, cfg, batch, uncompiled(o))) / batch
                     for k, o in fast.items()}}
         lines += report(f"DCGAN step {size}x{size} width {cfg.width}, batch {batch}",
                         interleaved(gan, batch, steps, rounds), flops, roof)
         inv = {"today": today_invgen_step(cfg, batch),
                **{k: fast_invgen_step(cfg, batch, o) for k, o in fast.items()}}
-        flops = {"today": step_flops(lambda cfg=cfg: today_invgen_step(cfg, batch)) / batch,
-                 **{k: step_flops(lambda cfg=cfg, o=o: fast_invgen_step(cfg, batch, uncompiled(o))) / batch
+        flops = {"today": step_flops(partial(today_invgen_step, cfg, batch)) / batch,
+                 **{k: step_flops(partial(fast_invgen_step, cfg, batch, uncompiled(o))) / batch
                     for k, o in fast.items()}}
         lines += report(f"Gen^-1 step {size}x{size} width {cfg.width}, batch {batch}",
                         interleaved(inv, batch, steps, rounds), flops, roof)
