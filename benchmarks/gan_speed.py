@@ -13,9 +13,10 @@ Adam's per-parameter loop, built inside the stage.
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import partial
 
@@ -196,10 +197,11 @@ def report(title: str, timings: dict[str, Timing], flops: dict[str, float], roof
 
 
 def run_gan_benchmark(sizes: dict[int, ModelConfig], *, batch: int, steps: int, rounds: int, threads: int,
-                      seconds: float, compile: bool) -> list[str]:
-    """Every size: the DCGAN and the Gen^-1 step, today's against the fast variants; the lines to print."""
+                      seconds: float, compile: bool) -> Iterator[str]:
+    """Every size: the DCGAN and the Gen^-1 step, today's against the fast variants; the lines to print, as each
+    measurement ends."""
     roof = gemm_cpu_gflops(seconds)
-    lines = [f"fp32 roof (1024x1024 matrix product, per CPU-second = per thread): {roof:.1f} GFLOP/s with "
+    yield from [f"fp32 roof (1024x1024 matrix product, per CPU-second = per thread): {roof:.1f} GFLOP/s with "
              f"{threads} thread(s)"]
     fast = {"fast (fused Adam)": StepOptions(channels_last=False),
             "fast + channels_last": StepOptions(channels_last=True)}
@@ -213,14 +215,13 @@ def run_gan_benchmark(sizes: dict[int, ModelConfig], *, batch: int, steps: int, 
         flops = {"today": step_flops(partial(today_gan_step, cfg, batch)) / batch,
                  **{k: step_flops(partial(fast_gan_step, cfg, batch, uncompiled(o))) / batch
                     for k, o in fast.items()}}
-        lines += report(f"DCGAN step {size}x{size} width {cfg.width}, batch {batch}",
+        yield from report(f"DCGAN step {size}x{size} width {cfg.width}, batch {batch}",
                         interleaved(gan, batch, steps, rounds), flops, roof)
         inv = {"today": today_invgen_step(cfg, batch),
                **{k: fast_invgen_step(cfg, batch, o) for k, o in fast.items()}}
         flops = {"today": step_flops(partial(today_invgen_step, cfg, batch)) / batch,
                  **{k: step_flops(partial(fast_invgen_step, cfg, batch, uncompiled(o))) / batch
                     for k, o in fast.items()}}
-        lines += report(f"Gen^-1 step {size}x{size} width {cfg.width}, batch {batch}",
+        yield from report(f"Gen^-1 step {size}x{size} width {cfg.width}, batch {batch}",
                         interleaved(inv, batch, steps, rounds), flops, roof)
-    lines.append(f"threads {threads}")
-    return lines
+    yield f"threads {threads}; load {' / '.join(f'{v:.1f}' for v in os.getloadavg())}"
