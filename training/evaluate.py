@@ -246,6 +246,7 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
             if rule is not None:
                 row.update(threshold=rule.threshold, percentile_threshold=float(ckpt.extra["threshold"]),
                            threshold_rule=rule.to_dict())
+                row["notes"] = f"{row['notes']}; a_th used {rule.threshold:.4f} ({rule.rule}: {rule.why})"
                 extra_md += (f"\n\nThe primary figure of an unsupervised variant is the AUROC of -A (test "
                              f"{_f(row['auroc'])}); the accuracy is at a_th = {rule.threshold:.4f}, {rule.why}.")
         row["calibration"] = calibration_block(ckpt, cal if calibrated else None, sets)

@@ -45,8 +45,10 @@ UNSUPERVISED = "unsupervised"
 ANOGAN = "AnoGAN"
 RESNET = "ResNet"
 TRIVIAL = "trivial"
+RECONSTRUCTOR = "trivial reconstructor"  # training.baselines.reconstructors: the unsupervised rows' baselines
 
-#: The paper's row order: AnoGAN R / D / R+D; ours unsupervised R / D / R+D; ResNet-50, ResNet-152;
+#: The paper's row order: AnoGAN R / D / R+D; ours unsupervised R / D / R+D (then the trivial reconstructors they
+#: are read against, which the paper does not have); ResNet-50, ResNet-152;
 #: ours near-unsupervised R, D, F, R+D, D+F, R+F, R+D+F; then the trivial floor.
 CANONICAL_ROWS: tuple[VariantSpec, ...] = (
     VariantSpec("anogan-R", ANOGAN, "R"),
@@ -55,6 +57,9 @@ CANONICAL_ROWS: tuple[VariantSpec, ...] = (
     VariantSpec("unsup-R", UNSUPERVISED, "R"),
     VariantSpec("unsup-D", UNSUPERVISED, "D"),
     VariantSpec("unsup-RD", UNSUPERVISED, "R+D"),
+    VariantSpec("recon-mean", RECONSTRUCTOR, "R_s, X' = mean GO image"),
+    VariantSpec("recon-pca", RECONSTRUCTOR, "R_s, X' = PCA-k of the GO images"),
+    VariantSpec("recon-nn", RECONSTRUCTOR, "R_s, X' = nearest train GO frame"),
     VariantSpec("resnet50", RESNET, "ResNet-50 pool features"),
     VariantSpec("resnet152", RESNET, "ResNet-152 pool features"),
     VariantSpec("fc-R", NEAR_UNSUPERVISED, "R"),
@@ -156,8 +161,8 @@ PAPER_SOURCE = (
 )
 PAPER_NOTE = (
     "The paper's figures are on its own data and hardware; ours are on the dataset and hardware stated here, so "
-    "the columns compare methods, not datasets or machines. `trivial` has no Table IV row; every Table IV row has "
-    "a variant of ours. (The 92.55 % in the authors' repository README is a later monocular figure on other "
+    "the columns compare methods, not datasets or machines. `trivial` and the `recon-*` rows have no Table IV "
+    "row; every Table IV row has a variant of ours. (The 92.55 % in the authors' repository README is a later monocular figure on other "
     "data, not Table IV.)"
 )
 
@@ -473,7 +478,7 @@ def plot_table4(rows: list[Table4Row], path: Path) -> None:
     x = list(range(len(rows)))
     fig, (ax_acc, ax_hz) = plt.subplots(2, 1, figsize=(max(8.0, 0.6 * len(rows) + 3), 7.5), sharex=True)
     colours = {NEAR_UNSUPERVISED: "tab:green", UNSUPERVISED: "tab:olive", ANOGAN: "tab:purple",
-               RESNET: "tab:blue", TRIVIAL: "tab:gray"}
+               RESNET: "tab:blue", TRIVIAL: "tab:gray", RECONSTRUCTOR: "tab:brown"}
     ax_acc.bar(x, [r.accuracy for r in rows], color=[colours.get(r.method, "tab:orange") for r in rows],
                label="ours")
     px = [i for i, r in enumerate(rows) if r.paper_accuracy is not None]
