@@ -162,8 +162,8 @@ PAPER_SOURCE = (
 PAPER_NOTE = (
     "The paper's figures are on its own data and hardware; ours are on the dataset and hardware stated here, so "
     "the columns compare methods, not datasets or machines. `trivial` and the `recon-*` rows have no Table IV "
-    "row; every Table IV row has a variant of ours. (The 92.55 % in the authors' repository README is a later monocular figure on other "
-    "data, not Table IV.)"
+    "row; every Table IV row has a variant of ours. (The 92.55 % in the authors' repository README is a later "
+    "monocular figure on other data, not Table IV.)"
 )
 
 _REQUIRED = ("accuracy", "precision", "recall", "f1", "recall_go", "recall_no_go", "n_test")
