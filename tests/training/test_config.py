@@ -34,7 +34,9 @@ def test_config_cpu_profile_has_fixed_steps_and_no_budget() -> None:
     assert cfg.gan.budget_s == cfg.invgen.budget_s == cfg.fc.budget_s == 0  # a budget is an opt-in guard
     assert cfg.gan.exclude_labeled and cfg.augment.channel_shuffle > 0
     assert not resolve_config("paper").augment.stages and not resolve_config("paper").gan.exclude_labeled
-    assert cfg.gan.batch_size == 100
+    # batches sized so that the schedules end inside their budgets on 2 idle AVX2 cores (docs/gan_speed.md)
+    assert (cfg.gan.batch_size, cfg.invgen.batch_size) == (40, 32)
+    assert resolve_config("paper").gan.batch_size == 100
     assert (cfg.model.image_size, cfg.model.width, cfg.model.gen_output, cfg.gan.real_label) == (64, 32, "tanh", 0.9)
 
 
@@ -77,7 +79,10 @@ def test_config_roundtrip_and_unknown_keys() -> None:
 
 def test_config_augmentation_on_in_cpu_off_in_paper() -> None:
     cpu, paper = resolve_config("cpu"), resolve_config("paper")
-    assert all(cpu.augment.on(s) for s in ("gan", "invgen", "fc")) and cpu.augment.fc_copies > 0
+    # the GAN and Gen^-1 train with the paper's augmentation (flipped twins only); the jitter is the FC layer's
+    assert cpu.augment.on("fc") and not cpu.augment.on("gan") and not cpu.augment.on("invgen")
+    assert cpu.augment.fc_copies > 0
+    assert resolve_config("cpu", ["augment.stages=gan,invgen,fc"]).augment.on("gan")
     assert paper.augment.stages == () and not any(paper.augment.on(s) for s in ("gan", "invgen", "fc"))
     only_fc = resolve_config("cpu", ["augment.stages=fc", "augment.gain=0.1"])
     assert only_fc.augment.stages == ("fc",) and only_fc.augment.gain == 0.1 and not only_fc.augment.on("gan")
