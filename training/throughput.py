@@ -55,8 +55,35 @@ def _rss_bytes() -> int:
         return 0
 
 
+def _reset_peak_rss() -> bool:
+    """Reset the kernel's peak-RSS mark of this process to its current RSS (Linux ``clear_refs`` 5); False where
+    that is not possible."""
+    try:
+        with Path("/proc/self/clear_refs").open("w") as f:
+            f.write("5")
+    except OSError:
+        return False
+    return _peak_rss_bytes() > 0
+
+
+def _peak_rss_bytes() -> int:
+    """The kernel's peak RSS of this process since the last reset (``VmHWM``), 0 when unknown."""
+    try:
+        with Path("/proc/self/status").open() as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
 class _RssSampler:
+    """Peak RSS over a block: the kernel's high-water mark where it can be reset (exact: a buffer that lives for
+    less than one sampling interval, or while a C call holds the GIL, still counts), else a sampling thread."""
+
     def __init__(self) -> None:
+        self.hwm = _reset_peak_rss()
         self.base = _rss_bytes()
         self.peak = self.base
         self._stop = threading.Event()
@@ -74,7 +101,7 @@ class _RssSampler:
     def __exit__(self, *exc: object) -> None:
         self._stop.set()
         self._thread.join()
-        self.peak = max(self.peak, _rss_bytes())
+        self.peak = max(self.peak, _rss_bytes(), _peak_rss_bytes() if self.hwm else 0)
 
 
 def _sync(device: torch.device | None) -> None:
