@@ -13,7 +13,7 @@ from typing import Any
 import streamlit as st
 
 from pipeline.curation.calibration import CalibrationPlan
-from pipeline.curation.split import RankingInfo
+from pipeline.curation.split_info import RankingInfo
 from pipeline.errors import SplitError
 from pipeline.labels.store import LabelEvent, LabelStore
 from schemas.layout import DatasetLayout
@@ -52,7 +52,7 @@ def load_split_view(root: str, signature: tuple[str, int, int]) -> SplitView:
         SplitError: no split yet (the message says which command makes one).
     """
     del signature
-    from pipeline.curation.split import load_split
+    from pipeline.curation.split_info import load_split
 
     layout = DatasetLayout(Path(root))
     if not layout.split_json.exists():

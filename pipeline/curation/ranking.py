@@ -29,17 +29,9 @@ import pyarrow.compute as pc
 
 from pipeline.curation.queues import CANDIDATE_FACTOR, initial_queue_length, read_queue_ids, write_candidates
 from pipeline.curation.sets import extend_candidates, read_queue
-from pipeline.curation.split import (
-    RankingJson,
-    check_split_current,
-    check_split_present,
-    hand_labelled,
-    load_split,
-    order_key,
-    queue_part,
-    seeded_order,
-    unflipped_frames,
-)
+from pipeline.curation.split import hand_labelled
+from pipeline.curation.split_frames import check_split_current, order_key, queue_part, seeded_order, unflipped_frames
+from pipeline.curation.split_info import RankingJson, check_split_present, load_split
 from pipeline.errors import SplitError
 from pipeline.labels.io import ImportReport, current_labels, resolve_file, write_labels
 from pipeline.labels.store import LabelStore, check_annotator

@@ -32,18 +32,16 @@ import pyarrow.compute as pc
 
 from pipeline import __version__
 from pipeline.curation.queues import read_queue_ids, write_candidates
-from pipeline.curation.split import (
-    SplitInfo,
+from pipeline.curation.split_frames import (
     check_split_current,
-    check_split_present,
     frame_roles,
-    load_split,
     order_key,
     queue_part,
     seeded_order,
     split_part,
     unflipped_frames,
 )
+from pipeline.curation.split_info import SplitInfo, check_split_present, load_split
 from pipeline.dataset.manifest import read_frames
 from pipeline.dataset.near_duplicates import representatives
 from pipeline.errors import SplitError

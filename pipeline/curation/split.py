@@ -19,147 +19,62 @@ input (the unflipped frames with building and auto label, the buildings, the see
 are any, the validation buildings and the calibration plan): the same inputs give byte-identical files and the
 same fingerprint. A split without validation buildings or calibration parts is written exactly as by format 1.
 Labels live in ``labels.sqlite`` and are never touched by a split, so re-splitting keeps every hand label.
+
+This module makes the split (:func:`make_split` and its steps); the ``split.json`` records and their loading are
+in :mod:`pipeline.curation.split_info`, the seeded order, the fingerprint and the split parts in
+:mod:`pipeline.curation.split_frames`.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import NotRequired, TypedDict
 
 import pyarrow as pa
 import pyarrow.compute as pc
 
 from pipeline import __version__
-from pipeline.curation.calibration import MIN_GUARD_S, CalibrationJson, CalibrationPlan, plan_calibration
+from pipeline.curation.calibration import MIN_GUARD_S, CalibrationPlan, plan_calibration
 from pipeline.curation.queues import (
-    check_split_name,
     initial_queue_length,
     read_queue_ids,
     write_candidates,
     write_positives,
 )
+from pipeline.curation.split_frames import (
+    check_no_overlap,
+    frame_roles,
+    queue_part,
+    seeded_order,
+    split_fingerprint,
+    split_part,
+    unflipped_frames,
+)
+from pipeline.curation.split_info import CalibrationDoc, SplitInfo, SplitJson, SplitJsonPart, format_version, load_split
 from pipeline.dataset.manifest import read_frames
-from pipeline.dataset.near_duplicates import representatives
 from pipeline.errors import SplitError
-from pipeline.labels.store import LabelStore, unflipped_id
+from pipeline.labels.store import LabelStore
 from schemas.digest import canonical_sha256
 from schemas.errors import GoNoGoError
 from schemas.io import atomic_write_json
 from schemas.layout import DatasetLayout
 from schemas.tables import SPLITS
 
-SPLIT_FORMAT_VERSION = 2  # 2: validation buildings and calibration parts (a split with neither is written as 1)
-_FRAME_COLUMNS = ["frame_id", "recording_id", "building", "flipped", "auto_label", "stamp_ns", "image_path",
-                  "sample_index", "view_group"]
+# `load_split` is read by most stages (training, export, the app) from here, where the split is made.
+__all__ = ["SplitCounts", "SplitReport", "hand_labelled", "load_split", "make_split"]
 
 
-class SplitJsonPart(TypedDict):
-    """One split's entry in ``split.json``."""
-
-    buildings: list[str]
-    recordings: int
-    frames: int  # unflipped frames
-    auto_positive: int  # unflipped auto-positive frames (length of positives.parquet)
-    unlabeled: int  # unflipped unlabelled frames (the pool the candidate queue is drawn from)
-    calibration_frames: NotRequired[int]  # unflipped frames of the calibration parts (val/test, with calibration)
-    calibration_auto_positive: NotRequired[int]  # their auto-positives (what a calibration may read)
-    guard_frames: NotRequired[int]  # unflipped frames dropped around head boundaries
-    near_duplicates: NotRequired[int]  # frames collapsed into another frame's view (pipeline.dataset.near_duplicates)
 
 
-class CalibrationDoc(CalibrationJson):
-    """``split.json``'s ``calibration``: the plan, its fingerprint and per-building counts (not fingerprinted)."""
-
-    fingerprint: str  # sha256 of the canonical JSON of the plan
-    counts: dict[str, dict[str, int]]  # building -> calibration_frames, calibration_auto_positive, guard_frames
 
 
-class RankingJson(TypedDict):
-    """``split.json``'s ``ranking``: which model ordered a split's candidate queue (not part of the fingerprint)."""
-
-    split: str  # the ranked split (train: a ranked evaluation set would be biased)
-    order: str  # anomaly (the unsupervised anomaly score A) or model (P(NO GO) of an FC variant)
-    model: str  # the run directory, as given
-    variant: str  # the variant scored (`gan+invgen` for the anomaly score)
-    fingerprint: str  # sha256 of the scoring checkpoints' bytes
-    scored: int  # candidates scored (every unlabelled frame of the split)
-    ranked_at: str  # UTC, ISO 8601
 
 
-class SplitJson(TypedDict):
-    """``split.json``: written last by `gonogo-data split`, so its presence means the split is complete."""
-
-    format_version: int
-    tool_version: str
-    test_buildings: list[str]
-    train_buildings: list[str]
-    seed: int
-    target_positives: int
-    target_negatives: int
-    fingerprint: str  # sha256 of the canonical JSON of the inputs
-    splits: dict[str, SplitJsonPart]
-    val_buildings: NotRequired[list[str]]  # format 2, only with validation buildings
-    calibration: NotRequired[CalibrationDoc]  # format 2, only with calibration parts
-    ranking: NotRequired[RankingJson]  # only after `gonogo-train rank --order anomaly|model`
 
 
-@dataclass(frozen=True)
-class RankingInfo:
-    """Typed view of ``split.json``'s ``ranking``."""
-
-    split: str
-    order: str
-    model: str
-    variant: str
-    fingerprint: str
-    scored: int
-    ranked_at: str
-
-    @property
-    def model_name(self) -> str:
-        """The run directory's last part (for short displays)."""
-        return self.model.rstrip("/").rsplit("/", 1)[-1] or self.model
-
-    @classmethod
-    def from_json(cls, doc: RankingJson) -> RankingInfo:
-        return cls(str(doc["split"]), str(doc["order"]), str(doc["model"]), str(doc["variant"]),
-                   str(doc["fingerprint"]), int(doc["scored"]), str(doc["ranked_at"]))
 
 
-@dataclass(frozen=True)
-class SplitInfo:
-    """Typed view of ``split.json``."""
 
-    test_buildings: tuple[str, ...]
-    train_buildings: tuple[str, ...]
-    seed: int
-    target_positives: int
-    target_negatives: int
-    fingerprint: str
-    val_buildings: tuple[str, ...] = ()
-    calibration: CalibrationPlan | None = None
-    ranking: RankingInfo | None = None  # how the train candidates were ranked (None: seeded random order)
-
-    @property
-    def splits(self) -> tuple[str, ...]:
-        """The splits this split has, in :data:`SPLITS` order (``val`` only with validation buildings)."""
-        return tuple(s for s in SPLITS if s != "val" or self.val_buildings)
-
-    def buildings(self, split: str) -> tuple[str, ...]:
-        """The buildings of ``split`` (``train``, ``val`` or ``test``; ``val`` is empty without validation
-        buildings)."""
-        check_split_name(split)
-        return {"test": self.test_buildings, "val": self.val_buildings}.get(split, self.train_buildings)
-
-    def split_of(self, building: str) -> str | None:
-        """The split of ``building`` (None for a building outside the split)."""
-        for split in self.splits:
-            if building in self.buildings(split):
-                return split
-        return None
 
 
 @dataclass(frozen=True)
@@ -211,110 +126,26 @@ class SplitReport:
         return "\n".join(lines)
 
 
-def check_split_present(info: SplitInfo, split: str) -> str:
-    """Refuse a split name this split does not have (``val`` without validation buildings).
-
-    Raises:
-        SplitError: not a split name, or ``val`` of a split without validation buildings.
-    """
-    check_split_name(split)
-    if split not in info.splits:
-        raise SplitError(split, "this dataset's split has no validation buildings",
-                         "re-run `gonogo-data split` with --val-buildings B (labels are kept)")
-    return split
 
 
-def order_key(seed: int, kind: str, frame_id: str) -> str:
-    """The seeded sort key of a frame in the ``kind`` order (``positives``, ``candidates``, ``overlap``)."""
-    return hashlib.sha256(f"{seed}\x00{kind}\x00{frame_id}".encode()).hexdigest()
 
 
-def seeded_order(frame_ids: Iterable[str], seed: int, kind: str) -> list[str]:
-    """``frame_ids`` in the seeded ``kind`` order (independent of the input order)."""
-    return sorted(set(frame_ids), key=lambda f: (order_key(seed, kind, f), f))
 
 
-def unflipped_frames(layout: DatasetLayout) -> pa.Table:
-    """Every unflipped frame (``frame_id``, ``recording_id``, ``building``, ``auto_label``, ``stamp_ns``,
-    ``image_path``), sorted by ``frame_id``."""
-    frames = read_frames(layout, columns=_FRAME_COLUMNS)
-    frames = frames.filter(pc.invert(frames.column("flipped"))).drop_columns(["flipped"])
-    return frames.sort_by("frame_id")
 
 
-def format_version(val: Sequence[str], calibration: CalibrationPlan | None) -> int:
-    """The ``split.json`` format a split is written in: 1 without validation buildings and calibration parts."""
-    return 1 if not val and calibration is None else SPLIT_FORMAT_VERSION
 
 
-def split_fingerprint(frames: pa.Table, test: Sequence[str], train: Sequence[str], seed: int, positives: int,
-                      negatives: int, val: Sequence[str] = (), calibration: CalibrationPlan | None = None) -> str:
-    """Fingerprint of the split inputs (see the module docstring; a format-1 split keeps its format-1 value)."""
-    rows = list(zip(frames.column("frame_id").to_pylist(), frames.column("building").to_pylist(),
-                    frames.column("auto_label").to_pylist(), strict=True))
-    doc: dict[str, object] = {
-        "format_version": format_version(val, calibration), "test_buildings": sorted(test),
-        "train_buildings": sorted(train), "seed": seed, "target_positives": positives,
-        "target_negatives": negatives, "frames": sorted(rows),
-    }
-    if val:
-        doc["val_buildings"] = sorted(val)
-    if calibration is not None:
-        doc["calibration"] = calibration.to_json()
-    return canonical_sha256(doc)
 
 
-def frame_roles(frames: pa.Table, info: SplitInfo) -> list[str]:
-    """Each frame's part: ``calibration``, ``guard`` or ``evaluation`` (every frame without calibration parts)."""
-    if info.calibration is None:
-        return ["evaluation"] * frames.num_rows
-    return info.calibration.table_roles(frames)
 
 
-def split_part(frames: pa.Table, info: SplitInfo, split: str, *, evaluation_only: bool = True) -> pa.Table:
-    """The frames of ``split`` (needs ``building``; with ``evaluation_only``, also ``recording_id`` and
-    ``stamp_ns``): by default only its evaluation part, the frames its queues and sets may hold."""
-    part = frames.filter(pc.is_in(frames.column("building"), pa.array(info.buildings(split), pa.string())))
-    if not evaluation_only or info.calibration is None or split == "train":
-        return part
-    return part.filter(pa.array([r == "evaluation" for r in frame_roles(part, info)], pa.bool_()))
 
 
-def queue_part(frames: pa.Table, info: SplitInfo, split: str) -> pa.Table:
-    """The evaluation part of ``split`` less the near-duplicates of another frame's view
-    (:mod:`pipeline.dataset.near_duplicates`): the frames its queues are drawn from."""
-    return representatives(split_part(frames, info, split))[0]
 
 
-def check_no_overlap(frames: pa.Table, test_buildings: Sequence[str], val_buildings: Sequence[str] = ()) -> None:
-    """Refuse a split where a building, recording, frame or flipped twin would be in two of train, val and test.
-
-    ``frames`` may hold flipped rows too (a ``:flip`` id is checked through its unflipped twin).
-
-    Raises:
-        SplitError: naming the first few items found on two sides.
-    """
-    test_set, val_set = set(test_buildings), set(val_buildings)
-    sides: dict[str, dict[str, set[str]]] = {"building": {}, "recording": {}, "frame": {}}
-    for fid, rec, building in zip(frames.column("frame_id").to_pylist(), frames.column("recording_id").to_pylist(),
-                                  frames.column("building").to_pylist(), strict=True):
-        side = "test" if building in test_set else "val" if building in val_set else "train"
-        sides["building"].setdefault(building, set()).add(side)
-        sides["recording"].setdefault(rec, set()).add(side)
-        sides["frame"].setdefault(unflipped_id(fid), set()).add(side)
-    for what, seen in sides.items():
-        both = sorted(k for k, v in seen.items() if len(v) > 1)
-        if both:
-            where = "both train and test" if not val_set else "two of train, val and test"
-            raise SplitError(f"{what}s {both[:5]}", f"{len(both)} {what}(s) would be in {where}",
-                             "a recording ingested under two buildings must be re-ingested under one")
 
 
-def hand_labelled(layout: DatasetLayout) -> set[str]:
-    """Frames with a current hand label by anyone (empty when there is no label store yet)."""
-    if not layout.labels_db.exists():
-        return set()
-    return {e.frame_id for e in LabelStore(layout.labels_db).current()}
 
 
 def _check_buildings(names: Sequence[str], known: Sequence[str]) -> list[str]:
@@ -573,68 +404,8 @@ def _remove_stale_sets(layout: DatasetLayout) -> int:
     return len(stale)
 
 
-def load_split(layout: DatasetLayout) -> SplitInfo:
-    """Read ``split.json``.
-
-    Raises:
-        SplitError: there is no split yet, or the file is unreadable or of a newer format.
-    """
-    path = layout.split_json
-    if not path.exists():
-        raise SplitError(layout.root, "no split yet", "run `gonogo-data split` first")
-    try:
-        doc = json.loads(path.read_text())
-        version = int(doc["format_version"])
-        if version > SPLIT_FORMAT_VERSION:
-            raise SplitError(path, f"split format {version} is newer than this tool's {SPLIT_FORMAT_VERSION}",
-                             "upgrade gonogo-data")
-        cal = doc.get("calibration")
-        plan = None if cal is None else CalibrationPlan.from_json(cal)
-        if plan is not None and canonical_sha256(plan.to_json()) != cal["fingerprint"]:
-            raise SplitError(path, "the calibration plan does not match its fingerprint (edited by hand?)",
-                             "re-run `gonogo-data split` with the same options")
-        ranking = RankingInfo.from_json(doc["ranking"]) if doc.get("ranking") else None
-        return SplitInfo(tuple(str(b) for b in doc["test_buildings"]), tuple(str(b) for b in doc["train_buildings"]),
-                         int(doc["seed"]), int(doc["target_positives"]), int(doc["target_negatives"]),
-                         str(doc["fingerprint"]), tuple(str(b) for b in doc.get("val_buildings", [])),
-                         plan, ranking)
-    except (KeyError, TypeError, ValueError, AttributeError) as err:
-        raise SplitError(path, f"unreadable split.json ({err})", "re-run `gonogo-data split`") from err
-
-
-def check_split_current(layout: DatasetLayout, info: SplitInfo, frames: pa.Table | None = None) -> None:
-    """Refuse a split whose inputs changed since (frames re-ingested, recordings added or removed).
-
-    Raises:
-        SplitError: the dataset changed since the split.
-    """
-    frames = unflipped_frames(layout) if frames is None else frames
-    known = set(frames.column("building").to_pylist())
-    new_buildings = sorted(known - set(info.test_buildings) - set(info.train_buildings) - set(info.val_buildings))
-    if new_buildings:
-        raise SplitError(layout.split_json, f"building(s) {', '.join(new_buildings)} were ingested after the split",
-                         "re-run `gonogo-data split` (labels are kept)")
-    plan = info.calibration
-    if plan is not None:  # redrawn from today's frames: a new or changed recording of a held-out building shows
-        plan = plan_calibration(frames, {b.building: b.split for b in plan.buildings}, seed=info.seed,
-                                guard_s=plan.guard_s, head_fraction=plan.head_fraction,
-                                recording_share=plan.recording_share)
-    fp = split_fingerprint(frames, info.test_buildings, info.train_buildings, info.seed, info.target_positives,
-                           info.target_negatives, info.val_buildings, plan)
-    if fp != info.fingerprint:
-        raise SplitError(layout.split_json, "the dataset's frames changed since the split",
-                         "re-run `gonogo-data split` with the same options (labels are kept)")
-
-
-def split_of_building(info: SplitInfo, building: str) -> str:
-    """``train``, ``val`` or ``test`` for a building of the split.
-
-    Raises:
-        SplitError: the building is in no split (ingested after the split).
-    """
-    split = info.split_of(building)
-    if split is None:
-        where = "in no split" if info.val_buildings else "in neither split"
-        raise SplitError(building, f"building is {where} (ingested after the split?)",
-                         "re-run `gonogo-data split`")
-    return split
+def hand_labelled(layout: DatasetLayout) -> set[str]:
+    """Frames with a current hand label by anyone (empty when there is no label store yet)."""
+    if not layout.labels_db.exists():
+        return set()
+    return {e.frame_id for e in LabelStore(layout.labels_db).current()}

@@ -40,14 +40,8 @@ from rich.text import Text
 from pipeline.curation.progress import labels_by_annotator, tally
 from pipeline.curation.queues import read_queue_ids
 from pipeline.curation.sets import select_set
-from pipeline.curation.split import (
-    SplitInfo,
-    check_split_current,
-    frame_roles,
-    load_split,
-    split_part,
-    unflipped_frames,
-)
+from pipeline.curation.split_frames import check_split_current, frame_roles, split_part, unflipped_frames
+from pipeline.curation.split_info import SplitInfo, load_split
 from pipeline.dataset.manifest import read_frames
 from pipeline.dataset.near_duplicates import representative_mask
 from pipeline.errors import SplitError

@@ -20,7 +20,8 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from pipeline.curation.sets import primary_from_events
-from pipeline.curation.split import SplitInfo, check_split_present, frame_roles, load_split
+from pipeline.curation.split_frames import frame_roles
+from pipeline.curation.split_info import SplitInfo, check_split_present, load_split
 from pipeline.dataset.images import encode_png, load_frame_image
 from pipeline.dataset.manifest import read_frames, read_recordings
 from pipeline.errors import ExportError

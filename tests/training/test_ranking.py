@@ -21,7 +21,9 @@ from pipeline.cli import app as data_app
 from pipeline.curation.queues import read_candidate_scores, read_queue_ids
 from pipeline.curation.ranking import import_queue_labels
 from pipeline.curation.sets import materialise_sets
-from pipeline.curation.split import load_split, make_split, seeded_order
+from pipeline.curation.split import make_split
+from pipeline.curation.split_frames import seeded_order
+from pipeline.curation.split_info import load_split
 from pipeline.labels.store import LabelStore
 from schemas.layout import RunLayout
 from tests.factories import FactoryDataset, make_dataset
@@ -75,7 +77,7 @@ def unsup(_unsup: tuple[FactoryDataset, Path], tmp_path: Path) -> tuple[FactoryD
 
 def _unlabelled_train(ds: FactoryDataset) -> set[str]:
     info = load_split(ds.layout)
-    from pipeline.curation.split import split_part, unflipped_frames
+    from pipeline.curation.split_frames import split_part, unflipped_frames
 
     part = split_part(unflipped_frames(ds.layout), info, "train")
     return {f for f, a in zip(part.column("frame_id").to_pylist(), part.column("auto_label").to_pylist(),

@@ -12,7 +12,9 @@ import pytest
 from pipeline.curation.calibration import CalibrationPlan, RecordingPart, plan_calibration
 from pipeline.curation.ranking import import_queue_labels
 from pipeline.curation.sets import calibration_frames, extend_candidates, materialise_sets, read_queue
-from pipeline.curation.split import check_split_current, frame_roles, load_split, make_split, unflipped_frames
+from pipeline.curation.split import make_split
+from pipeline.curation.split_frames import check_split_current, frame_roles, unflipped_frames
+from pipeline.curation.split_info import load_split
 from pipeline.errors import SplitError
 from pipeline.labels import store as labels_module
 from pipeline.labels.store import LabelStore, unflipped_id

@@ -16,7 +16,8 @@ from pipeline.curation.sets import (
     primary_annotator,
     read_queue,
 )
-from pipeline.curation.split import make_split, seeded_order
+from pipeline.curation.split import make_split
+from pipeline.curation.split_frames import seeded_order
 from pipeline.dataset.manifest import read_frames
 from pipeline.errors import SplitError
 from pipeline.labels.store import LabelStore

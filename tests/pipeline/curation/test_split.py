@@ -11,14 +11,9 @@ import pytest
 
 from pipeline.curation.queues import CANDIDATE_FACTOR
 from pipeline.curation.sets import read_queue
-from pipeline.curation.split import (
-    check_no_overlap,
-    check_split_current,
-    load_split,
-    make_split,
-    seeded_order,
-    split_of_building,
-)
+from pipeline.curation.split import make_split
+from pipeline.curation.split_frames import check_no_overlap, check_split_current, seeded_order
+from pipeline.curation.split_info import load_split, split_of_building
 from pipeline.dataset.manifest import read_frames
 from pipeline.errors import SplitError
 from pipeline.labels.store import LabelStore, unflipped_id
@@ -219,7 +214,7 @@ def test_make_split_without_val_is_written_as_before(ds: FactoryDataset) -> None
     """No --val-buildings: format 1, the same keys and the same fingerprint recipe as before validation splits."""
     import hashlib
 
-    from pipeline.curation.split import unflipped_frames
+    from pipeline.curation.split_frames import unflipped_frames
 
     info = make_split(ds.layout, ["beta"], seed=3, positives=8, negatives=5).info
     doc = json.loads(ds.layout.split_json.read_text())

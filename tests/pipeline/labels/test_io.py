@@ -14,7 +14,8 @@ import pytest
 from pipeline.curation.queues import CANDIDATE_FACTOR
 from pipeline.curation.ranking import import_queue_labels
 from pipeline.curation.sets import materialise_sets, read_queue
-from pipeline.curation.split import make_split, seeded_order
+from pipeline.curation.split import make_split
+from pipeline.curation.split_frames import seeded_order
 from pipeline.dataset.manifest import read_recordings
 from pipeline.errors import LabelError
 from pipeline.labels.io import export_labels, import_labels, normalise_label
