@@ -37,7 +37,7 @@ from pipeline.ingest.params import IngestParams, ProgressBoard, Report, SourceRe
 from pipeline.ingest.recording import RecordingIngest
 from pipeline.ingest.store import commit_rows
 from pipeline.ingest.stream import write_image
-from pipeline.readers.odometry_csv import parse_columns
+from pipeline.readers.odometry_columns import parse_columns
 from pipeline.readers.sources import discover_sources
 from schemas.layout import DatasetLayout
 from schemas.progress import report_progress

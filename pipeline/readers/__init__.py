@@ -20,7 +20,8 @@ from pipeline.readers.base import (
 from pipeline.readers.decode import SUPPORTED_ENCODINGS, decode_frame
 from pipeline.readers.errors import CorruptImageError
 from pipeline.readers.identity import RecordingIdentity, recording_identity
-from pipeline.readers.odometry_csv import DEFAULT_COLUMNS, parse_columns, read_odometry_csv
+from pipeline.readers.odometry_columns import DEFAULT_COLUMNS, parse_columns
+from pipeline.readers.odometry_csv import read_odometry_csv
 from pipeline.readers.sources import SourceSpec, discover_sources, open_source
 
 __all__ = [
