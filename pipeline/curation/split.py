@@ -35,12 +35,7 @@ import pyarrow.compute as pc
 
 from pipeline import __version__
 from pipeline.curation.calibration import MIN_GUARD_S, CalibrationPlan, plan_calibration
-from pipeline.curation.queues import (
-    initial_queue_length,
-    read_queue_ids,
-    write_candidates,
-    write_positives,
-)
+from pipeline.curation.queues import initial_queue_length, read_queue_ids, write_candidates, write_positives
 from pipeline.curation.split_frames import (
     check_no_overlap,
     frame_roles,

@@ -18,7 +18,8 @@ from pipeline.curation.split import make_split
 from pipeline.curation.split_frames import seeded_order
 from pipeline.dataset.manifest import read_recordings
 from pipeline.errors import LabelError
-from pipeline.labels.io import export_labels, import_labels, normalise_label
+from pipeline.labels.io import export_labels, import_labels
+from pipeline.labels.resolve import normalise_label
 from pipeline.labels.store import LabelStore
 from schemas.io import read_parquet
 from schemas.tables import LABEL_EXPORT, LABELED
