@@ -126,7 +126,8 @@ def status_cmd(
     \b
     Example: gonogo-data status --dataset DIR --json
     """
-    from pipeline.curation.status import dataset_status, render_status
+    from pipeline.cli.status_view import render_status
+    from pipeline.curation.status import dataset_status
     from pipeline.dataset.directory import open_dataset
 
     status = dataset_status(open_dataset(dataset))

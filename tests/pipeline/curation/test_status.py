@@ -9,9 +9,10 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
+from pipeline.cli.status_view import render_status
 from pipeline.curation.sets import read_queue
 from pipeline.curation.split import make_split
-from pipeline.curation.status import dataset_status, render_status
+from pipeline.curation.status import dataset_status
 from pipeline.labels.store import LabelStore
 from tests.factories import FactoryDataset, make_dataset
 from tests.pipeline.sets_fixtures import ds, held, held_template, template  # noqa: F401
