@@ -179,6 +179,9 @@ def ingest_command(
         gonogo-data ingest logs/ --dataset ds --jobs 4
 
         gonogo-data ingest /shared/logs --dataset /shared/ds --executor dask --scheduler tcp://head:8786
+
+    \f
+    Long (about 115 lines) for a reason: its typer options are its signature; the body is about 25 lines.
     """
     from pipeline.ingest.engine import IngestParams, ingest_paths
 

@@ -20,15 +20,14 @@ are any, the validation buildings and the calibration plan): the same inputs giv
 same fingerprint. A split without validation buildings or calibration parts is written exactly as by format 1.
 Labels live in ``labels.sqlite`` and are never touched by a split, so re-splitting keeps every hand label.
 
-This module makes the split (:func:`make_split` and its steps); the ``split.json`` records and their loading are
-in :mod:`pipeline.curation.split_info`, the seeded order, the fingerprint and the split parts in
-:mod:`pipeline.curation.split_frames`.
+This module makes the split (:func:`make_split` and its steps); the ``split.json`` records, their loading and the
+report of a split are in :mod:`pipeline.curation.split_info`, the seeded order, the fingerprint and the split parts
+in :mod:`pipeline.curation.split_frames`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -45,7 +44,16 @@ from pipeline.curation.split_frames import (
     split_part,
     unflipped_frames,
 )
-from pipeline.curation.split_info import CalibrationDoc, SplitInfo, SplitJson, SplitJsonPart, format_version, load_split
+from pipeline.curation.split_info import (
+    CalibrationDoc,
+    SplitCounts,
+    SplitInfo,
+    SplitJson,
+    SplitJsonPart,
+    SplitReport,
+    format_version,
+    load_split,
+)
 from pipeline.dataset.manifest import read_frames
 from pipeline.errors import SplitError
 from pipeline.labels.store import LabelStore
@@ -55,7 +63,8 @@ from schemas.io import atomic_write_json
 from schemas.layout import DatasetLayout
 from schemas.tables import SPLITS
 
-# `load_split` is read by most stages (training, export, the app) from here, where the split is made.
+# `load_split` is read by most stages (training, export, the app) from here, where the split is made; the report
+# records are what `make_split` returns.
 __all__ = ["SplitCounts", "SplitReport", "hand_labelled", "load_split", "make_split"]
 
 
@@ -72,53 +81,8 @@ __all__ = ["SplitCounts", "SplitReport", "hand_labelled", "load_split", "make_sp
 
 
 
-@dataclass(frozen=True)
-class SplitCounts:
-    """Sizes of one split after `split`."""
-
-    split: str
-    buildings: tuple[str, ...]
-    recordings: int
-    frames: int
-    auto_positive: int
-    unlabeled: int
-    candidates: int  # length of the candidate queue written
-    calibration_frames: int = 0  # unflipped frames of the calibration parts (val/test with calibration)
-    calibration_auto_positive: int = 0
-    guard_frames: int = 0
-    near_duplicates: int = 0  # frames collapsed into another frame's view, in no queue
 
 
-@dataclass(frozen=True)
-class SplitReport:
-    """What `make_split` did."""
-
-    info: SplitInfo
-    counts: tuple[SplitCounts, ...]
-    warnings: tuple[str, ...]
-    changes: tuple[str, ...] = field(default=())  # what changed against the previous split (empty if none)
-    previous_fingerprint: str | None = None
-
-    def render(self) -> str:
-        """Human-readable summary (one line per split, then the changes)."""
-        lines = [f"split {self.info.fingerprint[:12]} (seed {self.info.seed}, targets "
-                 f"{self.info.target_positives} positives / {self.info.target_negatives} NO GO)"]
-        for c in self.counts:
-            lines.append(f"  {c.split:5s} {', '.join(c.buildings)}: {c.recordings} recordings, {c.frames} frames, "
-                         f"{c.auto_positive} auto-positive, {c.unlabeled} unlabelled, queue of {c.candidates}"
-                         + (f"; {c.near_duplicates} near-duplicate frames collapsed into the view they repeat"
-                            if c.near_duplicates else ""))
-            if self.info.calibration is not None and c.split != "train":
-                lines.append(f"        calibration part {c.calibration_frames} frames ({c.calibration_auto_positive} "
-                             f"auto-positive), {c.guard_frames} guard frames dropped; queues from the rest")
-        if self.previous_fingerprint is None:
-            lines.append("  first split of this dataset")
-        elif not self.changes:
-            lines.append("  unchanged: same inputs and seed as the previous split")
-        else:
-            lines.append(f"  changed from split {self.previous_fingerprint[:12]}:")
-            lines.extend(f"    {c}" for c in self.changes)
-        return "\n".join(lines)
 
 
 

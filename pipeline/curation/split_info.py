@@ -1,4 +1,5 @@
-"""The typed ``split.json`` records: the file's TypedDicts, :class:`SplitInfo` and its loading and checks.
+"""The typed records of a split: ``split.json``'s TypedDicts, :class:`SplitInfo` and its loading and checks, and
+:class:`SplitReport`, what :func:`pipeline.curation.split.make_split` did.
 
 ``split.json`` is written by :func:`pipeline.curation.split.make_split` (see that module for what a split is);
 this module reads it back as a frozen :class:`SplitInfo` and answers which split a building is in.
@@ -8,7 +9,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NotRequired, TypedDict
 
 from pipeline.curation.calibration import CalibrationJson, CalibrationPlan
@@ -198,3 +199,53 @@ def split_of_building(info: SplitInfo, building: str) -> str:
         raise SplitError(building, f"building is {where} (ingested after the split?)",
                          "re-run `gonogo-data split`")
     return split
+
+
+@dataclass(frozen=True)
+class SplitCounts:
+    """Sizes of one split after `split`."""
+
+    split: str
+    buildings: tuple[str, ...]
+    recordings: int
+    frames: int
+    auto_positive: int
+    unlabeled: int
+    candidates: int  # length of the candidate queue written
+    calibration_frames: int = 0  # unflipped frames of the calibration parts (val/test with calibration)
+    calibration_auto_positive: int = 0
+    guard_frames: int = 0
+    near_duplicates: int = 0  # frames collapsed into another frame's view, in no queue
+
+
+
+@dataclass(frozen=True)
+class SplitReport:
+    """What `make_split` did."""
+
+    info: SplitInfo
+    counts: tuple[SplitCounts, ...]
+    warnings: tuple[str, ...]
+    changes: tuple[str, ...] = field(default=())  # what changed against the previous split (empty if none)
+    previous_fingerprint: str | None = None
+
+    def render(self) -> str:
+        """Human-readable summary (one line per split, then the changes)."""
+        lines = [f"split {self.info.fingerprint[:12]} (seed {self.info.seed}, targets "
+                 f"{self.info.target_positives} positives / {self.info.target_negatives} NO GO)"]
+        for c in self.counts:
+            lines.append(f"  {c.split:5s} {', '.join(c.buildings)}: {c.recordings} recordings, {c.frames} frames, "
+                         f"{c.auto_positive} auto-positive, {c.unlabeled} unlabelled, queue of {c.candidates}"
+                         + (f"; {c.near_duplicates} near-duplicate frames collapsed into the view they repeat"
+                            if c.near_duplicates else ""))
+            if self.info.calibration is not None and c.split != "train":
+                lines.append(f"        calibration part {c.calibration_frames} frames ({c.calibration_auto_positive} "
+                             f"auto-positive), {c.guard_frames} guard frames dropped; queues from the rest")
+        if self.previous_fingerprint is None:
+            lines.append("  first split of this dataset")
+        elif not self.changes:
+            lines.append("  unchanged: same inputs and seed as the previous split")
+        else:
+            lines.append(f"  changed from split {self.previous_fingerprint[:12]}:")
+            lines.extend(f"    {c}" for c in self.changes)
+        return "\n".join(lines)

@@ -231,6 +231,18 @@ def _check_split(info: SplitInfo | None, split: str) -> None:
         raise ExportError(f"--split {split}", err.problem, err.hint) from err
 
 
+def _frame_label(hand: str | None, auto_label: object) -> tuple[str | None, str | None]:
+    """A frame's exported ``(label, label_source)``: a hand GO / NO GO, a hand unsure (no label), Algorithm 1's GO
+    on an auto-positive frame, else none."""
+    if hand in ("go", "no_go"):
+        return hand, HAND
+    if hand == "unsure":
+        return None, HAND
+    if auto_label == "positive":
+        return "go", ALGORITHM1
+    return None, None
+
+
 def select_frames(layout: DatasetLayout, options: ExportOptions, *, recording_ids: set[str] | None = None
                   ) -> Selection:
     """Resolve the frames, splits and labels of an export (see the module docstring).
@@ -275,14 +287,7 @@ def select_frames(layout: DatasetLayout, options: ExportOptions, *, recording_id
             continue
         who = chosen.get(split)
         hand = current.get(who, {}).get(unflipped_id(fid)) if who is not None else None
-        if hand in ("go", "no_go"):
-            label, source = hand, HAND
-        elif hand == "unsure":
-            label, source = None, HAND
-        elif cols["auto_label"][i] == "positive":
-            label, source = "go", ALGORITHM1
-        else:
-            label, source = None, None
+        label, source = _frame_label(hand, cols["auto_label"][i])
         if options.include != "all":
             if label is None:
                 left["unsure" if hand == "unsure" else "unlabeled"] += 1

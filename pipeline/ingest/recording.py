@@ -89,6 +89,11 @@ class RecordingIngest:
         self.warn_cb(text)
 
     def run(self) -> Ingested:
+        """Ingest the recording: topics, the up-to-date check, motion, the camera stream, frames and its row.
+
+        Long (about 90 lines) for a reason: its steps share the open reader and a dozen values of one recording
+        (topic choice, clock, crop, sampling); the heavy steps are already functions of their own.
+        """
         started = time.monotonic()
         p = self.params
         identity = recording_identity(self.spec)

@@ -124,6 +124,9 @@ def stream_camera(reader: Any, choice: TopicChoice, rid: str, video: bool, *, pa
     Raises:
         SourceError: the camera topic has no messages.
         IngestError: a frame image cannot be written.
+
+    Long (about 100 lines) for a reason: its three closures (drain, submit, feed) share the sampler, the queue of
+    frames in flight and the crop chosen from the first frame; apart, they would pass that state around.
     """
     p = params
     task = progress.add_task(rich_safe(f"{path.parent.name}/{path.name}"), total=choice.camera.count or None,

@@ -130,8 +130,14 @@ def discover_sources(
         The sources, in the order given (folders expanded in sorted order, duplicates dropped), and one error
         per path that is missing, unknown, unfinished, or a folder with no log.
     """
-    found: list[tuple[Path, str]] = []
     errors: list[SourceError] = []
+    unique = _unique(_find(paths, errors), odometry)
+    return _specs(unique, errors, odometry, odometry_columns, time_offset_s), errors
+
+
+def _find(paths: Sequence[Path], errors: list[SourceError]) -> list[tuple[Path, str]]:
+    """Step 1 of :func:`discover_sources`: each path's logs and kind (folders searched), an error per bad path."""
+    found: list[tuple[Path, str]] = []
     for raw in paths:
         path = Path(raw)
         if not path.exists():
@@ -161,6 +167,11 @@ def discover_sources(
                 errors.append(SourceError(path, f"not a log this tool reads (suffix {path.suffix or 'none'!r})", hint))
             else:
                 found.append((path, kind))
+    return found
+
+
+def _unique(found: list[tuple[Path, str]], odometry: Path | None) -> list[tuple[Path, str]]:
+    """Step 2 of :func:`discover_sources`: each log once, in the order found, less the ``--odometry`` log."""
     skip = {odometry.resolve()} if odometry is not None else set()
     seen: set[Path] = set()
     unique: list[tuple[Path, str]] = []
@@ -170,6 +181,13 @@ def discover_sources(
             continue
         seen.add(key)
         unique.append((path, kind))
+    return unique
+
+
+def _specs(unique: list[tuple[Path, str]], errors: list[SourceError], odometry: Path | None,
+           odometry_columns: Mapping[str, str] | None, time_offset_s: float | None) -> list[SourceSpec]:
+    """Step 3 of :func:`discover_sources`: the source specs, each video with its odometry (an error for one
+    without, and for ``--odometry`` with other than one video)."""
     videos = [p for p, k in unique if k == "video"]
     if odometry is not None and len(videos) != 1:
         errors.append(
@@ -200,7 +218,7 @@ def discover_sources(
                 path=path, kind="video", odometry=odo, odometry_columns=odometry_columns, time_offset_s=time_offset_s
             )
         )
-    return specs, errors
+    return specs
 
 
 def spec_for(path: Path) -> SourceSpec:
