@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from schemas.planar import compose, inverse
 from simulator.robot import Trajectory
 
 F64 = npt.NDArray[np.float64]
@@ -59,17 +60,6 @@ class Localisation:
     def __len__(self) -> int:
         return int(self.t.size)
 
-
-def compose(ax: F64, ay: F64, ayaw: F64, bx: F64, by: F64, byaw: F64) -> tuple[F64, F64, F64]:
-    """``A * B`` of planar transforms (B expressed in A's frame)."""
-    c, s = np.cos(ayaw), np.sin(ayaw)
-    return ax + c * bx - s * by, ay + s * bx + c * by, ayaw + byaw
-
-
-def inverse(x: F64, y: F64, yaw: F64) -> tuple[F64, F64, F64]:
-    """``T^-1`` of planar transforms."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return -(c * x + s * y), s * x - c * y, -yaw
 
 
 def _ar1(rng: np.random.Generator, n: int, dt: F64, sigma: float) -> F64:

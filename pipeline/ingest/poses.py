@@ -36,6 +36,7 @@ from pipeline.ingest.speed import FrameMotion, MotionTrack, motion_at
 from pipeline.ingest.timebase import TimeBase, motion_times
 from pipeline.readers.base import MotionSeries, TopicInfo
 from pipeline.readers.localisation import PoseSeries, pose_topics, read_pose_topic, read_transforms, read_tum, tf_topics
+from schemas.planar import compose, inverse
 
 __all__ = ["POSE_SOURCE_CHOICES", "LocalisationInput", "MapPoses", "map_poses", "read_localisation"]
 
@@ -142,17 +143,6 @@ def read_localisation(path: Path, reader: Any, topics: list[TopicInfo], motion: 
                           "record /amcl_pose, or pick --pose-source tf|trajectory|odometry")
     return None
 
-
-def compose(ax: F64, ay: F64, ayaw: F64, bx: F64, by: F64, byaw: F64) -> tuple[F64, F64, F64]:
-    """``A * B`` of planar transforms (arrays)."""
-    c, s = np.cos(ayaw), np.sin(ayaw)
-    return ax + c * bx - s * by, ay + s * bx + c * by, ayaw + byaw
-
-
-def inverse(x: F64, y: F64, yaw: F64) -> tuple[F64, F64, F64]:
-    """``T^-1`` of planar transforms (arrays)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return -(c * x + s * y), s * x - c * y, -yaw
 
 
 def _wrap(a: F64) -> F64:

@@ -209,14 +209,8 @@ class McapReader:
         return motion_series(topic, msgtype, rows)
 
     def _motion(self, topic: str) -> Iterator[MotionRow]:
-        for ch, t_ns, data in self._messages(topic):
-            ros1 = ch.encoding == "ros1"
-            ts = typestore(ros1)
-            try:
-                msg = ts.deserialize_ros1(data, ch.msgtype) if ros1 else ts.deserialize_cdr(data, ch.msgtype)
-            except Exception as err:
-                raise explain(self.path, err, fmt=self.format, reading=f"a {ch.msgtype} message") from err
-            yield (t_ns, *motion_record(ch.msgtype, msg))
+        for t_ns, msgtype, msg in self._deserialised(topic):
+            yield (t_ns, *motion_record(msgtype, msg))
 
     def iter_messages(self, topic: str, types: tuple[str, ...]) -> Iterator[tuple[int, str, Any]]:
         """``(log_time_ns, msgtype, message)`` of ``topic`` deserialised, in log-time order (localisation topics)."""

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from schemas.planar import compose, inverse
 from simulator.floorplan import generate_building
-from simulator.localiser import JUMP_M, NOISE_XY_M, RATE_HZ, compose, inverse, localise
+from simulator.localiser import JUMP_M, NOISE_XY_M, RATE_HZ, localise
 from simulator.robot import drive
 
 
