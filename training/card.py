@@ -9,6 +9,7 @@ Algorithm 1 parameters), the full config, the metrics, speed and memory, code ve
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -32,15 +33,34 @@ if TYPE_CHECKING:
 # namespace package when imported from outside the source tree
 TEMPLATE = Path(__file__).with_name("model_card_template.md")
 LICENSE = "apache-2.0"
-# metrics.json key -> (model-index type, display name); every type and every name distinct
+# metrics.json key -> (model-index type, display name): every type a metric id the Hub knows (HUB_METRICS), every
+# name distinct (recall of GO and recall of NO GO are both `recall`, told apart by name and by `args.pos_label`)
 CARD_METRICS: dict[str, tuple[str, str]] = {
     "accuracy": ("accuracy", "Test accuracy"),
     "precision": ("precision", "Precision of GO"),
     "recall": ("recall", "Recall of GO"),
     "f1": ("f1", "F1 of GO"),
-    "recall_no_go": ("recall_no_go", "Recall of NO GO"),
+    "recall_no_go": ("recall", "Recall of NO GO"),
     "auroc": ("roc_auc", "AUROC"),
 }
+HUB_METRICS = ("accuracy", "precision", "recall", "f1", "roc_auc")  # metric ids of the Hub's `evaluate` library
+POS_LABEL = {"precision": "go", "recall": "go", "f1": "go", "recall_no_go": "no_go"}  # the class a metric is of
+# Hub dataset id: NAME or OWNER/NAME, letters, digits, '-', '_', '.' (no '--' or '..', no leading/trailing '-' '.')
+HUB_ID = re.compile(r"^(?:[A-Za-z0-9](?:[\w.-]*[A-Za-z0-9])?/)?[A-Za-z0-9](?:[\w.-]*[A-Za-z0-9])?$")
+FALLBACK_NOTE = ("a local folder name, not a Hub dataset id (none was given: pass `--hub-dataset-id OWNER/NAME` "
+                 "to `gonogo-train all` or `evaluate`)")
+
+
+def check_hub_dataset_id(value: str) -> str:
+    """``value`` if it is a Hugging Face dataset id (``NAME`` or ``OWNER/NAME``).
+
+    Raises:
+        ValueError: it is not (the message says what one looks like).
+    """
+    if len(value) > 96 or not HUB_ID.match(value) or "--" in value or ".." in value:
+        raise ValueError(f"{value!r} is not a Hugging Face dataset id; use OWNER/NAME (letters, digits, '-', '_', "
+                         "'.'), e.g. my-lab/gonogo-office")
+    return value
 GONET_METHODS = ("near-unsupervised", "unsupervised")
 GONET_INTRO = ("A GO / NO GO traversability classifier for a robot's front camera view, reproducing *GONet: A "
                "Semi-Supervised Deep Learning Approach For Traversability Estimation* (Hirose et al., IROS 2018) "
@@ -108,14 +128,23 @@ def _card_metrics(metrics: Mapping[str, Any], prefix: str = "") -> list[dict[str
         value = metrics.get(key)
         if value is not None:
             shown = name.replace("Test ", "") if prefix else name
-            out.append({"type": mtype, "value": float(value), "name": f"{prefix}{shown}"})
+            entry: dict[str, Any] = {"type": mtype, "value": float(value), "name": f"{prefix}{shown}"}
+            if key in POS_LABEL:
+                entry["args"] = {"pos_label": POS_LABEL[key]}
+            out.append(entry)
     return out
 
 
 def front_matter(variant: str, metrics: Mapping[str, Any], dataset_name: str, test_buildings: list[str],
-                 extra_tags: list[str] | None = None) -> dict[str, Any]:
+                 extra_tags: list[str] | None = None, *, hub_id: bool = True) -> dict[str, Any]:
     """The card's YAML header as a dict (Hugging Face model card metadata): the test results, then the validation
-    results when the variant was evaluated on a val split."""
+    results when the variant was evaluated on a val split.
+
+    Args:
+        dataset_name: the Hub dataset id, or (``hub_id`` false) the dataset's folder name, which the dataset
+            entries' names then say is a fallback.
+    """
+    where = "" if hub_id else f"; `{dataset_name}` is {FALLBACK_NOTE.split(' (')[0]}"
     results = _card_metrics(metrics)
     family = "gonet" if str(metrics.get("method", "")) in GONET_METHODS else "baseline"
     tags = ["robotics", "traversability", "go-no-go", family, str(metrics.get("method", "")), variant,
@@ -123,7 +152,7 @@ def front_matter(variant: str, metrics: Mapping[str, Any], dataset_name: str, te
     entries: list[dict[str, Any]] = [{
         "task": {"type": "image-classification", "name": "GO / NO GO traversability"},
         "dataset": {"type": dataset_name, "name": f"{dataset_name} held-out buildings "
-                    f"({', '.join(test_buildings) or 'test split'})", "split": "test"},
+                    f"({', '.join(test_buildings) or 'test split'}){where}", "split": "test"},
         "metrics": results,
     }]
     val = metrics.get("val")
@@ -131,7 +160,7 @@ def front_matter(variant: str, metrics: Mapping[str, Any], dataset_name: str, te
         entries.append({
             "task": {"type": "image-classification", "name": "GO / NO GO traversability"},
             "dataset": {"type": dataset_name, "name": f"{dataset_name} validation buildings "
-                        f"({', '.join(val.get('buildings', [])) or 'val split'})", "split": "validation"},
+                        f"({', '.join(val.get('buildings', [])) or 'val split'}){where}", "split": "validation"},
             "metrics": _card_metrics(val, "Validation "),
         })
     return {
@@ -267,10 +296,11 @@ def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *
     data: dict[str, Any] = info.get("data", {})
     config: dict[str, Any] = info.get("config", {})
     dataset_path = Path(data.get("path", ""))
-    dataset_name = dataset_path.name or "gonogo-dataset"
+    hub_dataset = str(info.get("hub_dataset_id") or "")
+    dataset_name = hub_dataset or dataset_path.name or "gonogo-dataset"
     splits: dict[str, Any] = data.get("splits", {})
     test_buildings = list(splits.get("test", {}).get("buildings", []))
-    header = front_matter(variant, metrics, dataset_name, test_buildings, extra_tags)
+    header = front_matter(variant, metrics, dataset_name, test_buildings, extra_tags, hub_id=bool(hub_dataset))
 
     rows = []
     for key in ("accuracy", "precision", "recall", "f1", "recall_go", "recall_no_go", "auroc", "n_test",
@@ -335,7 +365,8 @@ def write_model_card(run: RunLayout, variant: str, metrics: Mapping[str, Any], *
         peak_mem_batched=f"{_fmt(metrics.get('peak_mem_mb_batched'), 1)} MB",
         param_mem=f"{_fmt(metrics.get('param_mb'), 2)} MB", hardware=metrics.get("hardware", "n/a"),
         timing_method=metrics.get("timing_method", "n/a"),
-        dataset_name=dataset_name, dataset_path=dataset_path, training_sets=training_sets,
+        dataset_line=(f"`{dataset_name}` on the Hub, made from `{dataset_path}`" if hub_dataset else
+                      f"`{dataset_name}` (`{dataset_path}`): {FALLBACK_NOTE}"), training_sets=training_sets,
         split_rows="\n".join(split_rows), pool_line=pool_line,
         algorithm_rows="\n".join(algorithm_rows), configuration=configuration,
         config_json=json.dumps(config, indent=2, sort_keys=True),

@@ -43,6 +43,19 @@ ProfileOpt = Annotated[Profile, typer.Option("--profile", help="cpu (2 cores, fi
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Config override section.key=value, e.g. "
                                                   "gan.steps=200, fc.subsets=R,RDF or calibration=none "
                                                   "(repeatable).")]
+def _hub_id(value: str | None) -> str | None:
+    from training.card import check_hub_dataset_id
+
+    try:
+        return None if value is None else check_hub_dataset_id(value)
+    except ValueError as err:
+        raise typer.BadParameter(str(err)) from err
+
+
+HubIdOpt = Annotated[str | None, typer.Option("--hub-dataset-id", callback=_hub_id, metavar="OWNER/NAME",
+                                              help="The dataset's Hugging Face id, named in the model cards (kept in "
+                                              "the run's config.json); default: the run's earlier one, else the "
+                                              "dataset's folder name, which the cards say is not a Hub id.")]
 RestartOpt = Annotated[bool, typer.Option("--restart", help="Ignore existing checkpoints of this stage and "
                                           "train from scratch.")]
 
@@ -50,13 +63,14 @@ RestartOpt = Annotated[bool, typer.Option("--restart", help="Ignore existing che
 add_global_options(app, "Train and evaluate GONet.", name="gonogo-train")
 
 
-def _context(dataset: Path | None, out: Path, profile: str, sets: list[str] | None, restart: bool) -> RunContext:
+def _context(dataset: Path | None, out: Path, profile: str, sets: list[str] | None, restart: bool,
+             hub_dataset_id: str | None = None) -> RunContext:
     config = resolve_config(profile, sets)
     if dataset is None:
         if not RunLayout(out).config_json.exists():
             raise RunError(out, "no dataset given and no run there yet", "pass --dataset DIR")
         dataset = Path(read_run_info(RunLayout(out))["data"]["path"])
-    return open_run(dataset, out, config, restart=restart)
+    return open_run(dataset, out, config, restart=restart, hub_dataset_id=hub_dataset_id)
 
 
 def _print_val(rows: list[dict[str, Any]]) -> None:
@@ -175,6 +189,7 @@ def evaluate_cmd(
     figures: Annotated[bool, typer.Option("--figures/--no-figures", help="Also draw RUN_DIR/figures.")] = True,
     as_json: Annotated[bool, typer.Option("--json", help="Print each variant's metrics as one JSON object.")
                        ] = False,
+    hub_dataset_id: HubIdOpt = None,
 ) -> None:
     """Evaluate the run's variants on sets/test (and sets/val when the split has one): metrics.json, model cards,
     figures, table4.md."""
@@ -187,21 +202,22 @@ def evaluate_cmd(
 
     config = apply_overrides(TrainConfig.from_dict(info["config"]), sets)
     ds = dataset if dataset is not None else Path(info["data"]["path"])
-    rows = evaluate_run(open_run(ds, out, config), variants=split_list(variants) or None, figures=figures)
+    ctx = open_run(ds, out, config, hub_dataset_id=hub_dataset_id)
+    rows = evaluate_run(ctx, variants=split_list(variants) or None, figures=figures)
     echo_json({"run": out, "variants": rows}) if as_json else _print_rows(rows)
 
 
 @app.command("all")
 @handle_errors
 def all_cmd(out: OutOpt, dataset: DatasetOpt = None, profile: ProfileOpt = "cpu", sets: SetOpt = None,
-            restart: RestartOpt = False) -> None:
+            restart: RestartOpt = False, hub_dataset_id: HubIdOpt = None) -> None:
     """GAN, Gen^-1, FC layers and evaluation in one go (each stage resumes from its checkpoint).
 
     Example: gonogo-train all --dataset DIR --out runs/demo --profile cpu
     """
     from training.pipeline import train_all
 
-    rows = train_all(_context(dataset, out, profile, sets, restart), restart=restart)
+    rows = train_all(_context(dataset, out, profile, sets, restart, hub_dataset_id), restart=restart)
     _print_rows(rows)
 
 

@@ -119,8 +119,12 @@ def read_run_info(run: RunLayout) -> dict[str, Any]:
     return info
 
 
-def open_run(dataset: Path, out: Path, config: TrainConfig, *, restart: bool = False) -> RunContext:
+def open_run(dataset: Path, out: Path, config: TrainConfig, *, restart: bool = False,
+             hub_dataset_id: str | None = None) -> RunContext:
     """Create or reopen a run; checks that an existing run used the same sets and architecture.
+
+    ``hub_dataset_id`` (the dataset's Hugging Face id, for the model cards) is kept in ``config.json``; without it,
+    a reopened run keeps the id it had.
 
     Raises:
         RunError: the run holds a model made on other sets or with another architecture (without ``restart``).
@@ -145,6 +149,10 @@ def open_run(dataset: Path, out: Path, config: TrainConfig, *, restart: bool = F
             raise RunError(run.root, "holds a run with another architecture (model config differs)",
                            "use another --out, or --restart to train again from scratch")
         info["created_at"] = old.get("created_at", now)
+        if old.get("hub_dataset_id"):
+            info["hub_dataset_id"] = old["hub_dataset_id"]
+    if hub_dataset_id:
+        info["hub_dataset_id"] = hub_dataset_id
     run.root.mkdir(parents=True, exist_ok=True)
     sweep_dead_temps(run.root)  # what a killed earlier run left between a temporary write and its rename
     atomic_write_json(run.config_json, info)

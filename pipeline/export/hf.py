@@ -6,6 +6,10 @@ Layout (``schemas.layout.ExportLayout``)::
     OUT/data/<split>-00000-of-00002.parquet     table ``hf_export``; at most ``rows_per_shard`` rows per shard
     OUT/gonogo_export.json                      what was exported
 
+Split names are the Hub's: the dataset's ``val`` is the Hub's ``validation`` (:func:`hub_split`), in the shard
+names, the card's ``configs``/``dataset_info`` and its tables; the column ``split`` keeps the dataset's own name
+(``train|val|test|unsplit``), as every other export does.
+
 Each shard's Arrow schema carries the ``huggingface`` metadata ``datasets`` reads features from (``image`` an
 ``Image``, ``label`` a ``ClassLabel`` with names ``no_go``, ``go``), and the card's ``dataset_info.features``
 says the same, so ``load_dataset(OUT)`` and ``load_dataset("parquet", data_files=...)`` both give typed features.
@@ -34,6 +38,14 @@ _HF_DTYPES = {pa.string(): "string", pa.int64(): "int64", pa.int32(): "int32", p
               pa.bool_(): "bool"}
 SIZE_CATEGORIES = ((1_000, "n<1K"), (10_000, "1K<n<10K"), (100_000, "10K<n<100K"), (1_000_000, "100K<n<1M"),
                    (10_000_000, "1M<n<10M"))
+
+
+HUB_SPLITS = {"val": "validation"}  # the dataset's split name -> the Hub's, where they differ
+
+
+def hub_split(split: str) -> str:
+    """The Hugging Face split name of the dataset's split ``split`` (``val`` -> ``validation``; others as they are)."""
+    return HUB_SPLITS.get(split, split)
 
 
 def hf_features() -> dict[str, object]:
@@ -105,10 +117,10 @@ def dataset_card(sel: Selection, shards: dict[str, int], license_id: str, num_by
         "size_categories": [_size_category(len(sel))],
         "tags": ["robotics", "traversability", "gonet", "go-no-go"],
         "configs": [{"config_name": "default", "data_files": [
-            {"split": s, "path": ExportLayout.hf_shard_glob(s)} for s in sel.splits]}],
+            {"split": hub_split(s), "path": ExportLayout.hf_shard_glob(hub_split(s))} for s in sel.splits]}],
         "dataset_info": {"features": card_features(),
-                         "splits": [{"name": c.split, "num_bytes": num_bytes.get(c.split, 0), "num_examples": c.frames}
-                                    for c in sel.counts if c.frames]},
+                         "splits": [{"name": hub_split(c.split), "num_bytes": num_bytes.get(c.split, 0),
+                                     "num_examples": c.frames} for c in sel.counts if c.frames]},
     }
     header = yaml.safe_dump(meta, sort_keys=False, allow_unicode=True, default_flow_style=False)
     lines = ["---", header.rstrip("\n"), "---", "", "# GoNoGo traversability dataset", "",
@@ -134,13 +146,16 @@ def dataset_card(sel: Selection, shards: dict[str, int], license_id: str, num_by
                      + f"; train {_names(info.train_buildings)}. Seed {info.seed}, split fingerprint "
                      f"`{info.fingerprint[:16]}`. A validation or test building's calibration part (column `part`) "
                      "is in its split, marked `calibration` (or `guard`).")
+        if info.val_buildings:
+            lines.append("")
+            lines.append("The Hub split `validation` is the dataset's split `val` (the column `split` says `val`).")
     opts = sel.options
     lines += ["", f"Exported with `--split {opts.split} --include {opts.include}`"
               + (" --flipped" if opts.flipped else "")
               + (f" --annotator {markdown_safe(opts.annotator)}" if opts.annotator else "")
               + ".", "", "| split | frames | go | no_go | no class | from Algorithm 1 | from a person | annotator | "
               "shards |", "|---|---|---|---|---|---|---|---|---|"]
-    lines += [f"| {c.split} | {c.frames} | {c.go} | {c.no_go} | {c.no_class} | {c.algorithm1} | {c.hand} | "
+    lines += [f"| {hub_split(c.split)} | {c.frames} | {c.go} | {c.no_go} | {c.no_class} | {c.algorithm1} | {c.hand} | "
               f"{markdown_safe(c.annotator or '-')} | {shards.get(c.split, 0)} |" for c in sel.counts]
     left = sel.left_out.lines()
     lines += ["", "Left out: " + ("; ".join(markdown_safe(x) for x in left) if left else "nothing") + ".", "",
@@ -170,7 +185,7 @@ def write_hf(sel: Selection, out: Path, *, license_id: str = "unknown", rows_per
         for split, n_shards in shards.items():
             frames = sel.frames(split)
             for index in range(n_shards):
-                path = lay.hf_shard(split, index, n_shards)
+                path = lay.hf_shard(hub_split(split), index, n_shards)
                 path.parent.mkdir(parents=True, exist_ok=True)
                 with pq.ParquetWriter(path, schema, compression="zstd") as writer:
                     left = rows_per_shard
@@ -184,6 +199,7 @@ def write_hf(sel: Selection, out: Path, *, license_id: str = "unknown", rows_per
                         left -= len(batch)
                         prog.advance(task, len(batch))
         write_bytes(lay.hf_card, dataset_card(sel, shards, license_id, num_bytes).encode())
-        write_json(lay.marker, marker_doc("hf", sel, {"license": license_id, "shards": shards}))
+        hub_shards = {hub_split(s): n for s, n in shards.items()}
+        write_json(lay.marker, marker_doc("hf", sel, {"license": license_id, "shards": hub_shards}))
         files, size = folder_size(tmp)
     return ExportReport("hf", out, len(sel), sel.counts, sel.left_out, sel.algorithm1, files, size)

@@ -5,10 +5,18 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 import yaml
 
 from schemas.layout import RunLayout
-from training.card import CARD_METRICS, architecture_notes, read_front_matter, write_model_card
+from training.card import (
+    CARD_METRICS,
+    HUB_METRICS,
+    architecture_notes,
+    check_hub_dataset_id,
+    read_front_matter,
+    write_model_card,
+)
 from training.config import ModelConfig, resolve_config
 
 
@@ -21,8 +29,9 @@ def _check(card: Path, metrics: dict[str, object]) -> dict[str, object]:
     results = header["model-index"][0]["results"][0]
     assert results["task"]["type"] == "image-classification" and results["dataset"]["split"] == "test"
     by_name = {m["name"]: m for m in results["metrics"]}
-    # every metric is told apart by its type as well as its name (recall of GO, recall of NO GO)
-    assert len(by_name) == len({m["type"] for m in results["metrics"]}) == len(results["metrics"])
+    # every metric a Hub metric id, told apart by its name (recall of GO, recall of NO GO: both `recall`)
+    assert len(by_name) == len(results["metrics"])
+    assert {m["type"] for m in results["metrics"]} <= set(HUB_METRICS) and set(header["metrics"]) <= set(HUB_METRICS)
     for key, (mtype, name) in CARD_METRICS.items():
         if metrics.get(key) is not None:
             assert by_name[name]["type"] == mtype and by_name[name]["value"] == metrics[key]
@@ -56,6 +65,10 @@ def test_write_model_card_for_a_baseline(run_copy: Path) -> None:
     names = [m["name"] for m in header["model-index"][0]["results"][0]["metrics"]]
     assert "AUROC" not in names and "Test accuracy" in names
     assert {"Recall of GO", "Recall of NO GO"} <= set(names)
+    by_name = {m["name"]: m for m in header["model-index"][0]["results"][0]["metrics"]}
+    assert by_name["Recall of NO GO"]["type"] == by_name["Recall of GO"]["type"] == "recall"
+    assert by_name["Recall of NO GO"]["args"] == {"pos_label": "no_go"}
+    assert by_name["Recall of GO"]["args"] == {"pos_label": "go"} and "args" not in by_name["Test accuracy"]
     body = card.read_text().split("\n---\n", 1)[1]
     assert body.startswith("\n# Baseline `trivial` of Table IV")
     assert "Thumbnail pixels" in body and "baseline" in header["tags"] and "gonet" not in header["tags"]
@@ -80,3 +93,32 @@ def test_architecture_notes_name_every_difference_from_tables_1_to_3() -> None:
     assert "No batch norm on the first convolution of Dis and Gen^-1" in text and "last deconvolution" in text
     other = "\n".join(architecture_notes({**ModelConfig(gen_output="tanh", invgen_activation="elu").__dict__}))
     assert "Generator output: tanh" in other and "Gen^-1 activations: ELU, as Table III" in other
+
+
+def test_card_names_the_hub_dataset_id_or_says_the_folder_is_a_fallback(run_copy: Path) -> None:
+    run = RunLayout(run_copy)
+    metrics = {"variant": "trivial", "method": "trivial", "features": "pixels", "accuracy": 0.5, "n_test": 10}
+    folder = Path(json.loads(run.config_json.read_text())["data"]["path"]).name
+    header = read_front_matter(write_model_card(run, "trivial", metrics))
+    assert header["datasets"] == [folder]
+    entry = header["model-index"][0]["results"][0]["dataset"]
+    assert entry["type"] == folder and "is a local folder name, not a Hub dataset id" in entry["name"]
+    assert "not a Hub dataset id (none was given: pass `--hub-dataset-id OWNER/NAME`" in run.model_card(
+        "trivial").read_text()
+
+    info = json.loads(run.config_json.read_text())
+    run.config_json.write_text(json.dumps({**info, "hub_dataset_id": "my-lab/gonogo-office"}))
+    card = write_model_card(run, "trivial", metrics)
+    header = read_front_matter(card)
+    assert header["datasets"] == ["my-lab/gonogo-office"]
+    entry = header["model-index"][0]["results"][0]["dataset"]
+    assert entry["type"] == "my-lab/gonogo-office" and "folder" not in entry["name"]
+    assert "- Dataset: `my-lab/gonogo-office` on the Hub, made from" in card.read_text()
+
+
+def test_check_hub_dataset_id() -> None:
+    for good in ("my-lab/gonogo-office", "gonogo", "a.b_c/d-e.f"):
+        assert check_hub_dataset_id(good) == good
+    for bad in ("", "a/b/c", "/x", "x/", "my lab/x", "-x/y", "x/y-", "x--y/z", "x/y..z", "ds/../etc"):
+        with pytest.raises(ValueError, match="is not a Hugging Face dataset id; use OWNER/NAME"):
+            check_hub_dataset_id(bad)

@@ -147,6 +147,22 @@ def test_evaluate_json_is_one_object_per_variant(run_copy: Path) -> None:
     assert 0.0 <= doc["variants"][0]["accuracy"] <= 1.0
 
 
+def test_evaluate_hub_dataset_id_goes_into_the_cards_and_stays(run_copy: Path) -> None:
+    from training.card import read_front_matter
+
+    run = RunLayout(run_copy)
+    args = ["evaluate", "--model", str(run_copy), "--variants", "fc-R", "--set", "eval.speed_seconds=0.02",
+            "--no-figures"]
+    result = CliRunner().invoke(app, [*args, "--hub-dataset-id", "my-lab/gonogo-office"])
+    assert result.exit_code == 0, result.output
+    assert read_front_matter(run.model_card("fc-R"))["datasets"] == ["my-lab/gonogo-office"]
+    assert json.loads(run.config_json.read_text())["hub_dataset_id"] == "my-lab/gonogo-office"
+    assert CliRunner().invoke(app, args).exit_code == 0  # a later evaluate keeps the run's id
+    assert read_front_matter(run.model_card("fc-R"))["datasets"] == ["my-lab/gonogo-office"]
+    bad = CliRunner().invoke(app, [*args, "--hub-dataset-id", "my lab/x"])
+    assert bad.exit_code == 2 and "is not a Hugging Face dataset id; use OWNER/NAME" in bad.output
+
+
 def test_evaluate_still_takes_the_old_out_spelling_with_a_warning(run_copy: Path) -> None:
     result = CliRunner().invoke(app, ["evaluate", "--out", str(run_copy), "--variants", "fc-R",
                                       "--set", "eval.speed_seconds=0.02", "--no-figures"])

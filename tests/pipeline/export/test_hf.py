@@ -147,3 +147,25 @@ def test_hf_export_of_no_frame_is_refused_and_writes_nothing(tmp_path: Path) -> 
                                           r"frames first"):
         export_dataset(ds.layout, "hf", out, labeled)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]
+
+
+def test_hf_val_split_is_the_hubs_validation(tmp_path: Path, offline: None) -> None:
+    """The dataset's split `val` loads as the Hub's `validation`; the column `split` keeps the dataset's `val`."""
+    import datasets
+
+    from pipeline.curation.split import make_split
+    from tests.factories import make_dataset
+
+    ds = make_dataset(tmp_path / "ds", buildings=("alpha", "beta", "gamma"), frames_per_recording=24)
+    make_split(ds.layout, ["beta"], val_buildings=["gamma"], positives=3, negatives=3)
+    out = tmp_path / "hf"
+    export_dataset(ds.layout, "hf", out, ExportOptions(include="all"))
+    loaded = datasets.load_dataset(str(out))
+    assert sorted(loaded) == ["test", "train", "validation"]
+    assert set(loaded["validation"]["split"]) == {"val"} and set(loaded["validation"]["building"]) == {"gamma"}
+    assert sorted(p.name.split("-")[0] for p in (out / "data").iterdir()) == ["test", "train", "validation"]
+    card = (out / "README.md").read_text()
+    meta = yaml.safe_load(card.split("---")[1])
+    assert [s["name"] for s in meta["dataset_info"]["splits"]] == ["train", "validation", "test"]
+    assert {"split": "validation", "path": "data/validation-*.parquet"} in meta["configs"][0]["data_files"]
+    assert "| validation |" in card and "| val |" not in card
