@@ -56,8 +56,11 @@ class CropSpec:
 
     @property
     def key(self) -> str:
-        """Short stable digest of the geometry and output size (part of the image file names)."""
-        text = repr((self.profile, self.lens, self.width, self.height, self.cx, self.cy, self.half,
+        """Short stable digest of the geometry and output size (part of the image file names).
+
+        The profile and lens go in as plain strings: a command line's enumeration member (a ``StrEnum``, equal to
+        its value but with another ``repr``) gives the key its value gives, the one a model's contract holds."""
+        text = repr((str(self.profile), str(self.lens), self.width, self.height, self.cx, self.cy, self.half,
                      self.mask_radius, self.rotate_cw, self.out_size))
         return hashlib.sha256(text.encode()).hexdigest()[:8]
 

@@ -181,3 +181,15 @@ def test_crop_parametric_dual_fisheye_on_the_real_gear360_still() -> None:
         assert out[:4, :4].max() == 0 and out[-4:, -4:].max() == 0
         ref = spec.apply(rgb)
         assert np.abs(ref.astype(int) - out.astype(int)).mean() < 20
+
+
+def test_crop_key_is_the_same_for_a_command_line_enumeration_member() -> None:
+    """`--lens front` and `--camera theta-s-1280` reach resolve_crop as StrEnum members (clikit.choices): the image
+    file names' key must be the plain strings' one, which `gonogo-map live` resolves against a model's contract."""
+    from clikit import choices
+
+    lens, camera = choices("Lens", ("front", "back")), choices("Camera", ("auto", "theta-s-1280"))
+    plain = resolve_crop("theta-s-1280", 1280, 720, lens="front")
+    for spec in (resolve_crop(camera("theta-s-1280"), 1280, 720, lens=lens("front")),
+                 resolve_crop(camera("auto"), 1280, 720, lens=lens("front"))):
+        assert spec.key == plain.key == "e910df14"
