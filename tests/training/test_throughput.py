@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
-
-import numpy as np
-import numpy.typing as npt
 
 from schemas.layout import RunLayout
 from tests.factories import FactoryDataset
@@ -14,7 +13,7 @@ from training.checkpoint import load_backbone, load_checkpoint
 from training.data import load_labeled
 from training.inference import classifier_from_checkpoint
 from training.runtime import make_runtime, module_bytes
-from training.throughput import measure_classifier, measure_throughput
+from training.throughput import measure_classifier
 
 
 def test_each_variant_reports_its_own_speed_and_memory(tiny_run: Path, gonet_dataset: FactoryDataset) -> None:
@@ -37,14 +36,28 @@ def test_each_variant_reports_its_own_speed_and_memory(tiny_run: Path, gonet_dat
     assert len({r["param_mb"] for r in rows.values()}) == 3
 
 
-def test_batch_one_memory_is_measured_on_its_own() -> None:
-    def pipeline(batch: npt.NDArray[np.uint8]) -> npt.NDArray[np.float64]:
-        if batch.shape[0] > 1:  # only the batched run needs a big buffer
-            buf = np.ones(8 * 2**20)  # 64 MB, touched
-            return np.full(batch.shape[0], float(buf[-1]))
-        return np.zeros(1)
+_MEMORY_PROBE = """
+import json
+import numpy as np
+from training.throughput import measure_throughput
 
-    images = np.zeros((4, 8, 8, 3), np.uint8)
-    t = measure_throughput(pipeline, images, batch_size=4, seconds=0.2, param_bytes=2**20)
-    assert t.param_mb == 1.0
-    assert t.peak_mem_mb < 24 < 48 < t.peak_mem_mb_batched
+def pipeline(batch):
+    if batch.shape[0] > 1:  # only the batched run needs a big buffer
+        buf = np.ones(8 * 2**20)  # 64 MB, touched
+        return np.full(batch.shape[0], float(buf[-1]))
+    return np.zeros(1)
+
+t = measure_throughput(pipeline, np.zeros((4, 8, 8, 3), np.uint8), batch_size=4, seconds=0.2, param_bytes=2**20)
+print(json.dumps([t.param_mb, t.peak_mem_mb, t.peak_mem_mb_batched]))
+"""
+
+
+def test_batch_one_memory_is_measured_on_its_own() -> None:
+    # In a fresh interpreter: the figure is the growth of the process's resident memory, and a long test session's
+    # allocator may hold 64 MB of freed, resident pages that the buffer reuses without any growth.
+    done = subprocess.run([sys.executable, "-c", _MEMORY_PROBE], capture_output=True, text=True, timeout=300,
+                          check=False)
+    assert done.returncode == 0, done.stderr
+    param_mb, peak1, peakb = json.loads(done.stdout.strip().splitlines()[-1])
+    assert param_mb == 1.0
+    assert peak1 < 24 < 48 < peakb
