@@ -127,21 +127,26 @@ def test_a_reader_never_mixes_two_versions_of_a_file_being_replaced(tmp_path: Pa
     from schemas.tables import LABEL_EXPORT
 
     path = tmp_path / "t.parquet"
-    writer = subprocess.Popen([sys.executable, "-c", _REWRITER, str(path), "4"], cwd=REPO,
+    # the writer runs until stopped (at most 120 s); the reader stops once it has read enough while versions
+    # changed under it, so a busy machine makes the test slower, never a failure
+    writer = subprocess.Popen([sys.executable, "-c", _REWRITER, str(path), "120"], cwd=REPO,
                               env={**os.environ, "PYTHONPATH": str(REPO)})
     try:
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 60
         while not path.exists() and time.monotonic() < deadline:
             time.sleep(0.01)
-        reads = 0
-        while writer.poll() is None:
+        reads, versions = 0, set()
+        while writer.poll() is None and time.monotonic() < deadline and (reads < 200 or len(versions) < 10):
             table = read_parquet(LABEL_EXPORT, path)
             assert table.column("frame_id").to_pylist()[-1] == f"r:{table.num_rows - 1}:front"
             reads += 1
+            versions.add(table.num_rows)
+        still_writing = writer.poll() is None
     finally:
         writer.kill()
         writer.wait()
-    assert reads > 50
+    assert still_writing, "the writer stopped before the reads were done"
+    assert reads >= 200 and len(versions) >= 10, (reads, len(versions))
 
 
 # Importing schemas.io with os.umask wrapped: a call that sets the umask, even for an instant, is recorded.
