@@ -2,7 +2,9 @@
 
 A robot that moves steadily forward (Algorithm 1's auto-positives: speed above ``v_th`` over the frames
 ``[i - past, i + future]``) is driving through space it could enter; a model that calls most of those frames NO GO,
-or calls every frame one class, is no better than chance on this building. :class:`ChanceWatch` looks at the first
+or calls every frame one class, is no better than chance on this building (where every frame is NO GO and the robot
+never drove steadily forward, its motion does not contradict the model, and the line says that instead).
+:class:`ChanceWatch` looks at the first
 ``n`` classified frames once and gives one ``WARNING`` line when either holds (:data:`MOSTLY`: more than half of
 the positives NO GO). A stream shorter than ``n`` frames is judged at its end on what it had (at least
 :data:`MIN_FRAMES`).
@@ -66,6 +68,10 @@ class ChanceWatch:
                     "its costmap without checking it (a calibrated variant, or a model trained on more buildings)")
         if calls.all() or not calls.any():
             cls = "GO" if calls.all() else "NO GO"
+            if cls == "NO GO" and n_pos == 0:  # the robot's own motion does not contradict it: say so, not "chance"
+                return (f"the model called every one of its first {n} frames NO GO, and the robot never drove "
+                        "steadily forward over them (a start at an obstacle, or a model that calls everything NO "
+                        "GO): check it on a stretch the robot drives before trusting its costmap")
             return (f"the model called every one of its first {n} frames {cls}: it is no better than chance on this "
                     "building; do not drive on its costmap without checking it")
         return None

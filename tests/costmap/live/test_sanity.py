@@ -32,6 +32,14 @@ def test_a_model_that_calls_every_frame_one_class_warns_even_with_the_robot_stil
     assert lines[-1] is not None and "called every one of its first 20 frames GO" in lines[-1]
 
 
+def test_every_frame_no_go_while_the_robot_never_drives_forward_says_so_not_chance() -> None:
+    w = _watch()
+    speeds = [0.0] * 8 + [-0.2] * 12  # stands, then reverses: a start at an obstacle
+    lines = [w.add(i, s, go=False) for i, s in enumerate(speeds)]
+    assert lines[-1] is not None and "called every one of its first 20 frames NO GO" in lines[-1]
+    assert "never drove steadily forward" in lines[-1] and "no better than chance" not in lines[-1]
+
+
 def test_a_model_that_calls_the_driven_road_go_says_nothing() -> None:
     w = _watch()
     speeds = [0.5 if i < 12 else 0.0 for i in range(20)]  # drives, then stops at an obstacle
