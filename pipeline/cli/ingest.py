@@ -20,6 +20,7 @@ import typer
 from clikit import choices, error_line, handle_errors
 from pipeline.errors import IngestError
 from schemas.safe_text import terminal_safe
+from schemas.tables import POSE_SOURCES
 
 if TYPE_CHECKING:
     from pipeline.ingest.engine import SourceResult
@@ -35,7 +36,7 @@ else:  # the values of pipeline.ingest.crop.PROFILES, .topics.SPEED_SOURCES, sch
     SpeedSource = choices("SpeedSource", ("odometry", "cmd_vel"))
     Lens = choices("Lens", ("front", "back"))
     Executor = choices("Executor", ("local", "dask"))
-    PoseSource = choices("PoseSource", ("auto", "odometry", "tf", "amcl", "trajectory"))
+    PoseSource = choices("PoseSource", ("auto", *POSE_SOURCES))
 
 #: The order of the statuses in the summary line.
 STATUSES = ("ingested", "relabelled", "would ingest", "would relabel", "up to date", "failed")

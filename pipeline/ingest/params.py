@@ -18,6 +18,7 @@ from pipeline.ingest.crop import PROFILES
 from pipeline.ingest.sampling import SAMPLING_VERSION
 from pipeline.ingest.topics import SPEED_SOURCES
 from schemas.progress import TaskID
+from schemas.tables import POSE_SOURCES
 
 Report = Callable[[str], None]
 
@@ -41,7 +42,7 @@ ALGORITHM_VERSION = 2 * 1000 + SAMPLING_VERSION
 #: The pose options (map-frame poses, :mod:`pipeline.ingest.poses`) count as such: no image changes with them.
 LABEL_KEYS = frozenset({"v_th", "past", "future", "max_odom_gap_s", "building", "pose_source", "trajectory",
                         "max_pose_gap_s", "trajectory_digest"})
-POSE_SOURCE_CHOICES = ("auto", "odometry", "tf", "amcl", "trajectory")
+POSE_SOURCE_CHOICES = ("auto", *POSE_SOURCES)  # auto: the first the log has (trajectory, tf, amcl)
 
 
 @dataclass(frozen=True)
