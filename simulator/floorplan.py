@@ -336,27 +336,35 @@ class _Placer:
 
     def corridor(self, c: _Rect, horizontal: bool) -> None:
         """About one obstacle per 9 m of corridor; a fence is a barrier across part of it, from one wall."""
-        rng, cv = self.rng, self.cv
+        rng = self.rng
         length = c.w if horizontal else c.h
         for _ in range(max(1, int(length / 9))):
             t = float(rng.uniform(0.15, 0.85))
             kind_name = self.pick(["box", "bin", "person", "fence", "furniture", "cart"])
             if kind_name == "fence":
-                span = (c.h if horizontal else c.w) * float(rng.uniform(0.45, 0.65))
-                if horizontal:
-                    x = c.x0 + t * c.w
-                    y0 = c.y0 if rng.random() < 0.5 else c.y1 - span
-                    cv.solid(x, y0, x + 0.06, y0 + span, FENCE, 1.0, self.m.fence)
-                else:
-                    y = c.y0 + t * c.h
-                    x0 = c.x0 if rng.random() < 0.5 else c.x1 - span
-                    cv.solid(x0, y, x0 + span, y + 0.06, FENCE, 1.0, self.m.fence)
+                self.fence_across(c, horizontal, t)
                 continue
-            if horizontal:
-                sub = _Rect(c.x0 + t * c.w - 1.0, c.y0, c.x0 + t * c.w + 1.0, c.y1)
-            else:
-                sub = _Rect(c.x0, c.y0 + t * c.h - 1.0, c.x1, c.y0 + t * c.h + 1.0)
-            self.place(sub, kind_name)
+            self.place(self.stretch(c, horizontal, t, 1.0), kind_name)
+
+    @staticmethod
+    def stretch(c: _Rect, horizontal: bool, t: float, half: float) -> _Rect:
+        """The part of corridor ``c`` within ``half`` metres of the point at fraction ``t`` of its length."""
+        if horizontal:
+            return _Rect(c.x0 + t * c.w - half, c.y0, c.x0 + t * c.w + half, c.y1)
+        return _Rect(c.x0, c.y0 + t * c.h - half, c.x1, c.y0 + t * c.h + half)
+
+    def fence_across(self, c: _Rect, horizontal: bool, t: float) -> None:
+        """A barrier across 45-65 % of corridor ``c`` from one wall, at fraction ``t`` of its length."""
+        rng, cv = self.rng, self.cv
+        span = (c.h if horizontal else c.w) * float(rng.uniform(0.45, 0.65))
+        if horizontal:
+            x = c.x0 + t * c.w
+            y0 = c.y0 if rng.random() < 0.5 else c.y1 - span
+            cv.solid(x, y0, x + 0.06, y0 + span, FENCE, 1.0, self.m.fence)
+        else:
+            y = c.y0 + t * c.h
+            x0 = c.x0 if rng.random() < 0.5 else c.x1 - span
+            cv.solid(x0, y, x0 + span, y + 0.06, FENCE, 1.0, self.m.fence)
 
 
 def obstacle_mix(extra: np.random.Generator) -> dict[str, float]:
@@ -364,14 +372,16 @@ def obstacle_mix(extra: np.random.Generator) -> dict[str, float]:
     return {k: float(extra.uniform(lo, hi)) for k, (lo, hi) in OBSTACLE_WEIGHTS.items()}
 
 
-def _obstacles(rng: np.random.Generator, cv: _Canvas, plan: _Plan, m: _Mats, weights: dict[str, float]) -> None:
+def _obstacles(rng: np.random.Generator, extra: np.random.Generator, cv: _Canvas, plan: _Plan, m: _Mats,
+               weights: dict[str, float]) -> None:
     """Obstacles in the corridors, the hall (5-8) and every room (1-3), of the building's own mix of kinds; and in
-    every building at least one cart (the kind from outside its palette) in the hall and one in the main corridor."""
+    every building at least one cart (the kind from outside its palette) in the hall and one in the main corridor,
+    one fence across a corridor and one bin in the main corridor."""
     placer = _Placer(rng, cv, m, weights)
     placer.place(plan.hall, "cart")
     t = float(rng.uniform(0.2, 0.8))
     c = plan.main
-    placer.place(_Rect(c.x0 + t * c.w - 1.5, c.y0, c.x0 + t * c.w + 1.5, c.y1), "cart")
+    placer.place(_Placer.stretch(c, True, t, 1.5), "cart")
     placer.corridor(plan.main, True)
     for v in plan.verts:
         placer.corridor(v, False)
@@ -380,6 +390,14 @@ def _obstacles(rng: np.random.Generator, cv: _Canvas, plan: _Plan, m: _Mats, wei
     for r in plan.rooms:
         for _ in range(int(rng.integers(1, 4))):
             placer.place(r, placer.pick(["furniture", "furniture", "box", "bin", "person"]))
+    # Every building also has what a robot meets in its corridors even where its mix is light: one barrier
+    # across a corridor (works, a queue, a closed-off stretch) and one bin standing in the main corridor. They
+    # draw from ``extra`` last, so that everything else is where it was before they were added.
+    placer.rng = extra
+    corridors = [(plan.main, True)] + [(v, False) for v in plan.verts]
+    fc, fh = corridors[int(extra.integers(len(corridors)))]
+    placer.fence_across(fc, fh, float(extra.uniform(0.25, 0.75)))
+    placer.place(_Placer.stretch(c, True, float(extra.uniform(0.15, 0.85)), 1.0), "bin")
 
 
 def generate_building(name: str, seed: int) -> Building:
@@ -403,7 +421,7 @@ def generate_building(name: str, seed: int) -> Building:
     cv.material[:] = mats.wall_corr
     plan = _layout(rng, cv, W, H, mats)
     _doors_stairs_ledge(rng, cv, plan, mats)
-    _obstacles(rng, cv, plan, mats, obstacle_mix(extra))
+    _obstacles(rng, extra, cv, plan, mats, obstacle_mix(extra))
     light, lamp_mask = lighting(rng, cv, plan.lit_areas())
     temp = float(rng.uniform(-1, 1))
     tint = (1.0 - 0.12 * temp, 1.0, 1.0 + 0.12 * temp)  # B, G, R: warm (>0) or cool (<0) light
