@@ -423,8 +423,9 @@ TABLE4_BUILDINGS = TableSchema(
     columns=(
         Column("variant", pa.string(), "variant folder name (fc-RDF, unsup-RD, ...)"),
         Column("method", pa.string(), "method family (near-unsupervised, unsupervised, ...)"),
-        Column("rule", pa.string(), "the cut: `own` (the variant's own) or `pNN` (the NN-th percentile of p(GO) over "
-               "the building's calibration auto-positives)"),
+        Column("rule", pa.string(), "the cut: `own` (the variant's own), `pNN` (the NN-th percentile of p(GO) over "
+               "the building's calibration auto-positives) or `modes` (between the two modes of the logits of every "
+               "frame of the building's calibration part)"),
         Column("fold", pa.int64(), "the fold whose models scored the building (it never saw it)"),
         Column("seed", pa.int64(), "the training seed"),
         Column("building", pa.string(), "the held-out building"),

@@ -36,7 +36,7 @@ class BuildingScore:
 
     variant: str
     method: str
-    rule: str  # OWN_CUT or a percentile rule (p01, p05, p10)
+    rule: str  # OWN_CUT, a percentile rule (p01, p05, p10) or the two-mode rule (modes)
     fold: int
     seed: int
     building: str
@@ -178,8 +178,9 @@ def render_markdown(scores: Sequence[BuildingScore], *, folds: Sequence[str], se
              "Each cell is **mean ± sample sd [min, max]** over the held-out test buildings of every fold (and the "
              "seeds): each building is scored on its own, by the models of the one fold that never saw it. GO is "
              "the positive class. `own` is the variant's own cut; a percentile rule `pNN` cuts each building at the "
-             "NN-th percentile of p(GO) over the auto-positives of its calibration part (no label, no evaluated "
-             "frame). The rule is chosen per variant on the validation buildings only. `flagged` counts the "
+             "NN-th percentile of p(GO) over the auto-positives of its calibration part, and `modes` between the "
+             "two modes of the logits of every frame of that part (Otsu's rule); no label, no evaluated frame. The "
+             "rule is chosen per variant on the validation buildings only. `flagged` counts the "
              "(building, seed) pairs the chance check flagged (AUROC < 0.5, one class for >= 95 %, or a ranking "
              "inverted against the hold-out).", "",
              "| Variant | cut | n | Accuracy | AUROC | Recall GO | Recall NO GO | flagged |",

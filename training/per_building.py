@@ -15,6 +15,7 @@ split made without validation buildings) gets no percentile cut, said so in the 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -36,6 +37,7 @@ from training.model import FCHead
 from training.runtime import Runtime
 
 CUT_PERCENTILES = (1.0, 5.0, 10.0)  # the label-free cuts reported: these percentiles of p(GO) on auto-positives
+TWO_MODE_RULE = "modes"  # the label-free cut between the two modes of the logits of every calibration-part frame
 MIN_CALIBRATION_FRAMES = 10
 
 
@@ -67,15 +69,32 @@ def building_figures(split: str, buildings: Sequence[str], go: npt.NDArray[np.bo
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class CalibrationFeatures:
+    """One building's calibration part, as features: its auto-positives (the percentile cuts) and every frame of
+    the part (the two-mode cut); no label is read for either."""
+
+    positives: ExtractedFeatures
+    part: ExtractedFeatures | None  # None: fewer than MIN_CALIBRATION_FRAMES frames in the part
+
+
+def _part_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime, frames: pa.Table, image_size: int,
+                   what: str) -> ExtractedFeatures:
+    images = load_images(layout, [str(p) for p in frames.column("image_path").to_pylist()],
+                         [False] * frames.num_rows, image_size, what)
+    return extract_features(backbone.module, images, rt, batch_size=100)
+
+
 def calibration_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime, buildings: Sequence[str],
-                         image_size: int) -> tuple[dict[str, ExtractedFeatures], list[str]]:
-    """The features of the auto-positives of each building's calibration part (no label read), once for every
-    variant; and a note for each building that has none (no calibration part, or too few frames)."""
-    out: dict[str, ExtractedFeatures] = {}
+                         image_size: int) -> tuple[dict[str, CalibrationFeatures], list[str]]:
+    """The features of each building's calibration part (its auto-positives and all its frames; no label read),
+    once for every variant; and a note for each building that has none (no calibration part, or too few frames)."""
+    out: dict[str, CalibrationFeatures] = {}
     notes: list[str] = []
     for b in buildings:
         try:
             frames = calibration_frames(layout, b)
+            every = calibration_frames(layout, b, auto_positives_only=False)
         except GoNoGoError as err:
             notes.append(f"{b}: no percentile cut ({err.problem})")
             continue
@@ -83,21 +102,52 @@ def calibration_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime,
             notes.append(f"{b}: no percentile cut (only {frames.num_rows} calibration auto-positives; it needs "
                          f"{MIN_CALIBRATION_FRAMES})")
             continue
-        images = load_images(layout, [str(p) for p in frames.column("image_path").to_pylist()],
-                             [False] * frames.num_rows, image_size, f"percentile cut of {b}")
-        out[b] = extract_features(backbone.module, images, rt, batch_size=100)
+        part = (_part_features(layout, backbone, rt, every, image_size, f"two-mode cut of {b}")
+                if every.num_rows >= MIN_CALIBRATION_FRAMES else None)
+        out[b] = CalibrationFeatures(_part_features(layout, backbone, rt, frames, image_size, f"percentile cut of {b}"),
+                                     part)
     return out, notes
 
 
-def percentile_cuts(ckpt: Checkpoint, feats: dict[str, ExtractedFeatures]) -> dict[str, dict[str, float]]:
-    """Each building's cuts at :data:`CUT_PERCENTILES` of an FC variant's p(GO) over its calibration features."""
+def two_mode_cut(logit: npt.NDArray[np.float64]) -> float:
+    """The cut between the two modes of a building's logits (Otsu's rule: the threshold that maximises the
+    between-class variance of the two sides), as a probability.
+
+    A building's frames are GO and NO GO views, so an FC layer whose ranking transfers gives its logits two
+    modes wherever the building's own offset puts them; the cut follows the valley, not the train buildings' 0.5.
+    Ties take the lowest such threshold; fewer than two distinct values give 0.5.
+    """
+    x = np.sort(np.asarray(logit, np.float64))
+    if x.size < 2 or x[0] == x[-1]:
+        return 0.5
+    n = x.size
+    csum = np.cumsum(x)
+    k = np.arange(1, n)  # the first k values on the low side
+    w0, w1 = k / n, (n - k) / n
+    m0 = csum[:-1] / k
+    m1 = (csum[-1] - csum[:-1]) / (n - k)
+    between = w0 * w1 * (m0 - m1) ** 2
+    between[x[1:] == x[:-1]] = -1.0  # a cut must fall between two distinct values
+    i = int(np.argmax(between))
+    cut_logit = 0.5 * (x[i] + x[i + 1])
+    return float(1.0 / (1.0 + np.exp(-cut_logit)))
+
+
+def percentile_cuts(ckpt: Checkpoint, feats: Mapping[str, CalibrationFeatures]) -> dict[str, dict[str, float]]:
+    """Each building's cuts at :data:`CUT_PERCENTILES` of an FC variant's p(GO) over its calibration
+    auto-positives, and its two-mode cut (:data:`TWO_MODE_RULE`, :func:`two_mode_cut`) over every frame of its
+    calibration part."""
     head = build_module(ckpt, "head")
     assert isinstance(head, FCHead)
     cuts: dict[str, dict[str, float]] = {}
     for b, f in feats.items():
         with torch.no_grad():
-            prob = torch.sigmoid(head({k: f.feats[k] for k in head.subset})).double().numpy()
+            prob = torch.sigmoid(head({k: f.positives.feats[k] for k in head.subset})).double().numpy()
         cuts[b] = {rule_name(p): float(np.percentile(prob, p)) for p in CUT_PERCENTILES}
+        if f.part is not None:
+            with torch.no_grad():
+                logit = head({k: f.part.feats[k] for k in head.subset}).double().numpy()
+            cuts[b][TWO_MODE_RULE] = two_mode_cut(logit)
     return cuts
 
 

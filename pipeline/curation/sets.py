@@ -326,8 +326,10 @@ def materialise_sets(layout: DatasetLayout, *, annotator: str | None = None) -> 
     return SetsReport(info.fingerprint, tuple(summaries), gan.num_rows, tuple(warnings))
 
 
-def calibration_frames(layout: DatasetLayout, building: str, *, flipped_twins: bool = False) -> pa.Table:
-    """The auto-positive frames of ``building``'s calibration part, fixed by the split (``split.json``).
+def calibration_frames(layout: DatasetLayout, building: str, *, flipped_twins: bool = False,
+                       auto_positives_only: bool = True) -> pa.Table:
+    """The auto-positive frames of ``building``'s calibration part, fixed by the split (``split.json``); with
+    ``auto_positives_only=False`` every frame of the part (GO and NO GO alike, still without a label).
 
     Reads the split and the frame manifest only, never ``labels.sqlite``: a hand label cannot change the result.
     Columns ``frame_id``, ``recording_id``, ``building``, ``stamp_ns``, ``image_path``, ``flipped``, sorted by
@@ -337,6 +339,7 @@ def calibration_frames(layout: DatasetLayout, building: str, *, flipped_twins: b
         layout: the dataset.
         building: a validation or test building of the split.
         flipped_twins: also return each frame's flipped twin (same image, mirrored when loaded).
+        auto_positives_only: only Algorithm 1's positives (the default); False gives every frame of the part.
 
     Raises:
         SplitError: no split, a split without calibration parts, a building that is not a validation or test
@@ -354,8 +357,9 @@ def calibration_frames(layout: DatasetLayout, building: str, *, flipped_twins: b
     check_split_current(layout, info)
     frames = read_frames(layout, columns=["frame_id", "recording_id", "building", "stamp_ns", "image_path",
                                           "flipped", "auto_label"])
-    frames = frames.filter(pc.and_(pc.equal(frames.column("building"), building),
-                                   pc.equal(frames.column("auto_label"), "positive")))
+    frames = frames.filter(pc.equal(frames.column("building"), building))
+    if auto_positives_only:
+        frames = frames.filter(pc.equal(frames.column("auto_label"), "positive"))
     if not flipped_twins:
         frames = frames.filter(pc.invert(frames.column("flipped")))
     keep = [r == "calibration" for r in frame_roles(frames, info)]

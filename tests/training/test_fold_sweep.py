@@ -37,7 +37,7 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
     for r in test_rows:  # scored by the fold that held it out
         fold = doc["folds"][r["fold"]]
         assert r["building"] in fold["test"] and r["building"] not in fold["train"]
-    assert {r["rule"] for r in table if r["variant"] == "fc-RDF"} >= {"own", "p05"}
+    assert {r["rule"] for r in table if r["variant"] == "fc-RDF"} >= {"own", "p05", "modes"}
     md = (out / "table4.md").read_text()
     assert md.startswith("# Table IV over held-out buildings (2 folds, seeds 0)")
     assert "| `fc-RDF` | own | 4 |" in md and "## Per building (test)" in md

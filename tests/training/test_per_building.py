@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from training.per_building import CUT_PERCENTILES, building_figures, rule_name
+from training.per_building import CUT_PERCENTILES, building_figures, rule_name, two_mode_cut
 
 
 def test_each_building_gets_its_own_figures_and_the_rates_at_each_percentile_cut() -> None:
@@ -23,3 +23,23 @@ def test_each_building_gets_its_own_figures_and_the_rates_at_each_percentile_cut
 
 def test_rule_names() -> None:
     assert [rule_name(p) for p in CUT_PERCENTILES] == ["p01", "p05", "p10"]
+
+
+def test_the_two_mode_cut_follows_a_building_s_offset_into_the_valley() -> None:
+    rng = np.random.default_rng(0)
+    no_go, go = rng.normal(-4.0, 0.8, 40), rng.normal(3.0, 0.8, 60)
+    for offset in (0.0, 5.0, -6.0):  # the whole building shifted, as a new building's logits are
+        logit = np.concatenate([no_go, go]) + offset
+        cut = two_mode_cut(logit)
+        cut_logit = np.log(cut / (1 - cut))
+        assert (no_go + offset).max() < cut_logit < (go + offset).min()
+    # the 0.5 cut of the train buildings would call every frame of the shifted building one class
+    assert (np.concatenate([no_go, go]) + 5.0 > 0).mean() > 0.95
+
+
+def test_the_two_mode_cut_of_degenerate_logits_is_one_half() -> None:
+    assert two_mode_cut(np.array([])) == 0.5
+    assert two_mode_cut(np.array([1.0])) == 0.5
+    assert two_mode_cut(np.full(10, 2.0)) == 0.5
+    cut = two_mode_cut(np.array([0.0, 0.0, 0.0, 4.0]))  # ties: the cut falls between the distinct values
+    assert 0.5 < cut < 1 / (1 + np.exp(-4.0))

@@ -104,6 +104,7 @@ def test_calibration_frames_are_apart_from_every_labelled_test_frame(long: Facto
             store.add(f, "no_go", "sim")  # rejected: the next of the seeded order takes each place
     materialise_sets(long.layout)
     frames = unflipped_frames(long.layout)
+    roles_before = _roles(long)
     where = dict(zip(frames.column("frame_id").to_pylist(),
                      zip(frames.column("recording_id").to_pylist(), frames.column("stamp_ns").to_pylist(),
                          strict=True), strict=True))
@@ -113,6 +114,10 @@ def test_calibration_frames_are_apart_from_every_labelled_test_frame(long: Facto
                                                                             for r in labelled) == 10
         cal = calibration_frames(long.layout, building)
         assert cal.num_rows == 12  # the 60 frames before 20 s hold 12 auto-positives
+        part = calibration_frames(long.layout, building, auto_positives_only=False)
+        assert part.num_rows == 60  # every frame of the part, GO or not, and still only the part
+        assert set(cal.column("frame_id").to_pylist()) < set(part.column("frame_id").to_pylist())
+        assert all(roles_before[f] == "calibration" for f in part.column("frame_id").to_pylist())
         for c_rec, c_stamp in zip(cal.column("recording_id").to_pylist(), cal.column("stamp_ns").to_pylist(),
                                   strict=True):
             for row in labelled:
