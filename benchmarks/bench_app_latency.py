@@ -64,6 +64,7 @@ def generate_dataset(root: Path, n_frames: int, *, recordings: int = 100, buildi
             "speed_source": ["odometry_twist"] * n2, "x_m": np.tile(0.1 * i, 2), "y_m": np.zeros(n2),
             "yaw_rad": np.zeros(n2), "auto_label": np.tile(auto, 2).tolist(),
             "map_x_m": np.full(n2, np.nan), "map_y_m": np.full(n2, np.nan), "map_yaw_rad": np.full(n2, np.nan),
+            "map_std_m": np.full(n2, np.nan),
             "view_group": pa.array([None] * n2, pa.int32()),
         }
         write_frames_part(layout, rid, FRAMES.from_columns(cols))

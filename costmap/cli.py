@@ -101,6 +101,9 @@ def costmap_cmd(
     force: Annotated[bool, typer.Option(help="Rebuild even if MAP_DIR holds this costmap already.")] = False,
     poses: Annotated[str, typer.Option(help="Poses to draw at: auto (the recording's map-frame poses when it has "
                                        "them, else odometry), map, odometry.")] = "auto",
+    max_pose_std: Annotated[float, typer.Option(help="In the map frame, leave out frames whose localisation std "
+                                                "(the /amcl_pose covariance, frames.map_std_m) exceeds this (m); "
+                                                "they are counted and said.", min=0.0)] = 0.10,
 ) -> None:
     """Run the model on a recording's frames and build its costmap (map_server PGM + YAML, .npy, PNG, plan).
 
@@ -128,7 +131,8 @@ def costmap_cmd(
                            planner=PlannerParams(algorithm=algorithm, allow_unknown=plan_unknown), goal=goal_xy,
                            with_replay=replay_,
                            replay_every=replay_every, device=device, chunk_size=chunk_size, batch_size=batch_size,
-                           force=force, hooks=Hooks(stage=stage, advance=advance), poses=poses)
+                           force=force, hooks=Hooks(stage=stage, advance=advance), poses=poses,
+                           max_pose_std=max_pose_std)
     layout = run.layout
     typer.echo(run.poses.describe())
     if run.skipped:

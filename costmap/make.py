@@ -20,7 +20,7 @@ import numpy.typing as npt
 from costmap.build import Costmap, CostmapParams, Trajectory, build_costmap, geometry_for
 from costmap.errors import CostmapError, MapFormatError
 from costmap.planner import Plan, PlannerParams, plan_path, plan_with_fallback
-from costmap.poses import ODOM, ODOMETRY_POSES, PoseChoice, load_posed_frames
+from costmap.poses import DEFAULT_MAX_POSE_STD_M, ODOM, ODOMETRY_POSES, PoseChoice, load_posed_frames
 from costmap.predict import GoClassifier, load_model, predict_trajectory
 from costmap.render import render_costmap
 from costmap.replay import ReplayResult, replay
@@ -97,10 +97,11 @@ def load_trajectory(layout: DatasetLayout, recording_id: str, poses: str = "auto
     return load_posed_trajectory(layout, recording_id, poses)[0]
 
 
-def load_posed_trajectory(layout: DatasetLayout, recording_id: str,
-                          poses: str = "auto") -> tuple[Trajectory, PoseChoice]:
-    """The recording's unflipped frames with poses in time order, and which poses they are."""
-    frames, choice = load_posed_frames(layout, recording_id, poses)
+def load_posed_trajectory(layout: DatasetLayout, recording_id: str, poses: str = "auto",
+                          max_pose_std: float | None = DEFAULT_MAX_POSE_STD_M) -> tuple[Trajectory, PoseChoice]:
+    """The recording's unflipped frames with poses in time order, and which poses they are (frames the
+    localiser was unsure of left out: :func:`costmap.poses.load_posed_frames`)."""
+    frames, choice = load_posed_frames(layout, recording_id, poses, max_pose_std)
     return Trajectory.from_frames(frames), choice
 
 
@@ -151,7 +152,7 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
                  goal: tuple[float, float] | None = None, with_replay: bool = False,
                  replay_every: int | None = None, device: str | None = None, chunk_size: int = 256,
                  batch_size: int = 64, force: bool = False, hooks: Hooks | None = None,
-                 poses: str = "auto") -> CostmapRun:
+                 poses: str = "auto", max_pose_std: float | None = DEFAULT_MAX_POSE_STD_M) -> CostmapRun:
     """Run a model over a recording and write its costmap folder.
 
     Args:
@@ -174,6 +175,7 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
         hooks: progress callbacks.
         poses: ``auto`` (map-frame poses when the recording has them), ``map`` or ``odometry``
             (:mod:`costmap.poses`).
+        max_pose_std: in the map frame, leave out frames localised with a larger std (metres; None keeps all).
 
     Raises:
         CostmapError: unknown recording, no poses, no model, or ``out`` holds another recording's costmap.
@@ -189,7 +191,7 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
               "model": str(model_run.resolve()) if model_run else None,
               "checkpoint": _checkpoint_stamp(model_run, variant) if model_run else None,
               "goal": goal, "planner": asdict(planner), "replay": with_replay, "replay_every": replay_every,
-              "poses": poses}
+              "poses": poses, "max_pose_std": max_pose_std}
     fingerprint = _fingerprint(inputs)
     map_layout = MapLayout(out)
     if map_layout.meta_json.exists():
@@ -206,7 +208,7 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
             stored = load_map(out)
             return CostmapRun(map_layout, stored.costmap, stored.trajectory, stored.p_go, stored.source, None,
                               None, None, skipped=True, poses=stored_choice(stored.source))
-    trajectory, choice = load_posed_trajectory(layout, ref.recording_id, poses)
+    trajectory, choice = load_posed_trajectory(layout, ref.recording_id, poses, max_pose_std)
     model = classifier if classifier is not None else load_model(
         model_run, variant, device, building=ref.building)  # type: ignore[arg-type]
     if hooks.stage:

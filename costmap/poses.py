@@ -7,6 +7,14 @@ frame. ``poses`` chooses: ``auto`` (map when the recording has them), ``map`` (a
 ``odometry`` (today's behaviour). The choice is recorded in ``costmap.json`` (``source.pose_frame`` and
 ``source.pose_source``): ``gonogo-map evaluate`` compares a map-frame costmap with the true map directly, and an
 odometry-frame one through ``odom_to_map.yaml``, as before.
+
+**Frames the localiser was unsure of** (``frames.map_std_m``, from the covariance of ``/amcl_pose``) above
+``max_pose_std`` (default :data:`DEFAULT_MAX_POSE_STD_M`) are left out of a map-frame costmap, counted and said.
+A pose whose error may be that large would paint its marks, and clear the floor under the robot's body, that far
+from where they belong: AMCL reports such a spread when it is mis-converged or re-localising. The default 0.10 m is
+the ingest's jump threshold, two cells of the costmap and a bit over half the 0.18 m tolerance of its evaluation,
+set before any measurement. Frames without a reported std (a TF-only or trajectory log, a dataset ingested before
+``map_std_m``) are kept: nothing says they are unsure.
 """
 
 from __future__ import annotations
@@ -24,8 +32,9 @@ from schemas.layout import DatasetLayout
 
 POSE_CHOICES = ("auto", "map", "odometry")
 MAP, ODOM = "map", "odom"
+DEFAULT_MAX_POSE_STD_M = 0.10
 COLUMNS = ["frame_id", "recording_id", "stamp_ns", "lens", "flipped", "image_path", "x_m", "y_m", "yaw_rad",
-           "map_x_m", "map_y_m", "map_yaw_rad"]
+           "map_x_m", "map_y_m", "map_yaw_rad", "map_std_m"]
 
 
 @dataclass(frozen=True)
@@ -36,6 +45,9 @@ class PoseChoice:
     source: str  # tf, amcl, trajectory, or odometry
     topic: str | None = None
     frames_without: int = 0  # frames of the recording without a pose in that frame
+    frames_unsure: int = 0  # frames left out because the localiser's std exceeded max_pose_std
+    max_pose_std_m: float | None = None  # the threshold used (None: odometry frame, or no gate)
+    frames_no_std: int = 0  # map-frame frames without a reported std (kept)
 
     def describe(self) -> str:
         """One line for the terminal."""
@@ -43,6 +55,11 @@ class PoseChoice:
             why = "" if self.source == "odometry-chosen" else " (the recording has no localisation)"
             return f"poses: odometry frame{why}"
         extra = f", {self.frames_without} frames without one left out" if self.frames_without else ""
+        if self.frames_unsure:
+            extra += (f", {self.frames_unsure} frames localised with a std over {self.max_pose_std_m:g} m left out "
+                      "(--max-pose-std)")
+        if self.frames_no_std:
+            extra += f", {self.frames_no_std} frames without a reported std kept"
         return f"poses: map frame from {self.source} ({self.topic}){extra}"
 
 
@@ -58,14 +75,22 @@ def _recording_pose_source(layout: DatasetLayout, recording_id: str) -> tuple[st
     return str(rows[0]["pose_source"] or "odometry"), rows[0]["pose_topic"]
 
 
-def load_posed_frames(layout: DatasetLayout, recording_id: str, poses: str = "auto") -> tuple[pa.Table, PoseChoice]:
+def load_posed_frames(layout: DatasetLayout, recording_id: str, poses: str = "auto",
+                      max_pose_std: float | None = DEFAULT_MAX_POSE_STD_M) -> tuple[pa.Table, PoseChoice]:
     """The recording's frames with ``x_m``, ``y_m``, ``yaw_rad`` in the chosen frame, and the choice.
 
+    In the map frame, frames whose ``map_std_m`` exceeds ``max_pose_std`` get NaN poses (so the costmap leaves them
+    out) and are counted; None keeps every frame.
+
     Raises:
-        CostmapError: unknown ``poses``, no frames, or ``poses="map"`` for a recording without map-frame poses.
+        CostmapError: unknown ``poses``, a negative ``max_pose_std``, no frames, or ``poses="map"`` for a recording
+            without map-frame poses.
     """
     if poses not in POSE_CHOICES:
         raise CostmapError(f"--poses {poses}", "unknown choice", f"use one of {', '.join(POSE_CHOICES)}")
+    if max_pose_std is not None and not max_pose_std >= 0:
+        raise CostmapError(f"--max-pose-std {max_pose_std}", "must be >= 0 metres",
+                           "pass a standard deviation in metres (e.g. 0.10), or a large one to keep every frame")
     frames = read_frames(layout, columns=COLUMNS, filter_expr=ds.field("recording_id") == recording_id)
     if frames.num_rows == 0:
         raise CostmapError(f"recording {recording_id}", "has no frames", "re-run `gonogo-data ingest`")
@@ -76,12 +101,16 @@ def load_posed_frames(layout: DatasetLayout, recording_id: str, poses: str = "au
         raise CostmapError(f"recording {recording_id}", f"has no map-frame poses (pose source {source})",
                            "re-ingest it from a log with /tf or /amcl_pose, or with --trajectory FILE; or pass "
                            "--poses odometry")
-    base = frames.drop_columns(["map_x_m", "map_y_m", "map_yaw_rad"])
+    base = frames.drop_columns(["map_x_m", "map_y_m", "map_yaw_rad", "map_std_m"])
     if poses == "odometry" or not has_map:
         return base, PoseChoice(ODOM, "odometry-chosen" if poses == "odometry" and has_map else "odometry")
+    std = pc.fill_null(frames["map_std_m"], float("nan")).to_numpy(zero_copy_only=False).astype(np.float64)
+    unsure = np.isfinite(mx) & (std > max_pose_std) if max_pose_std is not None else np.zeros(mx.size, bool)
     table = base.drop_columns(["x_m", "y_m", "yaw_rad"])
     for name in ("x_m", "y_m", "yaw_rad"):
-        table = table.append_column(name, pc.fill_null(frames[f"map_{name}"], float("nan")))
+        col = pc.fill_null(frames[f"map_{name}"], float("nan")).to_numpy(zero_copy_only=False).astype(np.float64)
+        table = table.append_column(name, pa.array(np.where(unsure, np.nan, col), pa.float64()))
     unflipped = ~frames["flipped"].to_numpy(zero_copy_only=False)
     without = int((~np.isfinite(mx) & unflipped).sum())
-    return table, PoseChoice(MAP, source, topic, without)
+    no_std = int((np.isfinite(mx) & ~np.isfinite(std) & unflipped).sum())
+    return table, PoseChoice(MAP, source, topic, without, int((unsure & unflipped).sum()), max_pose_std, no_std)

@@ -25,8 +25,8 @@ POSE_SOURCES = ("odometry", "tf", "amcl", "trajectory")
 FRAMES = TableSchema(
     name="frames",
     # 1: the odometry pose; 2: + map_x_m, map_y_m, map_yaw_rad (the localisation's pose; null in version 1 parts);
-    # 3: + view_group (near-duplicate groups; null in older parts)
-    version=3,
+    # 3: + view_group (near-duplicate groups; null in older parts); 4: + map_std_m (how sure the localisation was)
+    version=4,
     path="frames/<recording_id>.parquet",
     description="One row per sampled frame and lens, plus its horizontally flipped twin.",
     columns=(
@@ -60,6 +60,11 @@ FRAMES = TableSchema(
                "`pipeline.dataset.near_duplicates`); equal to `sample_index` for a representative; null before "
                "version 3",
                nullable=True),
+        # version 4: the localisation's uncertainty
+        Column("map_std_m", pa.float64(), "the localiser's position standard deviation at the frame (from the "
+               "covariance of the log's PoseWithCovarianceStamped topic, e.g. /amcl_pose: sqrt of the larger of its "
+               "x and y variances; the larger of the two updates around the frame); NaN when the log reports none; "
+               "null before version 4", unit="m", nullable=True),
     ),
 )
 

@@ -5,7 +5,8 @@ For every recording of a dataset ingested from simulated logs, the costmap is bu
 with ``--model``), at the poses each choice gives (``auto``: the recording's map-frame poses; ``odometry``), with
 each NO GO projection, then planned (first -> last pose) and evaluated by ``gonogo-map evaluate``'s library
 against the simulator's true map: recall and precision at the poses used (as built) and at the true poses, and
-whether the plan is collision-free in the true map.
+whether the plan is collision-free in the true map. The map-frame rows come twice: with the costmap's std gate
+(frames the localiser was unsure of left out, ``--max-pose-std``) and without it (``map-ungated``: every frame).
 
 Where the false marks come from: at the true poses (no pose error) with truth labels (no classifier error), every
 false lethal cell is the projection's. The study rebuilds those maps with the NO GO band placed at the *true*
@@ -14,7 +15,7 @@ rule (``band-rule-width``): what the depth assumption and the view cone cost, ag
 ``nearest`` (what one NO GO frame says). Inflation never makes a lethal cell, so it costs no precision; its cost is
 free cells made impassable, reported as ``free kept``.
 
-    python -m scripts.costmap_study --sim SIM_OUT --dataset DS --out OUT [--model RUN_DIR] [--json]
+    python -m scripts.costmap_study --sim SIM_OUT --dataset DS --out OUT [--model RUN_DIR] [--max-pose-std M]
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from costmap.evaluate import Transform2D, evaluate_map, score_costmap, seen_mask
 from costmap.make import load_posed_trajectory, write_plan
 from costmap.mapio import OccupancyMap, read_map_server
 from costmap.planner import PlannerParams, plan_with_fallback
+from costmap.poses import DEFAULT_MAX_POSE_STD_M
 from costmap.store import MapSource, save_map
 from pipeline.dataset.directory import open_dataset
 from pipeline.dataset.manifest import read_recordings
@@ -174,18 +176,22 @@ def choose(layout: DatasetLayout, sim: SimLayout, rows: list[dict[str, Any]], to
     return str(best["setting"]), table
 
 
+POSE_MODES = (("map", "auto", True), ("map-ungated", "auto", False), ("odom", "odometry", False))
+
+
 def run_recording(layout: DatasetLayout, sim: SimLayout, row: dict[str, Any], out: Path, tol: float,
-                  classifier: Any, settings: dict[str, CostmapParams]) -> list[dict[str, Any]]:
+                  classifier: Any, settings: dict[str, CostmapParams], max_pose_std: float) -> list[dict[str, Any]]:
+    """Every pose mode (map-frame poses with and without the std gate, odometry) x setting on one recording."""
     rid, name, building = str(row["recording_id"]), str(row["name"]), str(row["building"])
     stem = name.split(".")[0]
     truth = read_map_server(sim.map_yaml(building))
     rows: list[dict[str, Any]] = []
-    for poses in ("auto", "odometry"):
-        traj, choice = load_posed_trajectory(layout, rid, poses)
+    for label, poses, gated in POSE_MODES:
+        traj, choice = load_posed_trajectory(layout, rid, poses, max_pose_std if gated else None)
         p_go = _p_go(layout, sim, building, stem, traj, classifier)
         for setting, params in settings.items():
             cm = build_costmap(traj, p_go, params)
-            folder = out / f"{building}-{stem}-{choice.frame}-{list(settings).index(setting)}"
+            folder = out / f"{building}-{stem}-{label}-{list(settings).index(setting)}"
             save_map(folder, cm, traj, p_go, MapSource(recording_id=rid, recording_name=name, building=building,
                                                        pose_frame=choice.frame, pose_source=choice.source))
             plan, _note, _err = plan_with_fallback(cm.costs, cm.geometry, (float(traj.x[0]), float(traj.y[0])),
@@ -195,7 +201,8 @@ def run_recording(layout: DatasetLayout, sim: SimLayout, row: dict[str, Any], ou
                 write_plan(folder_layout(folder), plan)
             ev = evaluate_map(folder, sim.root / building, tolerance_m=tol)
             rows.append({
-                "recording": f"{building}/{name}", "poses": choice.frame, "pose_source": choice.source,
+                "recording": f"{building}/{name}", "poses": label if choice.frame == "map" else choice.frame,
+                "pose_source": choice.source, "frames_unsure": choice.frames_unsure,
                 "projection": setting, "recall": ev.as_built.recall, "precision": ev.as_built.precision,
                 "true_recall": ev.true_poses.recall if ev.true_poses else None,
                 "true_precision": ev.true_poses.precision if ev.true_poses else None,
@@ -224,9 +231,9 @@ def _stats(values: list[float]) -> str:
 
 def summarise(rows: list[dict[str, Any]]) -> list[str]:
     lines = ["| poses | setting | recall (poses used) | precision (poses used) | recall (true) | "
-             "precision (true) | paths collision-free |", "|---|---|---|---|---|---|---|"]
+             "precision (true) | paths collision-free | frames left out (std) |", "|---|---|---|---|---|---|---|---|"]
     settings = list(dict.fromkeys(r["projection"] for r in rows if "projection" in r))
-    for poses in ("map", "odom"):
+    for poses in [m[0] for m in POSE_MODES]:
         for setting in settings:
             sel = [r for r in rows if r.get("poses") == poses and r.get("projection") == setting]
             if not sel:
@@ -236,8 +243,9 @@ def summarise(rows: list[dict[str, Any]]) -> list[str]:
             def col(key: str, sel: list[dict[str, Any]] = sel) -> str:
                 return _stats([float(r[key]) for r in sel if r[key] is not None])
 
+            unsure = sum(int(r.get("frames_unsure") or 0) for r in sel)
             lines.append(f"| {poses} | {setting} | {col('recall')} | {col('precision')} | {col('true_recall')} | "
-                         f"{col('true_precision')} | {sum(ok)}/{len(ok)} |")
+                         f"{col('true_precision')} | {sum(ok)}/{len(ok)} | {unsure} |")
     attr = [r["attribution"] for r in rows if "attribution" in r]
     if attr:
         lines += ["", "| at true poses, truth labels | recall | precision | free kept | lethal cells | "
@@ -298,6 +306,8 @@ def main() -> None:
     ap.add_argument("--variant", default="fc-RDF")
     ap.add_argument("--val-buildings", default="building_a,building_b",
                     help="buildings the projection's setting is chosen on (the rest are reported)")
+    ap.add_argument("--max-pose-std", type=float, default=DEFAULT_MAX_POSE_STD_M,
+                    help="the std gate of the map-frame rows (the ungated rows keep every frame)")
     ap.add_argument("--chosen-from", type=Path, default=None,
                     help="a JSON list of the validation table (from an earlier run) instead of computing it")
     args = ap.parse_args()
@@ -323,8 +333,9 @@ def main() -> None:
                 "nearest depth 0.3 p_hit 0.7": variants()["nearest depth 0.3 p_hit 0.7"]}
     rows: list[dict[str, Any]] = []
     for rec in test_rows:
-        rows += run_recording(layout, sim, rec, args.out, args.tolerance, classifier, settings)
-        print(json.dumps(rows[-2]), flush=True)
+        rows += run_recording(layout, sim, rec, args.out, args.tolerance, classifier, settings, args.max_pose_std)
+        for r in rows[-1 - len(POSE_MODES) * len(settings):-1]:
+            print(json.dumps(r), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     tum = tum_check(sim, str(test_rows[0]["building"]), str(test_rows[0]["name"]).split(".")[0], args.out / "tum")
     print(f"TUM of the true poses: {json.dumps(tum)}")

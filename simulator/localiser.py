@@ -7,9 +7,16 @@ The localiser's estimate of the robot's pose in the map is the true pose plus an
 - now and then (on average every :data:`JUMP_EVERY_S`) the filter mis-converges: the estimate *jumps* by 0.12 to
   0.30 m (and up to 2 degrees) and jumps back after 2 to 6 s, as AMCL does when it re-localises.
 
+Its covariance says how sure it is, as AMCL's does (the spread of its particle cloud): while converged, the standard
+deviation is the noise's own (:data:`NOISE_XY_M`, :data:`NOISE_YAW_RAD`); while mis-converged the cloud holds
+both hypotheses, so the standard deviation grows to cover the offset (``hypot(NOISE_XY_M, offset)``, in yaw
+likewise) until the filter jumps back. This simulated filter always knows when it is lost; a real one can be
+confidently wrong (a tight cloud at the wrong place), which no covariance shows.
+
 It publishes at :data:`RATE_HZ` (with jitter) the correction ``map -> odom = estimate * odom(t)^-1`` on ``/tf``
 (beside the odometry's ``odom -> base_link``) and the estimate itself on ``/amcl_pose``
-(``geometry_msgs/PoseWithCovarianceStamped``, frame ``map``). Everything follows from the seed.
+(``geometry_msgs/PoseWithCovarianceStamped``, frame ``map``, with that covariance). Everything follows from the
+seed; the covariance takes no random draw of its own, so the poses are those of a seed without it.
 """
 
 from __future__ import annotations
@@ -42,7 +49,8 @@ class Localisation:
     """The localiser's messages: at each update time, the correction ``map -> odom`` and the pose estimate.
 
     ``t`` is seconds since the start of the recording; ``stamp_ns`` / ``log_ns`` its header stamp and receive time.
-    ``jumps`` counts the jumps of the estimate (into and out of a mis-converged episode).
+    ``jumps`` counts the jumps of the estimate (into and out of a mis-converged episode); ``std_xy_m`` /
+    ``std_yaw_rad`` are the standard deviations the localiser reports with each estimate (its covariance).
     """
 
     t: F64
@@ -56,10 +64,11 @@ class Localisation:
     est_yaw: F64
     err_m: F64
     jumps: int
+    std_xy_m: F64
+    std_yaw_rad: F64
 
     def __len__(self) -> int:
         return int(self.t.size)
-
 
 
 def _ar1(rng: np.random.Generator, n: int, dt: F64, sigma: float) -> F64:
@@ -112,4 +121,5 @@ def localise(traj: Trajectory, duration_s: float, t0_ns: int, seed: int) -> Loca
     wrap = np.arctan2(np.sin(cyaw), np.cos(cyaw))
     return Localisation(t=t, stamp_ns=stamp, log_ns=log, corr_x=cx, corr_y=cy, corr_yaw=wrap, est_x=est_x,
                         est_y=est_y, est_yaw=np.arctan2(np.sin(est_yaw), np.cos(est_yaw)),
-                        err_m=np.hypot(est_x - tx, est_y - ty), jumps=jumps)
+                        err_m=np.hypot(est_x - tx, est_y - ty), jumps=jumps,
+                        std_xy_m=np.hypot(NOISE_XY_M, np.hypot(jx, jy)), std_yaw_rad=np.hypot(NOISE_YAW_RAD, jyaw))

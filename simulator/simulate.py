@@ -302,7 +302,8 @@ def _write_recording(path: Path, plan: _Planned, renderer: Renderer, config: Sim
                 writer.write_tf(TfSample(log, stamp, "map", "odom", float(loc.corr_x[i]), float(loc.corr_y[i]),
                                          float(loc.corr_yaw[i])))
                 writer.write_pose(PoseSample(log, stamp, float(loc.est_x[i]), float(loc.est_y[i]),
-                                             float(loc.est_yaw[i])))
+                                             float(loc.est_yaw[i]), std_xy_m=float(loc.std_xy_m[i]),
+                                             std_yaw_rad=float(loc.std_yaw_rad[i])))
             else:
                 writer.write_cmd_vel(TwistSample(int(plan.cmd_log[i]), int(plan.cmd_log[i]), float(cv[i]),
                                                  float(cw[i])))

@@ -79,7 +79,8 @@ def make_dataset(
                         "lens": "front", "flipped": flipped, "image_path": rel, "speed_mps": speed,
                         "speed_source": "odometry_twist", "x_m": 0.1 * i, "y_m": 0.0, "yaw_rad": 0.0,
                         "auto_label": auto, "map_x_m": float("nan"), "map_y_m": float("nan"),
-                        "map_yaw_rad": float("nan"), "view_group": None,  # random images: no near-duplicates
+                        "map_yaw_rad": float("nan"), "map_std_m": float("nan"),
+                        "view_group": None,  # random images: no near-duplicates
                     }
                     for k, v in row.items():
                         cols[k].append(v)

@@ -143,6 +143,7 @@ def write_log(
     loc_hz: float = 5.0,
     loc_skip: tuple[float, float] | None = None,
     loc_topics: tuple[str, ...] = ("tf", "amcl"),
+    loc_std: Callable[[float], float] | None = None,
     **writer_kwargs: object,
 ) -> FixtureTruth:
     """Write a small robot log of ``fmt`` at ``path`` and return its truth.
@@ -182,6 +183,8 @@ def write_log(
         loc_hz: Localisation rate.
         loc_skip: ``(start_s, end_s)``: no localisation update in this span (a gap).
         loc_topics: Which of ``tf`` and ``amcl`` to write.
+        loc_std: The position std ``/amcl_pose``'s covariance reports, as a callable of the same seconds
+            (default: the writer's 0.05 m).
         **writer_kwargs: Passed to :class:`simulator.writers.LogWriter` (``compression``, ``mcap_profile`` ...).
 
     Returns:
@@ -266,8 +269,9 @@ def write_log(
                     ox, oy = np.interp(ts, odom_t_s, x), np.interp(ts, odom_t_s, y)
                     oyaw = float(np.interp(ts, odom_t_s, yaw))
                     c, s_ = math.cos(cyaw), math.sin(cyaw)
+                    std = {"std_xy_m": float(loc_std(ts))} if loc_std is not None else {}
                     writer.write_pose(PoseSample(log_ns, stamp, cx + c * ox - s_ * oy, cy + s_ * ox + c * oy,
-                                                 cyaw + oyaw))
+                                                 cyaw + oyaw, **std))
             else:
                 writer.write_cmd_vel(TwistSample(log_ns, int(odom_stamp[idx]), float(vx[idx]), float(wz[idx])))
 

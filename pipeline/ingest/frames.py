@@ -88,6 +88,7 @@ def frames_table(layout: DatasetLayout, params: IngestParams, rid: str, building
             cols["map_x_m"].append(float(mp.x[k]))
             cols["map_y_m"].append(float(mp.y[k]))
             cols["map_yaw_rad"].append(float(mp.yaw[k]))
+            cols["map_std_m"].append(float(mp.std_m[k]) if mp.std_m is not None else float("nan"))
             cols["view_group"].append(int(groups[k]))
     table = FRAMES.from_columns(cols, layout.frames_part(rid)) if n else FRAMES.empty()
     return FramesTable(table, int(pos.sum()), track.source, mp)

@@ -19,6 +19,12 @@ between two updates, as when AMCL re-localises): then ``C_k`` holds until the up
 a correction half way between two estimates neither of which the localiser ever gave. A frame before the first
 update, or more than ``max_gap_s`` after the last update before it (a localisation gap), has no map-frame pose
 (NaN): these frames are counted and said, never filled in.
+
+**How sure.** Where the log has a ``PoseWithCovarianceStamped`` topic (``/amcl_pose``: the same localiser as
+``/tf``'s ``map -> odom`` on a robot running AMCL), each frame also gets the localiser's reported position standard
+deviation ``std_m`` (:func:`std_at`: the larger of the two updates around the frame, as a frame between them is no
+surer than either); NaN where the log reports none (a trajectory file, a zero covariance). The costmap leaves out
+frames the localiser was unsure of (:mod:`costmap.poses`); ingest counts them.
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ AUTO_ORDER = ("trajectory", "tf", "amcl", "odometry")
 JUMP_M = 0.10
 JUMP_RAD = 0.05
 DEFAULT_MAX_POSE_GAP_S = 1.0
+REPORT_STD_M = 0.10  # the std ingest counts frames over (the costmap's default --max-pose-std)
 TUM_SIDECAR = ".localisation.tum"
 MAP_FRAME = "map"
 
@@ -61,6 +68,7 @@ class LocalisationInput:
     series: PoseSeries
     base_tf: PoseSeries | None = None
     notes: tuple[str, ...] = ()
+    uncertainty: PoseSeries | None = None  # a pose topic whose covariance says how sure the localiser was
 
 
 @dataclass(frozen=True)
@@ -75,6 +83,8 @@ class MapPoses:
     missing: int
     jumps: int
     warnings: tuple[str, ...] = field(default=())
+    std_m: F64 | None = None  # the localiser's position std at each frame (NaN: none reported); None: no source
+    std_topic: str | None = None
 
 
 def trajectory_file(path: Path, params: IngestParams, video: bool) -> Path | None:
@@ -96,8 +106,10 @@ def _tf(reader: Any, topics: list[TopicInfo], motion: MotionSeries) -> Localisat
         if len(corr) >= 1:
             note = () if len(chain) >= 2 else (f"{info.topic} has no {odom} -> {base}: the chain uses the "
                                                f"odometry's pose ({motion.topic})",)
+            amcl = _amcl(reader, topics)
             return LocalisationInput("tf", f"{info.topic} {MAP_FRAME}->{odom}", corr,
-                                     chain if len(chain) >= 2 else None, note)
+                                     chain if len(chain) >= 2 else None, note,
+                                     amcl.series if amcl is not None else None)
     return None
 
 
@@ -105,7 +117,7 @@ def _amcl(reader: Any, topics: list[TopicInfo]) -> LocalisationInput | None:
     for info in pose_topics(topics):
         series = read_pose_topic(reader, info.topic)
         if len(series):
-            return LocalisationInput("amcl", info.topic, series)
+            return LocalisationInput("amcl", info.topic, series, uncertainty=series)
     return None
 
 
@@ -275,8 +287,49 @@ def map_poses(loc: LocalisationInput | None, track: MotionTrack, base: TimeBase,
         notes.append(f"{missing} of {n} frames have no map-frame pose from {loc.topic} ({before} before its first "
                      f"update, {gap} in a gap of over {max_gap_s:g} s or after its last, {rest} without odometry "
                      "at their time); they keep their odometry pose and are left out of map-frame costmaps")
+    std, std_topic = _frame_std(loc, base, stamps, max_gap_ns, known, notes)
     return MapPoses(loc.source, loc.topic, np.where(known, px, np.nan), np.where(known, py, np.nan),
-                    np.where(known, pyaw, np.nan), missing, c[4], tuple(notes))
+                    np.where(known, pyaw, np.nan), missing, c[4], tuple(notes), std, std_topic)
+
+
+def std_at(t: I64, std: F64, tq: I64, max_gap_ns: int) -> F64:
+    """The localiser's std at times ``tq``: the larger of the two updates around each (that update's own at an
+    update's time; the last one's after the last update, up to ``max_gap_ns``); NaN before the first update, in a
+    longer gap, or where none was reported."""
+    n = t.size
+    out = np.full(tq.size, np.nan)
+    if n == 0:
+        return out
+    k = np.searchsorted(t, tq, side="right") - 1
+    kk = np.clip(k, 0, n - 1)
+    k1 = np.clip(kk + 1, 0, n - 1)
+    inner = (k >= 0) & (k < n - 1) & ((t[k1] - t[kk]) <= max_gap_ns)
+    last = (k == n - 1) & ((tq - t[kk]) <= max_gap_ns)
+    exact = (k >= 0) & (t[kk] == tq)  # a frame at an update has that update's std
+    out[inner] = np.fmax(std[kk[inner]], std[k1[inner]])
+    out[last | exact] = std[kk[last | exact]]
+    return out
+
+
+def _frame_std(loc: LocalisationInput, base: TimeBase, stamps: I64, max_gap_ns: int, known: npt.NDArray[np.bool_],
+               notes: list[str]) -> tuple[F64 | None, str | None]:
+    """The std at each frame with a map pose, from ``loc.uncertainty``'s covariance; counts what it found."""
+    u = loc.uncertainty
+    if u is None or u.std_xy is None:
+        return None, None
+    t, idx = _times(u, base, exact=False)
+    std = std_at(t, u.std_xy[idx], stamps, max_gap_ns)
+    std[~known] = np.nan
+    unsure = int((std > REPORT_STD_M).sum())
+    unknown = int((known & ~np.isfinite(std)).sum())
+    if unsure:
+        notes.append(f"{unsure} of {stamps.size} frames were localised with a position std over {REPORT_STD_M:g} m "
+                     f"({u.source} covariance): map-frame costmaps leave them out (gonogo-map costmap "
+                     "--max-pose-std)")
+    if unknown:
+        notes.append(f"{unknown} of {stamps.size} frames with a map pose have no std from {u.source} (no covariance "
+                     "reported near their time): the costmap cannot tell how sure their pose is")
+    return std, u.source
 
 
 def describe(poses: MapPoses) -> str:

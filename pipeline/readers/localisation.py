@@ -5,7 +5,9 @@ A localised robot's log says where it was in the map in one of three ways, each 
 
 - ``tf2_msgs/TFMessage`` on ``/tf``: the transforms of one ``parent -> child`` pair (e.g. ``map -> odom``, the
   localiser's correction, or ``odom -> base_link``), each ``TransformStamped`` its own row with its header stamp;
-- ``geometry_msgs/PoseWithCovarianceStamped`` (``/amcl_pose``): the robot's pose in the map frame;
+- ``geometry_msgs/PoseWithCovarianceStamped`` (``/amcl_pose``): the robot's pose in the map frame, and how sure
+  the localiser is: ``std_xy`` is the larger standard deviation of x and y, ``sqrt(max(cov[0], cov[7]))`` (NaN
+  where the covariance is all zero, as a publisher that fills none leaves it);
 - a TUM trajectory file (``t x y z qx qy qz qw`` per line, ``#`` comments, space- or comma-separated; ``t`` in
   seconds on the recording's clock: ROS header time for a log, the odometry clock for a video): a SLAM back end's
   ``map -> base_link`` after the run. A bad line is an error naming the line.
@@ -18,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
+from itertools import repeat
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +41,8 @@ class PoseSeries:
     """Planar poses (or transforms ``parent -> child``) over time, sorted by ``log_time_ns``.
 
     ``header_stamp_ns`` is 0 where a message had none; ``skipped`` counts rows left out (a non-finite value or a
-    quaternion of zero length).
+    quaternion of zero length). ``std_xy`` (metres, a pose topic only; None otherwise) is the localiser's reported
+    position standard deviation per row, NaN where it reported none.
     """
 
     source: str  # the topic, or the file name
@@ -50,6 +54,7 @@ class PoseSeries:
     y: npt.NDArray[np.float64]
     yaw: npt.NDArray[np.float64]
     skipped: int = 0
+    std_xy: npt.NDArray[np.float64] | None = None
 
     def __len__(self) -> int:
         return int(self.log_time_ns.shape[0])
@@ -58,19 +63,21 @@ class PoseSeries:
 Row = tuple[int, int, float, float, float]
 
 
-def _series(source: str, parent: str, child: str, rows: Iterable[Row | None]) -> PoseSeries:
-    kept: list[Row] = []
+def _series(source: str, parent: str, child: str, rows: Iterable[Row | None],
+            stds: Iterable[float] | None = None) -> PoseSeries:
+    kept: list[tuple[Row, float]] = []
     skipped = 0
-    for r in rows:
+    for r, sd in zip(rows, stds if stds is not None else repeat(math.nan), strict=False):
         if r is None or not all(math.isfinite(v) for v in r[2:]):
             skipped += 1
             continue
-        kept.append(r)
-    kept.sort(key=lambda r: r[0])
-    a = np.array(kept, dtype=np.float64).reshape(-1, 5)
-    return PoseSeries(source, parent, child, np.array([r[0] for r in kept], np.int64),
-                      np.array([r[1] for r in kept], np.int64), a[:, 2].copy(), a[:, 3].copy(), a[:, 4].copy(),
-                      skipped)
+        kept.append((r, sd))
+    kept.sort(key=lambda r: r[0][0])
+    a = np.array([r for r, _ in kept], dtype=np.float64).reshape(-1, 5)
+    std = np.array([sd for _, sd in kept], np.float64) if stds is not None else None
+    return PoseSeries(source, parent, child, np.array([r[0] for r, _ in kept], np.int64),
+                      np.array([r[1] for r, _ in kept], np.int64), a[:, 2].copy(), a[:, 3].copy(), a[:, 4].copy(),
+                      skipped, std)
 
 
 def _stamp(header: Any) -> int:
@@ -118,12 +125,23 @@ def read_transforms(reader: Any, topic: str, pairs: Iterable[tuple[str, str]]) -
 def read_pose_topic(reader: Any, topic: str) -> PoseSeries:
     """A ``PoseWithCovarianceStamped`` topic; the parent frame is the first message's ``header.frame_id``."""
     rows: list[Row | None] = []
+    stds: list[float] = []
     frame = ""
     for log_ns, _type, msg in reader.iter_messages(topic, (POSE_COV_TYPE,)):
         frame = frame or _norm(str(msg.header.frame_id))
         p = msg.pose.pose
         rows.append((log_ns, _stamp(msg.header), float(p.position.x), float(p.position.y), _yaw(p.orientation)))
-    return _series(topic, frame or "map", "base_link", rows)
+        stds.append(position_std(msg.pose.covariance))
+    return _series(topic, frame or "map", "base_link", rows, stds)
+
+
+def position_std(covariance: Any) -> float:
+    """The larger standard deviation of x and y of a 6 x 6 row-major pose covariance (NaN when it is all zero or
+    not finite: no covariance reported)."""
+    cov = np.asarray(covariance, np.float64).reshape(-1)
+    if cov.size < 8 or not np.isfinite(cov[[0, 7]]).all() or not cov.any():
+        return math.nan
+    return math.sqrt(max(float(cov[0]), float(cov[7]), 0.0))
 
 
 def read_tum(path: Path) -> PoseSeries:

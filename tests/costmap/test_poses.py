@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pyarrow.compute as pc
 import pytest
 from typer.testing import CliRunner
 
@@ -16,10 +17,10 @@ from costmap.cli import app as map_app
 from costmap.errors import CostmapError
 from costmap.evaluate import evaluate_map
 from costmap.make import load_posed_trajectory
-from costmap.poses import load_posed_frames
+from costmap.poses import DEFAULT_MAX_POSE_STD_M, load_posed_frames
 from costmap.store import MapSource, save_map
 from pipeline.cli import app as data_app
-from pipeline.dataset.manifest import read_recordings
+from pipeline.dataset.manifest import read_frames, read_recordings
 from schemas.io import read_parquet
 from schemas.layout import DatasetLayout, SimLayout
 from schemas.tables import TRUTH
@@ -101,3 +102,26 @@ def test_a_tum_file_of_the_true_poses_gives_the_truths_map(world: tuple[Path, Pa
     assert np.allclose(traj.x, true.x, atol=1e-9) and np.allclose(traj.y, true.y, atol=1e-9)
     built, truth_map = build_costmap(traj, p_go), build_costmap(true, p_go)
     assert built.geometry == truth_map.geometry and np.array_equal(built.costs, truth_map.costs)
+
+
+def test_frames_the_localiser_was_unsure_of_are_left_out_and_said(world: tuple[Path, Path]) -> None:
+    sim, ds = world
+    layout = DatasetLayout(ds)
+    rid = str(read_recordings(layout)["recording_id"][0].as_py())
+    every, kept_all = load_posed_trajectory(layout, rid, max_pose_std=None)
+    traj, choice = load_posed_trajectory(layout, rid)  # the default gate, 0.10 m
+    assert kept_all.frames_unsure == 0 and choice.max_pose_std_m == DEFAULT_MAX_POSE_STD_M == 0.10
+    frames = read_frames(layout, ["flipped", "stamp_ns", "map_std_m"])
+    std = frames.filter(pc.invert(frames["flipped"])).sort_by("stamp_ns")["map_std_m"].to_numpy()
+    assert np.isfinite(std).all()  # the simulator's /amcl_pose covariance reaches every frame
+    unsure = int((std > 0.10).sum())
+    assert unsure > 0 and choice.frames_unsure == unsure and len(traj) == len(every) - unsure
+    assert f"{unsure} frames localised with a std over 0.1 m left out (--max-pose-std)" in choice.describe()
+    # the frames left out are those where the simulated filter was mis-converged: far larger errors
+    _p, true = _truth_scores(sim, every)
+    error = np.hypot(every.x - true.x, every.y - true.y)
+    out = ~np.isin(np.asarray(every.frame_id), np.asarray(traj.frame_id))
+    assert out.sum() == unsure and np.median(error[out]) > 2 * np.median(error[~out])
+    assert error[~out].max() < error[out].max()
+    with pytest.raises(CostmapError, match="--max-pose-std"):
+        load_posed_frames(layout, rid, max_pose_std=-1.0)

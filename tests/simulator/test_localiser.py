@@ -6,7 +6,7 @@ import numpy as np
 
 from schemas.planar import compose, inverse
 from simulator.floorplan import generate_building
-from simulator.localiser import JUMP_M, NOISE_XY_M, RATE_HZ, localise
+from simulator.localiser import JUMP_M, NOISE_XY_M, NOISE_YAW_RAD, RATE_HZ, localise
 from simulator.robot import drive
 
 
@@ -27,6 +27,22 @@ def test_corrections_map_the_odometry_onto_the_estimate_and_jumps_happen() -> No
     assert np.median(loc.err_m) < 3 * NOISE_XY_M
     again = localise(traj, 240.0, 10**18, 4)
     assert np.array_equal(again.corr_x, loc.corr_x)  # seeded
+
+
+def test_the_covariance_grows_while_the_filter_is_mis_converged() -> None:
+    building = generate_building("b", 11)
+    traj = drive(building, building.start_poses[0], 240.0, 3)
+    loc = localise(traj, 240.0, 10**18, 4)
+    tx, ty = np.interp(loc.t, traj.t, traj.x), np.interp(loc.t, traj.t, traj.y)
+    # the mis-converged offset: the error's jump part, seen as the steps > 0.1 m of the error (see the test above)
+    err = np.hypot(loc.est_x - tx, loc.est_y - ty)
+    lost = loc.std_xy_m > NOISE_XY_M + 1e-9
+    assert lost.any() and not lost.all()
+    assert np.allclose(loc.std_xy_m[~lost], NOISE_XY_M) and np.all(loc.std_yaw_rad >= NOISE_YAW_RAD - 1e-12)
+    assert np.all(loc.std_xy_m[lost] >= np.hypot(NOISE_XY_M, JUMP_M[0]) - 1e-9)  # as large as the smallest jump
+    assert np.median(err[lost]) > 3 * np.median(err[~lost])  # unsure exactly where it is wrong
+    edges = int(np.abs(np.diff(lost.astype(int))).sum()) + int(lost[0]) + int(lost[-1])
+    assert edges == loc.jumps  # into and out of each episode
 
 
 def test_inverse_undoes_compose() -> None:

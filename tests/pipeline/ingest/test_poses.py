@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.ingest.poses import JUMP_M, correction_at
+from pipeline.ingest.poses import JUMP_M, correction_at, std_at
 from tests.logfixtures import FixtureTruth, write_log
 from tests.pipeline.ingest.conftest import frames_of, recordings_of, run_ingest
 
@@ -169,3 +169,38 @@ def test_correction_at_interpolates_holds_jumps_and_refuses_gaps() -> None:
     assert cx[3] == 0.02  # held across the jump until the update that jumped
     assert cx[4] == x[2] and cx[5] == x[2]  # a gap of 3 s: held up to 1 s, then unknown
     assert math.isnan(cx[6]) and cx[7] == 0.3 and cx[8] == 0.3 and math.isnan(cx[9])
+
+
+def _std(t: float) -> float:
+    """The localiser's reported std: unsure (0.3 m) for 0.6 s after the jump at 1.0 s, else 0.03 m."""
+    return 0.3 if 1.0 <= t < 1.6 else 0.03
+
+
+@pytest.mark.parametrize("fmt,ext", [("rosbag1", ".bag"), ("mcap", ".mcap")])
+def test_the_amcl_covariance_gives_each_frame_a_std_and_unsure_frames_are_counted(tmp_path: Path, fmt: str,
+                                                                                  ext: str) -> None:
+    truth = _log(tmp_path / "hall" / f"rec{ext}", fmt, loc_std=_std)
+    res = run_ingest(truth.path, "--dataset", tmp_path / "ds", "--no-preview")
+    assert res.exit_code == 0, res.output
+    (rec,) = recordings_of(tmp_path / "ds")
+    assert rec["pose_source"] == "tf"  # the poses from /tf, how sure they are from /amcl_pose beside it
+    rows = frames_of(tmp_path / "ds")
+    stamps = np.array([r["stamp_ns"] for r in rows], np.int64)
+    loc_t = (truth.loc_stamp_ns - truth.frame_stamp_ns[0]) / S
+    reported = np.array([_std(float(t)) for t in loc_t])
+    expected = std_at(truth.loc_stamp_ns, reported, stamps, S)
+    got = np.array([r["map_std_m"] for r in rows])
+    assert np.allclose(got, expected, atol=1e-6)
+    t = (stamps - truth.frame_stamp_ns[0]) / S
+    unsure = got > 0.10
+    # a frame is as unsure as the less sure of the two updates around it
+    first, last = loc_t[reported > 0.1].min(), loc_t[reported > 0.1].max()
+    prev, nxt = loc_t[loc_t < first].max(), loc_t[loc_t > last].min()
+    assert np.array_equal(unsure, (t > prev) & (t < nxt)) and unsure.any()
+    assert f"{int(unsure.sum())} of {len(rows)} frames were localised with a position std over 0.1 m" in res.output
+
+
+def test_a_tf_only_log_has_no_std(tmp_path: Path) -> None:
+    truth = _log(tmp_path / "hall" / "rec.bag", "rosbag1", loc_topics=("tf",))
+    assert run_ingest(truth.path, "--dataset", tmp_path / "ds", "--no-preview").exit_code == 0
+    assert all(math.isnan(r["map_std_m"]) and math.isfinite(r["map_x_m"]) for r in frames_of(tmp_path / "ds"))
