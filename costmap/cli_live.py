@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from clikit import console, handle_errors, make_progress
+from clikit import choices, console, handle_errors, make_progress
+
+if TYPE_CHECKING:
+    LivePoseSource = str
+else:  # costmap.live.localisation.LIVE_POSE_SOURCES (ingest's --pose-source without a trajectory file)
+    LivePoseSource = choices("LivePoseSource", ("auto", "tf", "amcl", "odometry"))
 
 
 def register(app: typer.Typer) -> None:
@@ -46,6 +51,12 @@ def register(app: typer.Typer) -> None:
         threads: Annotated[int, typer.Option(help="Threads of the model's runtime (0: its default).", min=0)] = 0,
         foxglove: Annotated[bool, typer.Option("--mcap/--no-mcap", help="Write live.mcap for Foxglove.")] = True,
         force: Annotated[bool, typer.Option(help="Overwrite an --out that holds another log's costmap.")] = False,
+        pose_source: Annotated[LivePoseSource, typer.Option(
+            "--pose-source", help="Map-frame poses from: auto (tf, else amcl: what arrived before the first frame), "
+                                  "tf (map -> odom on /tf), amcl (/amcl_pose), odometry (none).")] = "auto",
+        max_pose_std: Annotated[float, typer.Option(help="Leave off the costmap frames whose localisation std (the "
+                                                    "/amcl_pose covariance) exceeds this (m); counted and said.",
+                                                    min=0.0)] = 0.10,
     ) -> None:
         """Classify each sampled frame as it arrives and grow the costmap, as a robot would while driving.
 
@@ -61,7 +72,8 @@ def register(app: typer.Typer) -> None:
                           idle_s=idle_timeout, camera_topic=camera_topic, odom_topic=odom_topic,
                           calibration_frames=calibration_frames, threads=threads, foxglove=foxglove, force=force,
                           options=LiveOptions(threshold=threshold, resolution=resolution, map_every_s=map_every,
-                                              check_frames=check_frames))
+                                              check_frames=check_frames, pose_source=pose_source,
+                                              max_pose_std=max_pose_std))
         with make_progress() as progress:
             task = progress.add_task(f"live {source.name}", total=None, info="")
 

@@ -50,7 +50,7 @@ class MotionMessage:
     child_frame_id: str = ""
 
 
-Message = CameraMessage | MotionMessage | LocalisationMessage  # localisation: /tf map -> odom
+Message = CameraMessage | MotionMessage | LocalisationMessage  # localisation: /tf map -> odom, /amcl_pose
 
 __all__ = ["CameraMessage", "LiveSink", "LiveSource", "LiveSummary", "LocalisationMessage", "Message",
            "MotionMessage"]
@@ -112,8 +112,9 @@ class LiveSummary:
     latency_ms: dict[str, float]  # p50 / p95 / max of the whole per-frame latency
     map_writes: int
     warnings: tuple[str, ...]
-    pose_frame: str = "odom"  # the costmap's frame: map (the stream's /tf map -> odom) or odom
-    pose_source: str = "odometry"  # tf or odometry
+    pose_frame: str = "odom"  # the costmap's frame: map (the stream's /tf map -> odom or /amcl_pose) or odom
+    pose_source: str = "odometry"  # tf, amcl or odometry
+    poses: str = ""  # the line that says which poses (costmap.live.localisation.LiveLocalisation.describe)
 
     def to_dict(self) -> dict[str, Any]:
         from dataclasses import asdict

@@ -38,7 +38,7 @@ import numpy.typing as npt
 
 from costmap.build import LENS_HEADING, CostmapParams
 from costmap.live.grow import GrowingCostmap
-from costmap.live.localisation import CorrectionBuffer, LocalisationMessage
+from costmap.live.localisation import LiveLocalisation, LocalisationMessage
 from costmap.live.messages import CameraMessage, LivePrediction, LiveSink, LiveSource, LiveSummary, MotionMessage
 from costmap.live.model import LiveModel, resolve_source_crop
 from costmap.live.sanity import ChanceWatch
@@ -68,6 +68,8 @@ class LiveOptions:
     max_wait_s: float = 1.0  # how long a sample waits for odometry past its stamp (stream time)
     max_odom_gap_s: float = 0.5  # the ingest's --max-odom-gap
     check_frames: int = 30  # the chance check (costmap.live.sanity) judges the first this many frames; 0 = off
+    pose_source: str = "auto"  # map-frame poses from: auto (tf, else amcl), tf, amcl, odometry
+    max_pose_std: float | None = 0.10  # frames localised with a larger std (m) are left off the costmap
 
 
 class MotionBuffer:
@@ -153,7 +155,7 @@ class LiveRunner:
         c = model.contract
         self.sampler: RateSampler[CameraMessage] = RateSampler(c.sample_rate_hz)
         self.motion = MotionBuffer(self.options.max_odom_gap_s)
-        self.loc = CorrectionBuffer()
+        self.loc = LiveLocalisation(o.pose_source, max_pose_std=o.max_pose_std)
         self.pose_frame: str | None = None  # decided at the first mapped frame (costmap.live.localisation)
         self.clock: CameraClock | None = None
         self.crop: CropSpec | None = None
@@ -299,9 +301,12 @@ class LiveRunner:
         t3 = time.perf_counter()
         speed, px, py, yaw = self.motion.at(s.stamp_ns, self.clock, reverse=crop.lens == "back")
         if self.pose_frame is None:
-            self.pose_frame = "map" if self.loc.count else "odom"
+            self.pose_frame = "odom" if self.loc.decide() == "odometry" else "map"
         if self.pose_frame == "map":
-            px, py, yaw = self.loc.map_pose(s.stamp_ns, self.clock, px, py, yaw)
+            clock = self.clock
+            px, py, yaw = self.loc.map_pose(s.stamp_ns, clock, px, py, yaw,
+                                            lambda t: self.motion.at(t, clock, reverse=False)[1:],
+                                            self.motion.newest_log_ns)
         yaw = yaw + LENS_HEADING.get(crop.lens, 0.0) if math.isfinite(yaw) else yaw
         go = self.map.update(px, py, yaw, p_go)
         t4 = time.perf_counter()
@@ -369,8 +374,12 @@ class LiveRunner:
         report = self.sampler.report()
         if self.without_pose:
             what = "odometry and localisation" if self.pose_frame == "map" else "odometry"
-            warnings.append(f"{self.without_pose} of {self.frames} frames had no {what} at their time: classified, "
-                            "not on the costmap")
+            unsure = f" ({self.loc.unsure} of them localised too unsurely)" if self.loc.unsure else ""
+            warnings.append(f"{self.without_pose} of {self.frames} frames had no {what} at their time{unsure}: "
+                            "classified, not on the costmap")
+        if self.loc.unconverted:
+            warnings.append(f"{self.loc.unconverted} {self.loc.amcl_topic} poses had no odometry at their time: "
+                            "not used")
         if self.undecodable:
             warnings.append(f"{self.undecodable} sampled frames could not be decoded: skipped")
         if report.late:
@@ -388,7 +397,8 @@ class LiveRunner:
                       "late": report.late, "duplicates": report.duplicates,
                       "time_base": self.clock.base.kind if self.clock else ""},
             latency_ms=_percentiles(self.latencies), map_writes=self.renders, warnings=tuple(warnings),
-            pose_frame=self.pose_frame or "odom", pose_source="tf" if self.pose_frame == "map" else "odometry")
+            pose_frame=self.pose_frame or "odom", pose_source=self.loc.chosen or "odometry",
+            poses=self.loc.describe())
         for sink in self.sinks:
             sink.close(summary)
         return summary
@@ -406,8 +416,7 @@ def describe_summary(summary: LiveSummary) -> list[str]:
              f"latency per frame (read, crop, classify, map): p50 {lat['p50']:.1f} ms, p95 {lat['p95']:.1f} ms, "
              f"max {lat['max']:.1f} ms",
              f"calibration: {summary.calibration}",
-             "poses: map frame from /tf map -> odom" if summary.pose_frame == "map" else
-             "poses: odometry frame (no map -> odom on /tf before the first frame)"]
+             summary.poses]
     lines += [f"warning: {w}" for w in summary.warnings]
     return lines
 

@@ -12,8 +12,9 @@
 
 Camera messages are parsed by :func:`pipeline.readers.rawmsg.parse_camera` and motion messages by
 :func:`pipeline.readers.motion.motion_record`, as ingest does. The ``map -> odom`` transforms of a ``/tf`` topic
-(a localiser's correction) are passed on as :class:`~costmap.live.localisation.LocalisationMessage` s, in arrival
-order too (:mod:`costmap.live.localisation`).
+(a localiser's correction) and the poses of a ``PoseWithCovarianceStamped`` topic (``/amcl_pose``; a bag's as
+ingest picks it, an MCAP's the first seen) are passed on as
+:class:`~costmap.live.localisation.LocalisationMessage` s, in arrival order too (:mod:`costmap.live.localisation`).
 """
 
 from __future__ import annotations
@@ -29,7 +30,16 @@ from pipeline.errors import SourceError
 from pipeline.ingest.topics import choose_topics
 from pipeline.readers.base import CAMERA_TYPES, VIDEO_TYPE, MotionSeries
 from pipeline.readers.common import typestore
-from pipeline.readers.localisation import TF_TYPE, read_transforms, tf_topics
+from pipeline.readers.localisation import (
+    POSE_COV_TYPE,
+    TF_TYPE,
+    PoseSeries,
+    pose_topics,
+    position_std,
+    read_pose_topic,
+    read_transforms,
+    tf_topics,
+)
 from pipeline.readers.mcapstream import McapStream
 from pipeline.readers.motion import MOTION_TYPES, ODOMETRY, motion_record
 from pipeline.readers.rawmsg import MessageFormatError, parse_camera
@@ -98,6 +108,8 @@ class McapSource:
                     yield MotionMessage(m.topic, m.msgtype, m.log_time_ns, hdr, vx, x, y, yaw, frame_id, child)
                 elif m.msgtype == TF_TYPE and m.topic == "/tf":
                     yield from _corrections(m.topic, m.log_time_ns, m.data, m.encoding)
+                elif m.msgtype == POSE_COV_TYPE:
+                    yield from _pose(m.topic, m.log_time_ns, m.data, m.encoding)
             finally:  # the next message's read time starts when this one is handled
                 t_read, w_read = time.perf_counter(), stream.file.waited_s
         self.ended = stream.ended
@@ -135,6 +147,9 @@ class BagSource:
             tf = tf_topics(reader.topics())
             loc = read_transforms(reader, tf[0].topic, [("map", "odom")])[("map", "odom")] if tf else None
             j, n_loc = 0, len(loc) if loc is not None else 0
+            amcl_topics = pose_topics(reader.topics())
+            amcl = read_pose_topic(reader, amcl_topics[0].topic) if amcl_topics else None
+            a, n_amcl = 0, len(amcl) if amcl is not None else 0
             k, n = 0, len(motion)
             frames = reader.iter_camera(choice.camera.topic)
             while True:
@@ -151,6 +166,9 @@ class BagSource:
                     yield LocalisationMessage(tf[0].topic, int(loc.log_time_ns[j]), int(loc.header_stamp_ns[j]),
                                               float(loc.x[j]), float(loc.y[j]), float(loc.yaw[j]))
                     j += 1
+                while amcl is not None and a < n_amcl and int(amcl.log_time_ns[a]) <= raw.log_time_ns:
+                    yield _amcl_message(amcl, a)
+                    a += 1
                 yield CameraMessage(choice.camera.topic, choice.camera.msgtype, raw, read_s)
             while k < n:
                 yield self._motion(motion, mtype, k)
@@ -162,6 +180,30 @@ class BagSource:
     def _motion(m: MotionSeries, msgtype: str, k: int) -> MotionMessage:
         return MotionMessage(m.topic, msgtype, int(m.log_time_ns[k]), int(m.header_stamp_ns[k]), float(m.vx[k]),
                              float(m.x[k]), float(m.y[k]), float(m.yaw[k]), m.frame_id, m.child_frame_id)
+
+
+def _amcl_message(s: PoseSeries, a: int) -> LocalisationMessage:
+    std = float(s.std_xy[a]) if s.std_xy is not None else math.nan
+    return LocalisationMessage(s.source, int(s.log_time_ns[a]), int(s.header_stamp_ns[a]), float(s.x[a]),
+                               float(s.y[a]), float(s.yaw[a]), kind="amcl", std_xy=std)
+
+
+def _pose(topic: str, log_time_ns: int, data: bytes, encoding: str) -> Iterator[LocalisationMessage]:
+    """The robot's map pose of one serialised ``PoseWithCovarianceStamped`` (a damaged one gives none)."""
+    ts = typestore(encoding == "ros1")
+    try:
+        msg = (ts.deserialize_ros1(data, POSE_COV_TYPE) if encoding == "ros1"
+               else ts.deserialize_cdr(data, POSE_COV_TYPE))
+        st, p = msg.header.stamp, msg.pose.pose
+        q = p.orientation
+        yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+        values = (float(p.position.x), float(p.position.y), float(yaw))
+        std = position_std(msg.pose.covariance)
+    except Exception:  # a damaged pose is dropped in a live stream, as damaged odometry is
+        return
+    if all(math.isfinite(v) for v in values):
+        yield LocalisationMessage(topic, log_time_ns, int(st.sec) * 1_000_000_000 + int(st.nanosec), *values,
+                                  kind="amcl", std_xy=std)
 
 
 def _corrections(topic: str, log_time_ns: int, data: bytes, encoding: str) -> Iterator[LocalisationMessage]:

@@ -265,7 +265,7 @@ def test_live_draws_in_the_map_frame_from_the_streams_tf(model: tuple[Path, Path
     assert ingested.exit_code == 0, ingested.output
     code, out, err = _live(truth.path, onnx, tmp_path / "live")
     assert code == 0, out + err
-    assert "poses: map frame from /tf map -> odom" in out
+    assert "poses: map frame from tf (/tf map -> odom)" in out
     live = pq.read_table(tmp_path / "live" / "live.parquet").to_pandas()
     frames = read_frames(DatasetLayout(ds)).to_pandas()
     frames = frames[~frames.flipped].sort_values("stamp_ns").reset_index(drop=True)
@@ -274,3 +274,43 @@ def test_live_draws_in_the_map_frame_from_the_streams_tf(model: tuple[Path, Path
     assert np.allclose(live.x_m, frames.map_x_m, atol=5e-3) and np.allclose(live.y_m, frames.map_y_m, atol=5e-3)
     stored = load_map(tmp_path / "live")
     assert stored.source.pose_frame == "map" and stored.source.pose_source == "tf"
+
+
+@pytest.mark.parametrize("fmt,name", [("rosbag1", "rec.bag"), ("mcap", "rec.mcap")])
+def test_live_draws_in_the_map_frame_from_amcl_pose_and_leaves_out_unsure_frames(model: tuple[Path, Path],
+                                                                                tmp_path: Path, fmt: str,
+                                                                                name: str) -> None:
+    """A log with /amcl_pose only: live's map poses are the ingest's (amcl); frames the localiser reported unsure
+    of are left off the costmap and counted; --pose-source chooses."""
+    from pipeline.cli import app as data_app
+
+    _run, onnx = model
+    unsure = (3.0, 4.5)  # seconds (of the fixture's clock) where /amcl_pose reports a std of 0.3 m
+    truth = _log(tmp_path / "hall" / name, fmt, localisation=lambda t: (3.0 + 0.02 * t, -2.0, 0.4),
+                 loc_topics=("amcl",), loc_std=lambda t: 0.3 if unsure[0] <= t < unsure[1] else 0.03)
+    ds = tmp_path / "ds"
+    ingested = runner.invoke(data_app, ["ingest", str(truth.path), "--dataset", str(ds), "--camera", "theta-s-1280"])
+    assert ingested.exit_code == 0 and "poses amcl" in ingested.output, ingested.output
+    code, out, err = _live(truth.path, onnx, tmp_path / "live", "--no-mcap")
+    assert code == 0, out + err
+    live = pq.read_table(tmp_path / "live" / "live.parquet").to_pandas()
+    frames = read_frames(DatasetLayout(ds)).to_pandas()
+    frames = frames[~frames.flipped].sort_values("stamp_ns").reset_index(drop=True)
+    assert live.stamp_ns.tolist() == frames.stamp_ns.tolist()
+    left_out = frames.map_std_m.to_numpy() > 0.10
+    n = int(left_out.sum())
+    assert 0 < n < len(frames)
+    assert f"poses: map frame from amcl (/amcl_pose); {n} frames localised with a std over 0.1 m left off" in out
+    assert np.isnan(live.x_m[left_out]).all()
+    kept = ~left_out
+    assert np.allclose(live.x_m[kept], frames.map_x_m[kept], atol=5e-3)
+    assert np.allclose(live.y_m[kept], frames.map_y_m[kept], atol=5e-3)
+    stored = load_map(tmp_path / "live")
+    assert stored.source.pose_frame == "map" and stored.source.pose_source == "amcl"
+    # the user's choice: odometry poses, and a source the stream lacks falls back to odometry and says why
+    code, out, err = _live(truth.path, onnx, tmp_path / "odom", "--no-mcap", "--pose-source", "odometry")
+    assert code == 0 and "poses: odometry frame (--pose-source odometry)" in out, out + err
+    code, out, err = _live(truth.path, onnx, tmp_path / "tf", "--no-mcap", "--pose-source", "tf")
+    assert code == 0 and "poses: odometry frame (no map -> odom on /tf before the first frame)" in out, out + err
+    code, out, err = _live(truth.path, onnx, tmp_path / "bad", "--pose-source", "gps")
+    assert code == 2 and "gps" in err
