@@ -101,9 +101,14 @@ def costmap_cmd(
     force: Annotated[bool, typer.Option(help="Rebuild even if MAP_DIR holds this costmap already.")] = False,
     poses: Annotated[str, typer.Option(help="Poses to draw at: auto (the recording's map-frame poses when it has "
                                        "them, else odometry), map, odometry.")] = "auto",
-    max_pose_std: Annotated[float, typer.Option(help="In the map frame, leave out frames whose localisation std "
-                                                "(the /amcl_pose covariance, frames.map_std_m) exceeds this (m); "
-                                                "they are counted and said.", min=0.0)] = 0.10,
+    max_pose_std: Annotated[float, typer.Option(help="In the map frame, frames whose localisation std (the "
+                                                "/amcl_pose covariance, frames.map_std_m) exceeds this (m) are "
+                                                "placed by odometry from the last sure pose (left out after 10 s); "
+                                                "counted and said.", min=0.0)] = 0.10,
+    unknown_clearance: Annotated[float, typer.Option(help="With observed cells only: cells this near never-observed "
+                                                     "space cost as if beside an obstacle (m; 0: off), so the plan "
+                                                     "keeps the robot's body on what the camera saw where it can.",
+                                                     min=0.0)] = 0.18,
 ) -> None:
     """Run the model on a recording's frames and build its costmap (map_server PGM + YAML, .npy, PNG, plan).
 
@@ -128,7 +133,8 @@ def costmap_cmd(
             progress.advance(tasks[name], k)  # type: ignore[arg-type]
 
         run = make_costmap(dataset, recording, out, model_run=model, variant=variant, params=params,
-                           planner=PlannerParams(algorithm=algorithm, allow_unknown=plan_unknown), goal=goal_xy,
+                           planner=PlannerParams(algorithm=algorithm, allow_unknown=plan_unknown,
+                                                 unknown_clearance_m=unknown_clearance), goal=goal_xy,
                            with_replay=replay_,
                            replay_every=replay_every, device=device, chunk_size=chunk_size, batch_size=batch_size,
                            force=force, hooks=Hooks(stage=stage, advance=advance), poses=poses,
@@ -171,6 +177,10 @@ def plan_cmd(
                                                 help="Also plan through never-observed cells (at cost 252, as "
                                                 "global_planner's allow_unknown); default: observed cells only.")]
     = False,
+    unknown_clearance: Annotated[float, typer.Option(help="With observed cells only: cells this near never-observed "
+                                                     "space cost as if beside an obstacle (m; 0: off), so the plan "
+                                                     "keeps the robot's body on what the camera saw where it can.",
+                                                     min=0.0)] = 0.18,
 ) -> None:
     """Plan a path on a costmap (global_planner's cost model); writes path.csv and plan.png.
 
@@ -180,7 +190,8 @@ def plan_cmd(
     from costmap.make import plan_on_map
 
     start_xy, goal_xy = _xy(start, "--start"), _xy(goal, "--goal")
-    plan = plan_on_map(map_dir, start_xy, goal_xy, PlannerParams(algorithm=algorithm, allow_unknown=allow_unknown))
+    plan = plan_on_map(map_dir, start_xy, goal_xy, PlannerParams(algorithm=algorithm, allow_unknown=allow_unknown,
+                                                                 unknown_clearance_m=unknown_clearance))
     from costmap.make import stored_choice
     from costmap.store import MapSource, read_meta
 

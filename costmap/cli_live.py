@@ -54,8 +54,9 @@ def register(app: typer.Typer) -> None:
         pose_source: Annotated[LivePoseSource, typer.Option(
             "--pose-source", help="Map-frame poses from: auto (tf, else amcl: what arrived before the first frame), "
                                   "tf (map -> odom on /tf), amcl (/amcl_pose), odometry (none).")] = "auto",
-        max_pose_std: Annotated[float, typer.Option(help="Leave off the costmap frames whose localisation std (the "
-                                                    "/amcl_pose covariance) exceeds this (m); counted and said.",
+        max_pose_std: Annotated[float, typer.Option(help="Frames whose localisation std (the /amcl_pose covariance) "
+                                                    "exceeds this (m) are placed by odometry from the last sure "
+                                                    "pose (left off the costmap after 10 s); counted and said.",
                                                     min=0.0)] = 0.10,
     ) -> None:
         """Classify each sampled frame as it arrives and grow the costmap, as a robot would while driving.

@@ -7,6 +7,16 @@ which cost ``lethal_cost - 1`` when ``allow_unknown`` is on (the default, as in 
 inscribed (253) cells are never entered, and the planner prefers free cells (50) over inflated or unknown ones
 (up to 252).
 
+**Unknown space beside the path** (only when the plan may not enter unknown cells, ``allow_unknown=False``): the
+planner moves the robot's centre on the inflated costmap, and unknown cells are not inflated, so a path through
+observed cells could still put the robot's body over cells nobody observed, where an obstacle the camera never
+looked at may stand (a forward camera sees ahead, not beside the robot). So a cell within
+``unknown_clearance_m`` (default: the robot's inscribed radius, 0.18 m) of an unknown cell costs as a cell that
+close to an obstacle would in costmap_2d (252, the most a passable cell costs; beyond it
+``252 * exp(-unknown_cost_scaling * (d - unknown_clearance_m))``, the inflation layer's decay and default factor
+10), without being impassable: the plan keeps to the middle of what the robot saw where it can, and may still pass
+where the observed corridor is narrower than the robot. ``unknown_clearance_m=0`` turns this off.
+
 The robot's own (start) cell counts as free unless it is lethal, as global_planner's ``clearRobotCell`` (the
 robot stands there; ``clear_start=False`` refuses inscribed or unknown starts too). The search runs on the
 8-connected grid: a step to a side neighbour costs 1 x the entered cell's cost, a diagonal
@@ -26,7 +36,14 @@ import numpy.typing as npt
 
 from costmap.errors import PlanError
 from costmap.grid import GridGeometry
-from costmap.inflation import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION, CostArray
+from costmap.inflation import (
+    INSCRIBED_INFLATED_OBSTACLE,
+    LETHAL_OBSTACLE,
+    MAX_NON_OBSTACLE,
+    NO_INFORMATION,
+    CostArray,
+    distance_to_lethal_cells,
+)
 
 ALGORITHMS = ("astar", "dijkstra")
 _SQRT2 = math.sqrt(2.0)
@@ -42,11 +59,16 @@ class PlannerParams:
     lethal_cost: int = 253
     allow_unknown: bool = True
     clear_start: bool = True  # global_planner's clearRobotCell: the robot's own cell is free unless lethal
+    unknown_clearance_m: float = 0.18  # with allow_unknown off: cells this near unknown space cost as inscribed-near
+    unknown_cost_scaling: float = 10.0  # costmap_2d's cost_scaling_factor for the decay beyond it
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
             raise PlanError("algorithm", f"unknown algorithm {self.algorithm!r}",
                             f"use one of {', '.join(ALGORITHMS)}", reason="usage")
+        if self.unknown_clearance_m < 0 or self.unknown_cost_scaling < 0:
+            raise PlanError("planner", "need unknown_clearance_m >= 0 and unknown_cost_scaling >= 0",
+                            "fix the planner parameters", reason="usage")
         if self.neutral_cost <= 0 or self.cost_factor < 0 or not 1 <= self.lethal_cost <= 255:
             raise PlanError("planner", "need neutral_cost > 0, cost_factor >= 0, 1 <= lethal_cost <= 255",
                             "fix the planner parameters", reason="usage")
@@ -71,11 +93,23 @@ class Plan:
         return int(self.cell_costs.max()) if self.cell_costs.size else 0
 
 
-def traversal_costs(costs: CostArray, params: PlannerParams) -> npt.NDArray[np.float64]:
-    """Cost of entering each cell (``inf`` where impassable)."""
-    c = costs.astype(np.float64)
+def unknown_proximity_costs(costs: CostArray, params: PlannerParams, resolution: float) -> npt.NDArray[np.float64]:
+    """The cost a cell gets for being near unknown space (see the module docstring; 0 when off or far)."""
+    unknown = costs == NO_INFORMATION
+    if params.allow_unknown or params.unknown_clearance_m <= 0 or not unknown.any():
+        return np.zeros(costs.shape)
+    d = distance_to_lethal_cells(unknown) * resolution
+    r = params.unknown_clearance_m
+    near = np.where(d <= r, float(MAX_NON_OBSTACLE),
+                    np.floor(MAX_NON_OBSTACLE * np.exp(-params.unknown_cost_scaling * (d - r))))
+    return np.where(unknown, 0.0, near)
+
+
+def traversal_costs(costs: CostArray, params: PlannerParams, resolution: float = 0.05) -> npt.NDArray[np.float64]:
+    """Cost of entering each cell (``inf`` where impassable) on a grid of ``resolution`` metres."""
+    c = np.maximum(costs.astype(np.float64), unknown_proximity_costs(costs, params, resolution))
     out = np.minimum(c * params.cost_factor + params.neutral_cost, params.lethal_cost - 1.0)
-    passable = c < params.lethal_cost - 1
+    passable = costs < params.lethal_cost - 1
     if params.allow_unknown:
         passable |= costs == NO_INFORMATION
     return np.where(passable, out, np.inf)
@@ -113,7 +147,7 @@ def plan_path(costs: CostArray, geometry: GridGeometry, start: tuple[float, floa
                             f"outside the map (x {geometry.origin_x:g}..{x1:g}, y {geometry.origin_y:g}..{y1:g} m)",
                             f"pick a {name} inside the map", reason="outside")
         ends.append((row, col))
-    step = traversal_costs(costs, params)
+    step = traversal_costs(costs, params, geometry.resolution)
     for name, (row, col) in zip(("start", "goal"), ends, strict=True):
         cleared = name == "start" and params.clear_start and costs[row, col] != LETHAL_OBSTACLE
         if not math.isfinite(step[row, col]) and not cleared:

@@ -9,12 +9,17 @@ frame. ``poses`` chooses: ``auto`` (map when the recording has them), ``map`` (a
 odometry-frame one through ``odom_to_map.yaml``, as before.
 
 **Frames the localiser was unsure of** (``frames.map_std_m``, from the covariance of ``/amcl_pose``) above
-``max_pose_std`` (default :data:`DEFAULT_MAX_POSE_STD_M`) are left out of a map-frame costmap, counted and said.
-A pose whose error may be that large would paint its marks, and clear the floor under the robot's body, that far
-from where they belong: AMCL reports such a spread when it is mis-converged or re-localising. The default 0.10 m is
-the ingest's jump threshold, two cells of the costmap and a bit over half the 0.18 m tolerance of its evaluation,
-set before any measurement. Frames without a reported std (a TF-only or trajectory log, a dataset ingested before
-``map_std_m``) are kept: nothing says they are unsure.
+``max_pose_std`` (default :data:`DEFAULT_MAX_POSE_STD_M`) do not take the localiser's pose: AMCL reports such a
+spread when it is mis-converged or re-localising, and a pose that far off would paint its marks, and clear the floor
+under the robot's body, that far from where they belong. They are placed as a filter fusing odometry with the
+localiser would place them when the localiser's covariance is large: by *dead reckoning*, the correction
+``map -> odom`` of the last frame the localiser was sure of, held, applied to the frame's odometry (which drifts
+little over seconds). A frame more than :data:`MAX_DEAD_RECKONING_S` after the last sure one, or with none before
+it, is left out. Both are counted and said. The default 0.10 m is the ingest's jump threshold, two cells of the
+costmap and about half the 0.18 m tolerance of its evaluation; 10 s of odometry at the simulated odometry's worst
+drift (about 2 cm/s) stays within that tolerance. Both were set before any measurement. Frames without a reported
+std (a TF-only or trajectory log, a dataset ingested before ``map_std_m``) keep their pose: nothing says they are
+unsure.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.dataset as ds
@@ -33,6 +39,7 @@ from schemas.layout import DatasetLayout
 POSE_CHOICES = ("auto", "map", "odometry")
 MAP, ODOM = "map", "odom"
 DEFAULT_MAX_POSE_STD_M = 0.10
+MAX_DEAD_RECKONING_S = 10.0
 COLUMNS = ["frame_id", "recording_id", "stamp_ns", "lens", "flipped", "image_path", "x_m", "y_m", "yaw_rad",
            "map_x_m", "map_y_m", "map_yaw_rad", "map_std_m"]
 
@@ -45,9 +52,10 @@ class PoseChoice:
     source: str  # tf, amcl, trajectory, or odometry
     topic: str | None = None
     frames_without: int = 0  # frames of the recording without a pose in that frame
-    frames_unsure: int = 0  # frames left out because the localiser's std exceeded max_pose_std
+    frames_unsure: int = 0  # frames whose localiser std exceeded max_pose_std
     max_pose_std_m: float | None = None  # the threshold used (None: odometry frame, or no gate)
     frames_no_std: int = 0  # map-frame frames without a reported std (kept)
+    frames_unsure_left_out: int = 0  # unsure frames with no sure frame within MAX_DEAD_RECKONING_S before them
 
     def describe(self) -> str:
         """One line for the terminal."""
@@ -56,8 +64,12 @@ class PoseChoice:
             return f"poses: odometry frame{why}"
         extra = f", {self.frames_without} frames without one left out" if self.frames_without else ""
         if self.frames_unsure:
-            extra += (f", {self.frames_unsure} frames localised with a std over {self.max_pose_std_m:g} m left out "
-                      "(--max-pose-std)")
+            held = self.frames_unsure - self.frames_unsure_left_out
+            extra += (f", {self.frames_unsure} frames localised with a std over {self.max_pose_std_m:g} m "
+                      f"(--max-pose-std): {held} placed by odometry from the last sure pose")
+            if self.frames_unsure_left_out:
+                extra += (f", {self.frames_unsure_left_out} left out (no sure pose within "
+                          f"{MAX_DEAD_RECKONING_S:g} s before them)")
         if self.frames_no_std:
             extra += f", {self.frames_no_std} frames without a reported std kept"
         return f"poses: map frame from {self.source} ({self.topic}){extra}"
@@ -79,8 +91,9 @@ def load_posed_frames(layout: DatasetLayout, recording_id: str, poses: str = "au
                       max_pose_std: float | None = DEFAULT_MAX_POSE_STD_M) -> tuple[pa.Table, PoseChoice]:
     """The recording's frames with ``x_m``, ``y_m``, ``yaw_rad`` in the chosen frame, and the choice.
 
-    In the map frame, frames whose ``map_std_m`` exceeds ``max_pose_std`` get NaN poses (so the costmap leaves them
-    out) and are counted; None keeps every frame.
+    In the map frame, frames whose ``map_std_m`` exceeds ``max_pose_std`` are placed by dead reckoning from the last
+    sure frame, or get NaN poses (so the costmap leaves them out) when none is recent enough; both are counted.
+    None keeps every localiser pose.
 
     Raises:
         CostmapError: unknown ``poses``, a negative ``max_pose_std``, no frames, or ``poses="map"`` for a recording
@@ -106,11 +119,46 @@ def load_posed_frames(layout: DatasetLayout, recording_id: str, poses: str = "au
         return base, PoseChoice(ODOM, "odometry-chosen" if poses == "odometry" and has_map else "odometry")
     std = pc.fill_null(frames["map_std_m"], float("nan")).to_numpy(zero_copy_only=False).astype(np.float64)
     unsure = np.isfinite(mx) & (std > max_pose_std) if max_pose_std is not None else np.zeros(mx.size, bool)
+
+    def col(name: str) -> npt.NDArray[np.float64]:
+        return np.asarray(pc.fill_null(frames[name], float("nan")).to_numpy(zero_copy_only=False), np.float64)
+
+    placed = dead_reckon(frames["stamp_ns"].to_numpy(zero_copy_only=False).astype(np.int64),
+                         (col("map_x_m"), col("map_y_m"), col("map_yaw_rad")), (col("x_m"), col("y_m"), col("yaw_rad")),
+                         unsure, round(MAX_DEAD_RECKONING_S * 1e9))
     table = base.drop_columns(["x_m", "y_m", "yaw_rad"])
-    for name in ("x_m", "y_m", "yaw_rad"):
-        col = pc.fill_null(frames[f"map_{name}"], float("nan")).to_numpy(zero_copy_only=False).astype(np.float64)
-        table = table.append_column(name, pa.array(np.where(unsure, np.nan, col), pa.float64()))
+    for name, values in zip(("x_m", "y_m", "yaw_rad"), placed, strict=True):
+        table = table.append_column(name, pa.array(values, pa.float64()))
     unflipped = ~frames["flipped"].to_numpy(zero_copy_only=False)
     without = int((~np.isfinite(mx) & unflipped).sum())
     no_std = int((np.isfinite(mx) & ~np.isfinite(std) & unflipped).sum())
-    return table, PoseChoice(MAP, source, topic, without, int((unsure & unflipped).sum()), max_pose_std, no_std)
+    left_out = int((unsure & ~np.isfinite(placed[0]) & unflipped).sum())
+    return table, PoseChoice(MAP, source, topic, without, int((unsure & unflipped).sum()), max_pose_std, no_std,
+                             left_out)
+
+
+F64 = npt.NDArray[np.float64]
+
+
+def dead_reckon(stamps: npt.NDArray[np.int64], pose: tuple[F64, F64, F64], odom: tuple[F64, F64, F64],
+                unsure: npt.NDArray[np.bool_], max_hold_ns: int) -> tuple[F64, F64, F64]:
+    """Map poses with each ``unsure`` one replaced by the last sure frame's correction ``map -> odom`` (at most
+    ``max_hold_ns`` before it) applied to its odometry; NaN where there is none."""
+    mx, my, myaw = (np.asarray(a, np.float64) for a in pose)
+    ox, oy, oyaw = (np.asarray(a, np.float64) for a in odom)
+    cyaw = myaw - oyaw
+    c, s = np.cos(cyaw), np.sin(cyaw)
+    cx, cy = mx - (c * ox - s * oy), my - (s * ox + c * oy)
+    sure = np.isfinite(cx) & np.isfinite(cy) & np.isfinite(cyaw) & ~unsure
+    order = np.argsort(stamps, kind="stable")
+    ranks = np.arange(order.size)
+    last_sorted = np.maximum.accumulate(np.where(sure[order], ranks, -1))
+    last = np.full(order.size, -1)
+    last[order] = np.where(last_sorted >= 0, order[np.clip(last_sorted, 0, None)], -1)
+    j = np.clip(last, 0, None)
+    ok = unsure & (last >= 0) & (stamps - stamps[j] <= max_hold_ns)
+    hc, hs = np.cos(cyaw[j]), np.sin(cyaw[j])
+    out_x = np.where(unsure, np.where(ok, cx[j] + hc * ox - hs * oy, np.nan), mx)
+    out_y = np.where(unsure, np.where(ok, cy[j] + hs * ox + hc * oy, np.nan), my)
+    out_yaw = np.where(unsure, np.where(ok, np.remainder(cyaw[j] + oyaw + np.pi, 2 * np.pi) - np.pi, np.nan), myaw)
+    return out_x, out_y, out_yaw

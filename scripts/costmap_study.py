@@ -32,7 +32,15 @@ import numpy as np
 import numpy.typing as npt
 
 from costmap.build import CostmapBuilder, CostmapParams, Trajectory, build_costmap, geometry_for
-from costmap.evaluate import Transform2D, evaluate_map, score_costmap, seen_mask, truth_on_grid
+from costmap.evaluate import (
+    Transform2D,
+    check_points,
+    evaluate_map,
+    read_odom_to_map,
+    score_costmap,
+    seen_mask,
+    truth_on_grid,
+)
 from costmap.make import load_posed_trajectory, write_plan
 from costmap.mapio import OccupancyMap, read_map_server
 from costmap.planner import PlannerParams, plan_with_fallback
@@ -194,11 +202,16 @@ def run_recording(layout: DatasetLayout, sim: SimLayout, row: dict[str, Any], ou
             folder = out / f"{building}-{stem}-{label}-{list(settings).index(setting)}"
             save_map(folder, cm, traj, p_go, MapSource(recording_id=rid, recording_name=name, building=building,
                                                        pose_frame=choice.frame, pose_source=choice.source))
-            plan, _note, _err = plan_with_fallback(cm.costs, cm.geometry, (float(traj.x[0]), float(traj.y[0])),
-                                                   (float(traj.x[-1]), float(traj.y[-1])),
-                                                   PlannerParams(allow_unknown=False))
+            ends = ((float(traj.x[0]), float(traj.y[0])), (float(traj.x[-1]), float(traj.y[-1])))
+            plan, note, _err = plan_with_fallback(cm.costs, cm.geometry, *ends, PlannerParams(allow_unknown=False))
             if plan is not None:
                 write_plan(folder_layout(folder), plan)
+            plain, plain_note, _e = plan_with_fallback(cm.costs, cm.geometry, *ends,
+                                                       PlannerParams(allow_unknown=False, unknown_clearance_m=0.0))
+            to_map = Transform2D(0.0, 0.0, 0.0) if choice.frame == "map" else read_odom_to_map(
+                sim.odom_to_map(building), name)
+            plain_check = check_points("plain", plain.x, plain.y, truth, to_map, params.robot_radius_m) \
+                if plain is not None else None
             ev = evaluate_map(folder, sim.root / building, tolerance_m=tol)
             rows.append({
                 "recording": f"{building}/{name}", "poses": label if choice.frame == "map" else choice.frame,
@@ -208,6 +221,11 @@ def run_recording(layout: DatasetLayout, sim: SimLayout, row: dict[str, Any], ou
                 "true_precision": ev.true_poses.precision if ev.true_poses else None,
                 "free_kept": ev.as_built.free_kept,
                 "path_ok": all(p.collision_free for p in ev.paths) if ev.paths else None,
+                "path_clearance_m": min(p.min_clearance_m or 0.0 for p in ev.paths) if ev.paths else None,
+                "path_note": note,
+                "path_ok_plain": plain_check.collision_free if plain_check is not None else None,
+                "path_clearance_plain_m": plain_check.min_clearance_m if plain_check is not None else None,
+                "path_note_plain": plain_note,
                 "pose_error_max_m": ev.drift_max_m, "frames": len(traj)})
     traj, _ = load_posed_trajectory(layout, rid, "odometry")
     p_go = _p_go(layout, sim, building, stem, traj, classifier)
@@ -231,7 +249,8 @@ def _stats(values: list[float]) -> str:
 
 def summarise(rows: list[dict[str, Any]]) -> list[str]:
     lines = ["| poses | setting | recall (poses used) | precision (poses used) | recall (true) | "
-             "precision (true) | paths collision-free | frames left out (std) |", "|---|---|---|---|---|---|---|---|"]
+             "precision (true) | paths collision-free | without the unknown-space clearance | frames left out (std) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     settings = list(dict.fromkeys(r["projection"] for r in rows if "projection" in r))
     for poses in [m[0] for m in POSE_MODES]:
         for setting in settings:
@@ -244,8 +263,9 @@ def summarise(rows: list[dict[str, Any]]) -> list[str]:
                 return _stats([float(r[key]) for r in sel if r[key] is not None])
 
             unsure = sum(int(r.get("frames_unsure") or 0) for r in sel)
+            plain = [r["path_ok_plain"] for r in sel if r.get("path_ok_plain") is not None]
             lines.append(f"| {poses} | {setting} | {col('recall')} | {col('precision')} | {col('true_recall')} | "
-                         f"{col('true_precision')} | {sum(ok)}/{len(ok)} | {unsure} |")
+                         f"{col('true_precision')} | {sum(ok)}/{len(ok)} | {sum(plain)}/{len(plain)} | {unsure} |")
     attr = [r["attribution"] for r in rows if "attribution" in r]
     if attr:
         lines += ["", "| at true poses, truth labels | recall | precision | free kept | lethal cells | "

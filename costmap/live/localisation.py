@@ -12,8 +12,9 @@ wait). The run draws its costmap in the map frame when the chosen source gave an
 frame, else in the odometry frame for the whole run (one frame per costmap), and says which.
 
 How sure: the covariance of the pose topic (also beside ``tf``) gives each frame the localiser's std, as at ingest
-(:func:`pipeline.ingest.poses.std_at`, from the updates received so far); a frame over ``max_pose_std`` is left off
-the costmap and counted, as `gonogo-map costmap --max-pose-std` does.
+(:func:`pipeline.ingest.poses.std_at`, from the updates received so far); a frame over ``max_pose_std`` is placed by
+odometry from the last frame the localiser was sure of (its correction held), or left off the costmap when that is
+over :data:`costmap.poses.MAX_DEAD_RECKONING_S` old, and counted, as `gonogo-map costmap --max-pose-std` does.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from costmap.poses import MAX_DEAD_RECKONING_S
 from pipeline.ingest.poses import correction_at, std_at
 from pipeline.ingest.timebase import CameraClock, motion_times
 
@@ -98,7 +100,8 @@ class LiveLocalisation:
         self.pending: list[LocalisationMessage] = []
         self.std_rows: list[tuple[int, int, float]] = []  # (log, header stamp, std) of the pose topic
         self.amcl_topic = ""
-        self.amcl_count = self.unconverted = self.unsure = 0
+        self.amcl_count = self.unconverted = self.unsure = self.unsure_left_out = 0
+        self.last_sure: tuple[int, float, float, float] | None = None  # (stamp, map -> odom) of the last sure frame
         self.chosen: str | None = None  # tf, amcl or odometry, at the first mapped frame
 
     def add(self, m: LocalisationMessage) -> None:
@@ -131,18 +134,28 @@ class LiveLocalisation:
 
     def map_pose(self, stamp_ns: int, clock: CameraClock, x: float, y: float, yaw: float,
                  odom_at: OdomAt, newest_odom_log_ns: int | None) -> tuple[float, float, float]:
-        """The map pose of odometry pose ``(x, y, yaw)`` at ``stamp_ns`` (NaN where none holds, or where the
-        localiser's std exceeds ``max_pose_std``: counted in ``unsure``)."""
+        """The map pose of odometry pose ``(x, y, yaw)`` at ``stamp_ns`` (NaN where none holds); where the
+        localiser's std exceeds ``max_pose_std`` (counted in ``unsure``), dead reckoning from the last sure frame."""
         nan = (math.nan, math.nan, math.nan)
         if self.decide() == "odometry":
             return nan
         if self.chosen == "amcl":
             self._convert(clock, odom_at, newest_odom_log_ns)
         pose = (self.tf if self.chosen == "tf" else self.amcl).map_pose(stamp_ns, clock, x, y, yaw)
-        if self.max_pose_std is not None and math.isfinite(pose[0]) and self.std(stamp_ns, clock) > self.max_pose_std:
-            self.unsure += 1
+        if not math.isfinite(pose[0]):
+            return pose
+        if self.max_pose_std is None or not self.std(stamp_ns, clock) > self.max_pose_std:
+            cyaw = pose[2] - yaw
+            c, s = math.cos(cyaw), math.sin(cyaw)
+            self.last_sure = (stamp_ns, pose[0] - (c * x - s * y), pose[1] - (s * x + c * y), cyaw)
+            return pose
+        self.unsure += 1
+        if self.last_sure is None or stamp_ns - self.last_sure[0] > MAX_DEAD_RECKONING_S * 1e9:
+            self.unsure_left_out += 1
             return nan
-        return pose
+        _t, cx, cy, cyaw = self.last_sure
+        c, s = math.cos(cyaw), math.sin(cyaw)
+        return cx + c * x - s * y, cy + s * x + c * y, math.remainder(cyaw + yaw, 2 * math.pi)
 
     def std(self, stamp_ns: int, clock: CameraClock) -> float:
         """The localiser's std at ``stamp_ns`` from the pose topic's updates so far (NaN: none)."""
@@ -175,8 +188,13 @@ class LiveLocalisation:
     def describe(self) -> str:
         """The run's poses line."""
         if self.chosen in ("tf", "amcl"):
-            extra = (f"; {self.unsure} frames localised with a std over {self.max_pose_std:g} m left off the costmap"
-                     if self.unsure and self.max_pose_std is not None else "")
+            extra = ""
+            if self.unsure and self.max_pose_std is not None:
+                extra = (f"; {self.unsure} frames localised with a std over {self.max_pose_std:g} m: "
+                         f"{self.unsure - self.unsure_left_out} placed by odometry from the last sure pose")
+                if self.unsure_left_out:
+                    extra += f", {self.unsure_left_out} left off the costmap (no sure pose within "
+                    extra += f"{MAX_DEAD_RECKONING_S:g} s before them)"
             return f"poses: map frame from {self.chosen} ({self.topic}){extra}"
         why = {"odometry": "--pose-source odometry", "tf": "no map -> odom on /tf before the first frame",
                "amcl": "no /amcl_pose before the first frame"}.get(self.want,

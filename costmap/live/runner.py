@@ -374,7 +374,8 @@ class LiveRunner:
         report = self.sampler.report()
         if self.without_pose:
             what = "odometry and localisation" if self.pose_frame == "map" else "odometry"
-            unsure = f" ({self.loc.unsure} of them localised too unsurely)" if self.loc.unsure else ""
+            unsure = (f" ({self.loc.unsure_left_out} of them unsure too long)" if self.loc.unsure_left_out
+                      else "")
             warnings.append(f"{self.without_pose} of {self.frames} frames had no {what} at their time{unsure}: "
                             "classified, not on the costmap")
         if self.loc.unconverted:

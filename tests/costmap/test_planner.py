@@ -19,7 +19,7 @@ def _centre(row: int, col: int) -> tuple[float, float]:
 
 
 def _path_cost(costs: np.ndarray, rows: np.ndarray, cols: np.ndarray, params: PlannerParams) -> float:
-    step = traversal_costs(costs, params)
+    step = traversal_costs(costs, params, G.resolution)
     total = 0.0
     for i in range(1, len(rows)):
         length = math.hypot(rows[i] - rows[i - 1], cols[i] - cols[i - 1])
@@ -35,6 +35,34 @@ def test_traversal_costs_follow_global_planner() -> None:
     assert step[0, :5].tolist() == [50.0, 80.0, 251.0, 252.0, 252.0]
     assert np.isinf(step[0, 5:8]).all() and step[0, 8] == 252.0
     assert np.isinf(traversal_costs(costs, PlannerParams(allow_unknown=False))[0, 8])
+
+
+def test_with_unknown_space_forbidden_the_plan_keeps_the_robot_off_cells_nobody_observed() -> None:
+    """An observed corridor 0.8 m wide between unknown space: a plan from edge to edge keeps to the middle, where
+    no cell nobody observed lies within a robot radius (0.18 m) or the cost's decay beyond it; a corridor narrower
+    than that is still passed; a plan allowed through unknown space is planned as before."""
+    g = GridGeometry(resolution=0.05, origin_x=0.0, origin_y=0.0, width=60, height=20)
+    costs = np.full(g.shape, NO_INFORMATION, np.uint8)
+    costs[2:18, :] = 0  # rows 2..17 observed free
+
+    def centre(row: int, col: int) -> tuple[float, float]:
+        x, y = g.cell_to_world(row, col)
+        return float(x), float(y)
+
+    start, goal = centre(17, 0), centre(17, 59)  # at the corridor's edge, beside unknown row 18
+    hug = plan_path(costs, g, start, goal, PlannerParams(allow_unknown=False, unknown_clearance_m=0.0))
+    assert set(hug.rows.tolist()) == {17}  # straight along the edge, a cell from unknown space
+    kept = plan_path(costs, g, start, goal, PlannerParams(allow_unknown=False))
+    assert {8, 9, 10, 11} & set(kept.rows.tolist()) and int((kept.rows == 17).sum()) <= 2  # off the edge
+    step = traversal_costs(costs, PlannerParams(allow_unknown=False), g.resolution)
+    assert step[17, 30] == 252.0 and step[9, 30] < 252.0  # dearer near unknown space, not impassable
+    assert int(np.argmin(step[2:18, 30])) + 2 in (9, 10)  # cheapest in the middle
+    costs[2:12, :] = NO_INFORMATION  # a corridor 0.3 m wide: no cell keeps the clearance, the plan still passes
+    narrow = plan_path(costs, g, centre(14, 0), centre(14, 59), PlannerParams(allow_unknown=False))
+    assert narrow.rows.size >= 60
+    free_to_cross = PlannerParams(allow_unknown=True)
+    assert plan_path(costs, g, start, goal, free_to_cross).cost == plan_path(
+        costs, g, start, goal, PlannerParams(allow_unknown=True, unknown_clearance_m=0.0)).cost
 
 
 def test_astar_is_optimal_like_dijkstra_on_random_grids() -> None:

@@ -17,7 +17,7 @@ from costmap.cli import app as map_app
 from costmap.errors import CostmapError
 from costmap.evaluate import evaluate_map
 from costmap.make import load_posed_trajectory
-from costmap.poses import DEFAULT_MAX_POSE_STD_M, load_posed_frames
+from costmap.poses import DEFAULT_MAX_POSE_STD_M, dead_reckon, load_posed_frames
 from costmap.store import MapSource, save_map
 from pipeline.cli import app as data_app
 from pipeline.dataset.manifest import read_frames, read_recordings
@@ -104,7 +104,7 @@ def test_a_tum_file_of_the_true_poses_gives_the_truths_map(world: tuple[Path, Pa
     assert built.geometry == truth_map.geometry and np.array_equal(built.costs, truth_map.costs)
 
 
-def test_frames_the_localiser_was_unsure_of_are_left_out_and_said(world: tuple[Path, Path]) -> None:
+def test_frames_the_localiser_was_unsure_of_are_dead_reckoned_and_said(world: tuple[Path, Path]) -> None:
     sim, ds = world
     layout = DatasetLayout(ds)
     rid = str(read_recordings(layout)["recording_id"][0].as_py())
@@ -114,14 +114,30 @@ def test_frames_the_localiser_was_unsure_of_are_left_out_and_said(world: tuple[P
     frames = read_frames(layout, ["flipped", "stamp_ns", "map_std_m"])
     std = frames.filter(pc.invert(frames["flipped"])).sort_by("stamp_ns")["map_std_m"].to_numpy()
     assert np.isfinite(std).all()  # the simulator's /amcl_pose covariance reaches every frame
-    unsure = int((std > 0.10).sum())
-    assert unsure > 0 and choice.frames_unsure == unsure and len(traj) == len(every) - unsure
-    assert f"{unsure} frames localised with a std over 0.1 m left out (--max-pose-std)" in choice.describe()
-    # the frames left out are those where the simulated filter was mis-converged: far larger errors
+    unsure = std > 0.10
+    assert unsure.any() and choice.frames_unsure == int(unsure.sum())
+    assert choice.frames_unsure_left_out == 0 and len(traj) == len(every)  # none over 10 s after a sure frame
+    assert (f"{int(unsure.sum())} frames localised with a std over 0.1 m (--max-pose-std): {int(unsure.sum())} "
+            "placed by odometry from the last sure pose") in choice.describe()
+    # where the simulated filter was mis-converged, odometry from the last sure pose is far nearer the truth
     _p, true = _truth_scores(sim, every)
-    error = np.hypot(every.x - true.x, every.y - true.y)
-    out = ~np.isin(np.asarray(every.frame_id), np.asarray(traj.frame_id))
-    assert out.sum() == unsure and np.median(error[out]) > 2 * np.median(error[~out])
-    assert error[~out].max() < error[out].max()
+    err_loc = np.hypot(every.x - true.x, every.y - true.y)
+    err_dr = np.hypot(traj.x - true.x, traj.y - true.y)
+    assert np.array_equal(err_dr[~unsure], err_loc[~unsure])  # sure frames keep the localiser's pose
+    assert np.median(err_dr[unsure]) < 0.5 * np.median(err_loc[unsure]) and err_dr[unsure].max() < 0.1
     with pytest.raises(CostmapError, match="--max-pose-std"):
         load_posed_frames(layout, rid, max_pose_std=-1.0)
+
+
+def test_dead_reckoning_holds_the_last_sure_correction_and_gives_up_after_its_limit() -> None:
+    stamps = np.array([0, 1, 2, 3, 15], np.int64) * S
+    odom = (np.array([0.0, 1.0, 2.0, 3.0, 4.0]), np.zeros(5), np.zeros(5))
+    corr_yaw = 0.5  # the localiser's map -> odom: a turn of 0.5 rad and a shift of (10, 0)
+    mx = 10 + np.cos(corr_yaw) * odom[0]
+    my = np.sin(corr_yaw) * odom[0]
+    mx[2] += 0.3  # frame 2: the mis-converged estimate
+    unsure = np.array([False, False, True, True, True])
+    x, y, yaw = dead_reckon(stamps, (mx, my, np.full(5, corr_yaw)), odom, unsure, 10 * S)
+    assert np.allclose(x[:4], 10 + np.cos(corr_yaw) * odom[0][:4]) and np.allclose(y[:4], my[:4])
+    assert np.allclose(yaw[:4], corr_yaw)
+    assert np.isnan(x[4]) and np.isnan(y[4])  # 14 s after the last sure frame: left out

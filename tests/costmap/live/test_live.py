@@ -277,11 +277,11 @@ def test_live_draws_in_the_map_frame_from_the_streams_tf(model: tuple[Path, Path
 
 
 @pytest.mark.parametrize("fmt,name", [("rosbag1", "rec.bag"), ("mcap", "rec.mcap")])
-def test_live_draws_in_the_map_frame_from_amcl_pose_and_leaves_out_unsure_frames(model: tuple[Path, Path],
-                                                                                tmp_path: Path, fmt: str,
-                                                                                name: str) -> None:
+def test_live_draws_in_the_map_frame_from_amcl_pose_and_dead_reckons_unsure_frames(model: tuple[Path, Path],
+                                                                                 tmp_path: Path, fmt: str,
+                                                                                 name: str) -> None:
     """A log with /amcl_pose only: live's map poses are the ingest's (amcl); frames the localiser reported unsure
-    of are left off the costmap and counted; --pose-source chooses."""
+    of are placed by odometry from the last sure pose and counted; --pose-source chooses."""
     from pipeline.cli import app as data_app
 
     _run, onnx = model
@@ -297,14 +297,17 @@ def test_live_draws_in_the_map_frame_from_amcl_pose_and_leaves_out_unsure_frames
     frames = read_frames(DatasetLayout(ds)).to_pandas()
     frames = frames[~frames.flipped].sort_values("stamp_ns").reset_index(drop=True)
     assert live.stamp_ns.tolist() == frames.stamp_ns.tolist()
-    left_out = frames.map_std_m.to_numpy() > 0.10
-    n = int(left_out.sum())
+    unsure_frames = frames.map_std_m.to_numpy() > 0.10
+    n = int(unsure_frames.sum())
     assert 0 < n < len(frames)
-    assert f"poses: map frame from amcl (/amcl_pose); {n} frames localised with a std over 0.1 m left off" in out
-    assert np.isnan(live.x_m[left_out]).all()
-    kept = ~left_out
-    assert np.allclose(live.x_m[kept], frames.map_x_m[kept], atol=5e-3)
-    assert np.allclose(live.y_m[kept], frames.map_y_m[kept], atol=5e-3)
+    assert (f"poses: map frame from amcl (/amcl_pose); {n} frames localised with a std over 0.1 m: {n} placed by "
+            "odometry from the last sure pose") in out
+    sure = ~unsure_frames
+    assert np.allclose(live.x_m[sure], frames.map_x_m[sure], atol=5e-3)
+    assert np.allclose(live.y_m[sure], frames.map_y_m[sure], atol=5e-3)
+    # the fixture's correction drifts 0.02 m/s: held for the 1.5 s unsure, it stays within 0.03 m of the estimate
+    dr = np.hypot(live.x_m - frames.map_x_m, live.y_m - frames.map_y_m)[unsure_frames]
+    assert dr.max() < 0.035 and dr.max() > 5e-3
     stored = load_map(tmp_path / "live")
     assert stored.source.pose_frame == "map" and stored.source.pose_source == "amcl"
     # the user's choice: odometry poses, and a source the stream lacks falls back to odometry and says why
