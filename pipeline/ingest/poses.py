@@ -23,8 +23,8 @@ update, or more than ``max_gap_s`` after the last update before it (a localisati
 **How sure.** Where the log has a ``PoseWithCovarianceStamped`` topic (``/amcl_pose``: the same localiser as
 ``/tf``'s ``map -> odom`` on a robot running AMCL), each frame also gets the localiser's reported position standard
 deviation ``std_m`` (:func:`std_at`: the larger of the two updates around the frame, as a frame between them is no
-surer than either); NaN where the log reports none (a trajectory file, a zero covariance). The costmap leaves out
-frames the localiser was unsure of (:mod:`costmap.poses`); ingest counts them.
+surer than either); NaN where the log reports none (a trajectory file, a zero covariance). The costmap places
+frames the localiser was unsure of by odometry from the last sure one (:mod:`costmap.poses`); ingest counts them.
 """
 
 from __future__ import annotations
@@ -324,8 +324,8 @@ def _frame_std(loc: LocalisationInput, base: TimeBase, stamps: I64, max_gap_ns: 
     unknown = int((known & ~np.isfinite(std)).sum())
     if unsure:
         notes.append(f"{unsure} of {stamps.size} frames were localised with a position std over {REPORT_STD_M:g} m "
-                     f"({u.source} covariance): map-frame costmaps leave them out (gonogo-map costmap "
-                     "--max-pose-std)")
+                     f"({u.source} covariance): map-frame costmaps place them by odometry from the last sure pose "
+                     "(gonogo-map costmap --max-pose-std)")
     if unknown:
         notes.append(f"{unknown} of {stamps.size} frames with a map pose have no std from {u.source} (no covariance "
                      "reported near their time): the costmap cannot tell how sure their pose is")
