@@ -249,7 +249,7 @@ def _stats(values: list[float]) -> str:
 
 def summarise(rows: list[dict[str, Any]]) -> list[str]:
     lines = ["| poses | setting | recall (poses used) | precision (poses used) | recall (true) | "
-             "precision (true) | paths collision-free | without the unknown-space clearance | frames left out (std) |",
+             "precision (true) | paths collision-free | without the unknown-space clearance | frames over --max-pose-std |",
              "|---|---|---|---|---|---|---|---|---|"]
     settings = list(dict.fromkeys(r["projection"] for r in rows if "projection" in r))
     for poses in [m[0] for m in POSE_MODES]:
