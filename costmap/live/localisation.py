@@ -114,6 +114,9 @@ class LiveLocalisation:
             return
         self.amcl_count += 1
         self.std_rows.append((m.log_time_ns, m.header_stamp_ns, m.std_xy))
+        if len(self.std_rows) > 1024 and self.std_rows[-1][0] - self.std_rows[0][0] > 2 * KEEP_NS:
+            newest = self.std_rows[-1][0]
+            self.std_rows = [r for r in self.std_rows if r[0] >= newest - KEEP_NS]
         if self.want in ("auto", "amcl"):
             self.pending.append(m)
 
