@@ -247,9 +247,10 @@ def _stats(values: list[float]) -> str:
     return f"{statistics.mean(values):.3f} +- {sd:.3f} (min {min(values):.3f})"
 
 
-def summarise(rows: list[dict[str, Any]]) -> list[str]:
+def summarise(rows: list[dict[str, Any]], predictions: str = "truth labels") -> list[str]:
     lines = ["| poses | setting | recall (poses used) | precision (poses used) | recall (true) | "
-             "precision (true) | paths collision-free | without the unknown-space clearance | frames over --max-pose-std |",
+             "precision (true) | paths collision-free | without the unknown-space clearance | "
+             "frames over --max-pose-std |",
              "|---|---|---|---|---|---|---|---|---|"]
     settings = list(dict.fromkeys(r["projection"] for r in rows if "projection" in r))
     for poses in [m[0] for m in POSE_MODES]:
@@ -268,7 +269,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[str]:
                          f"{col('true_precision')} | {sum(ok)}/{len(ok)} | {sum(plain)}/{len(plain)} | {unsure} |")
     attr = [r["attribution"] for r in rows if "attribution" in r]
     if attr:
-        lines += ["", "| at true poses, truth labels | recall | precision | free kept | lethal cells | "
+        lines += ["", f"| at true poses, {predictions} | recall | precision | free kept | lethal cells | "
                   "inscribed cells on free seen cells |", "|---|---|---|---|---|---|"]
         for name in attr[0]:
             vals = {k: [float(a[name][k]) for a in attr if a[name][k] is not None]
@@ -362,7 +363,7 @@ def main() -> None:
     (args.out / "study.json").write_text(json.dumps({"validation": table, "chosen": chosen, "rows": rows,
                                                      "tum": tum}, indent=1))
     print(f"validation buildings {sorted(val)}; reported on {sorted({r['building'] for r in test_rows})}")
-    print("\n".join(summarise(rows)))
+    print("\n".join(summarise(rows, "truth labels" if args.model is None else f"{args.variant} predictions")))
 
 
 if __name__ == "__main__":
