@@ -265,7 +265,7 @@ def test_live_draws_in_the_map_frame_from_the_streams_tf(model: tuple[Path, Path
     assert ingested.exit_code == 0, ingested.output
     code, out, err = _live(truth.path, onnx, tmp_path / "live")
     assert code == 0, out + err
-    assert "poses: map frame from /tf map -> odom" in out
+    assert "poses: map frame from tf (/tf map -> odom)" in out
     live = pq.read_table(tmp_path / "live" / "live.parquet").to_pandas()
     frames = read_frames(DatasetLayout(ds)).to_pandas()
     frames = frames[~frames.flipped].sort_values("stamp_ns").reset_index(drop=True)
@@ -274,3 +274,46 @@ def test_live_draws_in_the_map_frame_from_the_streams_tf(model: tuple[Path, Path
     assert np.allclose(live.x_m, frames.map_x_m, atol=5e-3) and np.allclose(live.y_m, frames.map_y_m, atol=5e-3)
     stored = load_map(tmp_path / "live")
     assert stored.source.pose_frame == "map" and stored.source.pose_source == "tf"
+
+
+@pytest.mark.parametrize("fmt,name", [("rosbag1", "rec.bag"), ("mcap", "rec.mcap")])
+def test_live_draws_in_the_map_frame_from_amcl_pose_and_dead_reckons_unsure_frames(model: tuple[Path, Path],
+                                                                                 tmp_path: Path, fmt: str,
+                                                                                 name: str) -> None:
+    """A log with /amcl_pose only: live's map poses are the ingest's (amcl); frames the localiser reported unsure
+    of are placed by odometry from the last sure pose and counted; --pose-source chooses."""
+    from pipeline.cli import app as data_app
+
+    _run, onnx = model
+    unsure = (3.0, 4.5)  # seconds (of the fixture's clock) where /amcl_pose reports a std of 0.3 m
+    truth = _log(tmp_path / "hall" / name, fmt, localisation=lambda t: (3.0 + 0.02 * t, -2.0, 0.4),
+                 loc_topics=("amcl",), loc_std=lambda t: 0.3 if unsure[0] <= t < unsure[1] else 0.03)
+    ds = tmp_path / "ds"
+    ingested = runner.invoke(data_app, ["ingest", str(truth.path), "--dataset", str(ds), "--camera", "theta-s-1280"])
+    assert ingested.exit_code == 0 and "poses amcl" in ingested.output, ingested.output
+    code, out, err = _live(truth.path, onnx, tmp_path / "live", "--no-mcap")
+    assert code == 0, out + err
+    live = pq.read_table(tmp_path / "live" / "live.parquet").to_pandas()
+    frames = read_frames(DatasetLayout(ds)).to_pandas()
+    frames = frames[~frames.flipped].sort_values("stamp_ns").reset_index(drop=True)
+    assert live.stamp_ns.tolist() == frames.stamp_ns.tolist()
+    unsure_frames = frames.map_std_m.to_numpy() > 0.10
+    n = int(unsure_frames.sum())
+    assert 0 < n < len(frames)
+    assert (f"poses: map frame from amcl (/amcl_pose); {n} frames localised with a std over 0.1 m: {n} placed by "
+            "odometry from the last sure pose") in out
+    sure = ~unsure_frames
+    assert np.allclose(live.x_m[sure], frames.map_x_m[sure], atol=5e-3)
+    assert np.allclose(live.y_m[sure], frames.map_y_m[sure], atol=5e-3)
+    # the fixture's correction drifts 0.02 m/s: held for the 1.5 s unsure, it stays within 0.03 m of the estimate
+    dr = np.hypot(live.x_m - frames.map_x_m, live.y_m - frames.map_y_m)[unsure_frames]
+    assert dr.max() < 0.035 and dr.max() > 5e-3
+    stored = load_map(tmp_path / "live")
+    assert stored.source.pose_frame == "map" and stored.source.pose_source == "amcl"
+    # the user's choice: odometry poses, and a source the stream lacks falls back to odometry and says why
+    code, out, err = _live(truth.path, onnx, tmp_path / "odom", "--no-mcap", "--pose-source", "odometry")
+    assert code == 0 and "poses: odometry frame (--pose-source odometry)" in out, out + err
+    code, out, err = _live(truth.path, onnx, tmp_path / "tf", "--no-mcap", "--pose-source", "tf")
+    assert code == 0 and "poses: odometry frame (no map -> odom on /tf before the first frame)" in out, out + err
+    code, out, err = _live(truth.path, onnx, tmp_path / "bad", "--pose-source", "gps")
+    assert code == 2 and "gps" in err
