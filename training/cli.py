@@ -245,6 +245,10 @@ def sweep_cmd(
     negatives: Annotated[int, typer.Option("--negatives", help="--folds: NO GO frames per split.", min=1)] = 100,
     split_seed: Annotated[int, typer.Option("--split-seed", help="--folds: seed of the folds and their splits.",
                                             min=0)] = 0,
+    calibrations: Annotated[list[str] | None, typer.Option(
+        "--calibrations", help="--folds: more feature calibrations (shift, map, features, none), comma-separated: "
+        "each fold's FC layers are refitted with each on the same GAN and Gen^-1, and the calibration and cut are "
+        "chosen together on the validation buildings.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the sweep's report as one JSON object.")] = False,
 ) -> None:
     """Run `all` once per seed into RUN_DIR/seed-K/ and write Table IV as mean, sample sd, min, max over seeds;
@@ -255,6 +259,7 @@ def sweep_cmd(
     \b
     Example: gonogo-train sweep --dataset DIR --out runs/sweep --profile cpu --seeds 0,1,2
              gonogo-train sweep --dataset DIR --out runs/cv --folds 3 --seeds 0 --labels sim/truth_labels.csv
+             gonogo-train sweep --dataset DIR --out runs/cv --folds 3 --seeds 0 --calibrations shift,features
     """
     from training.errors import ConfigError
     from training.sweep import parse_seeds, run_sweep
@@ -264,6 +269,9 @@ def sweep_cmd(
         seed_list = parse_seeds(seeds)
     except ConfigError as err:
         raise typer.BadParameter(f"{err.problem}; {err.hint}", param_hint="--seeds") from err
+    if calibrations and not folds:
+        raise typer.BadParameter("--calibrations needs --folds (the choice is made on each fold's validation "
+                                 "buildings)", param_hint="--calibrations")
     if folds:
         from training.fold_sweep import FoldSweepOptions, run_fold_sweep
 
@@ -272,7 +280,8 @@ def sweep_cmd(
         fold_report = run_fold_sweep(FoldSweepOptions(
             run_dir=out, dataset=dataset, folds=folds, seeds=seed_list, profile=profile, overrides=tuple(sets or ()),
             val_per_fold=val_per_fold, labels=labels, split_seed=split_seed, positives=positives,
-            negatives=negatives, restart=restart))
+            negatives=negatives, restart=restart,
+            calibrations=tuple(c.strip() for v in calibrations or () for c in v.split(",") if c.strip())))
         if as_json:
             echo_json(fold_report)
             return

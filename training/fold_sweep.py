@@ -2,7 +2,10 @@
 
 The steps (:func:`run_fold_sweep`): plan the folds (:func:`training.folds.plan_folds`), prepare each fold's dataset
 (:func:`training.folds.prepare_fold`), train and evaluate each fold and seed as `gonogo-train all` does into
-``RUN_DIR/fold-I/seed-K`` (a finished one, same config and sets, is skipped), then write Table IV over held-out
+``RUN_DIR/fold-I/seed-K`` (a finished one, same config and sets, is skipped), refit the FC layers of each with
+every ``--calibrations`` entry on the same GAN and Gen^-1 (``RUN_DIR/fold-I/seed-K.calibration-C``; their cut
+rules are named ``C:own``, ``C:p01``, ..., and chosen on the validation buildings with the rest), then write Table
+IV over held-out
 buildings (:mod:`training.fold_table`): ``RUN_DIR/table4.md`` and ``RUN_DIR/table4.parquet`` (TABLE4_BUILDINGS).
 ``RUN_DIR/sweep.json`` is the typed record :class:`FoldSweepJson`.
 """
@@ -10,9 +13,11 @@ buildings (:mod:`training.fold_table`): ``RUN_DIR/table4.md`` and ``RUN_DIR/tabl
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TypedDict
@@ -22,7 +27,8 @@ from schemas.io import atomic_write_json, atomic_write_text, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import TABLE4_BUILDINGS
 from training import fold_table
-from training.errors import RunError
+from training.config import CALIBRATIONS
+from training.errors import ConfigError, RunError
 from training.folds import Fold, FoldData, dataset_buildings, plan_folds, prepare_fold
 from training.loop import Log, default_log
 from training.pipeline import train_all
@@ -49,6 +55,7 @@ class FoldRunJson(TypedDict, total=False):
     sets: str  # fingerprint of the fold's sets
     seconds: float
     finished_at: str
+    backbone: str  # a calibration run: the finished_at of the fold and seed's run whose GAN and Gen^-1 it reuses
 
 
 class FoldSweepJson(TypedDict):
@@ -65,6 +72,7 @@ class FoldSweepJson(TypedDict):
     negatives: int
     val_per_fold: int
     labels: str | None  # the truth label file that labelled the queues, if any
+    calibrations: list[str]  # the calibrations refitted on each fold's backbones beside the config's own
     folds: list[FoldJson]
     runs: dict[str, FoldRunJson]  # "fold-I/seed-K" -> its run
 
@@ -85,6 +93,7 @@ class FoldSweepOptions:
     positives: int = 100
     negatives: int = 100
     restart: bool = False
+    calibrations: tuple[str, ...] = ()  # more calibrations refitted on each fold's backbones (CALIBRATIONS)
 
 
 @dataclass(frozen=True)
@@ -166,11 +175,64 @@ def _train_fold_seed(data: FoldData, seed: int, options: FoldSweepOptions, layou
     atomic_write_json(layout.sweep_json, record)
 
 
+def calibration_key(fold: int, seed: int, calibration: str) -> str:
+    """``fold-I/seed-K.calibration-C``: the run that refits fold I, seed K's FC layers with ``calibration``."""
+    return f"fold-{fold}/seed-{seed}.calibration-{calibration}"
+
+
+def _link_backbone(base: RunLayout, run: RunLayout) -> None:
+    """Hard-link (or copy) the base run's finished GAN and Gen^-1 checkpoints into ``run``: its `all` then skips
+    both stages and refits only the FC layers. Checkpoints are replaced by atomic renames, never written in place,
+    so a link cannot change the base run."""
+    for src, dst in ((base.gan_checkpoint, run.gan_checkpoint), (base.invgen_checkpoint, run.invgen_checkpoint)):
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        dst.unlink(missing_ok=True)
+        try:
+            os.link(src, dst)
+        except OSError:
+            shutil.copy2(src, dst)
+
+
+def _calibration_run(data: FoldData, seed: int, calibration: str, options: FoldSweepOptions, layout: RunLayout,
+                     record: FoldSweepJson, log: Log) -> None:
+    """Refit one fold and seed's FC layers with another feature calibration on the same GAN and Gen^-1, and
+    evaluate (skipped when done on the same backbone, config and sets)."""
+    base_key = f"fold-{data.fold.index}/seed-{seed}"
+    key = calibration_key(data.fold.index, seed, calibration)
+    base, run = RunLayout(layout.root / base_key), RunLayout(layout.root / key)
+    config = seed_config(options.profile, (*options.overrides, f"calibration={calibration}"), seed)
+    config_fp, sets_fp = _digest(config.to_dict()), _sets_digest(summarise_sets(data.layout))
+    backbone = record["runs"][base_key].get("finished_at", "")
+    prev = record["runs"].get(key, {})
+    if (prev.get("status") == "done" and prev.get("config") == config_fp and prev.get("sets") == sets_fp
+            and prev.get("backbone") == backbone and run.table4_parquet.is_file()):
+        log(f"sweep: {key} finished earlier on this backbone with this config and these sets: skipped")
+        return
+    record["runs"][key] = FoldRunJson(status="running", config=config_fp, sets=sets_fp, backbone=backbone)
+    atomic_write_json(layout.sweep_json, record)
+    t0 = time.perf_counter()
+    _link_backbone(base, run)
+
+    def fold_log(message: str) -> None:
+        log(f"{key} {message}")
+
+    train_all(open_run(data.layout.root, run.root, config), log=fold_log)
+    record["runs"][key] = FoldRunJson(status="done", config=config_fp, sets=sets_fp, backbone=backbone,
+                                      seconds=round(time.perf_counter() - t0, 1),
+                                      finished_at=datetime.now(UTC).isoformat(timespec="seconds"))
+    atomic_write_json(layout.sweep_json, record)
+
+
 def _write_tables(layout: RunLayout, folds: Sequence[Fold], options: FoldSweepOptions) -> tuple[
         list[fold_table.BuildingScore], list[str]]:
     runs = [(f.index, s, RunLayout(layout.root / f"fold-{f.index}" / f"seed-{s}")) for f in folds
             for s in options.seeds]
     scores, cuts = fold_table.collect(runs)
+    for c in options.calibrations:  # each refit's rules are named `<calibration>:<rule>`, chosen like the others
+        more, more_cuts = fold_table.collect([(f.index, s, RunLayout(layout.root / calibration_key(f.index, s, c)))
+                                              for f in folds for s in options.seeds])
+        scores += [replace(x, rule=f"{c}:{x.rule}") for x in more]
+        cuts += [m for m in more_cuts if m not in cuts]
     if not scores:
         raise RunError(layout.root, "no fold run has per-building figures", "run the sweep again")
     md = fold_table.render_markdown(scores, folds=[f.describe() for f in folds], seeds=options.seeds,
@@ -182,15 +244,28 @@ def _write_tables(layout: RunLayout, folds: Sequence[Fold], options: FoldSweepOp
     return scores, cuts
 
 
+def _check_calibrations(options: FoldSweepOptions) -> None:
+    own = seed_config(options.profile, options.overrides, 0).calibration
+    for c in options.calibrations:
+        if c not in CALIBRATIONS:
+            raise ConfigError("--calibrations", f"{c!r} unknown", f"use some of {', '.join(CALIBRATIONS)}")
+        if c == own:
+            raise ConfigError("--calibrations", f"{c!r} is the config's own calibration (every fold runs it)",
+                              "leave it out, or set another with --set calibration=...")
+    if len(set(options.calibrations)) != len(options.calibrations):
+        raise ConfigError("--calibrations", "a calibration is named twice", "name each once")
+
+
 def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSweepReport:
     """Run the building-level cross-validation (see the module docstring).
 
     Raises:
-        ConfigError: a bad number of folds or validation buildings, or a bad profile or override.
+        ConfigError: a bad number of folds or validation buildings, a bad profile, override or calibration.
         RunError: RUN_DIR holds a single run or a seed sweep, or no run has figures.
         SplitError, LabelError, TrainingDataError: a fold cannot be split, labelled or trained.
     """
     t0 = time.perf_counter()
+    _check_calibrations(options)
     layout = RunLayout(Path(options.run_dir))
     if layout.config_json.is_file():
         raise RunError(layout.root, "holds a single training run (config.json), not a sweep",
@@ -204,7 +279,8 @@ def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSwe
                            split_seed=options.split_seed, positives=options.positives, negatives=options.negatives,
                            val_per_fold=options.val_per_fold,
                            labels=str(options.labels) if options.labels else None,
-                           folds=[_fold_json(f) for f in folds], runs=_read_runs(layout))
+                           calibrations=list(options.calibrations), folds=[_fold_json(f) for f in folds],
+                           runs=_read_runs(layout))
     atomic_write_json(layout.sweep_json, record)
     for fold in folds:
         log(f"sweep: {fold.describe()}")
@@ -214,6 +290,8 @@ def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSwe
             log(f"sweep: fold {fold.index}: {note}")
         for seed in options.seeds:
             _train_fold_seed(data, seed, options, layout, record, log)
+            for calibration in options.calibrations:
+                _calibration_run(data, seed, calibration, options, layout, record, log)
     scores, cuts = _write_tables(layout, folds, options)
     return FoldSweepReport(tuple(folds), tuple(scores), layout.table4_md, layout.table4_parquet,
                            time.perf_counter() - t0, tuple(cuts), options.profile)

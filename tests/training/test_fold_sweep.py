@@ -45,3 +45,41 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
     again = CliRunner().invoke(app, args)  # resumable: nothing trained again
     assert again.exit_code == 0, again.output
     assert again.output.count("finished earlier with this config and these sets: skipped") == 2
+
+
+def test_calibrations_refit_only_the_fc_layers_on_each_fold_s_backbone_and_are_chosen_with_the_cuts(
+        tmp_path: Path) -> None:
+    ds = make_dataset(tmp_path / "ds", buildings=BUILDINGS, recordings_per_building=2, frames_per_recording=72)
+    LabelStore(ds.layout.labels_db).add_many([(f, "go" if t else "no_go") for f, t in sorted(ds.truth.items())],
+                                             "truth")
+    out = tmp_path / "cv"
+    args = ["sweep", "--dataset", str(ds.layout.root), "--out", str(out), "--profile", "cpu", "--seeds", "0",
+            "--folds", "2", "--positives", "10", "--negatives", "10", "--calibrations", "shift"]
+    for item in [*TINY, "fc.subsets=RDF", "eval.unsup_subsets=RD"]:
+        args += ["--set", item]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "sweep.json").read_text())
+    assert doc["calibrations"] == ["shift"]
+    for fold in (0, 1):
+        base, refit = out / f"fold-{fold}" / "seed-0", out / f"fold-{fold}" / "seed-0.calibration-shift"
+        for stage in ("gan", "invgen"):  # the same backbone, not a second one
+            assert (refit / stage / "checkpoint.pt").stat().st_ino == (base / stage / "checkpoint.pt").stat().st_ino
+        assert json.loads((refit / "config.json").read_text())["config"]["calibration"] == "shift"
+        assert json.loads((refit / "fc-RDF" / "metrics.json").read_text())["calibration"]
+        assert doc["runs"][f"fold-{fold}/seed-0.calibration-shift"]["status"] == "done"
+    assert "gan: step" not in result.output.split("seed-0.calibration-shift", 1)[1].split("fold-1/seed-0 ", 1)[0]
+    table = pq.read_table(out / "table4.parquet").to_pylist()
+    rules = {r["rule"] for r in table if r["variant"] == "fc-RDF"}
+    assert {"own", "shift:own", "p05"} <= rules and "shift:p05" not in rules  # calibrated: no percentile cut
+    assert "shift:own" in {r["rule"] for r in table if r["variant"] == "unsup-RD"}
+    md = (out / "table4.md").read_text()
+    assert "shift:own" in md
+    again = CliRunner().invoke(app, args)  # resumable: the refits are skipped too
+    assert again.exit_code == 0, again.output
+    assert again.output.count("finished earlier on this backbone") == 2
+    bad = CliRunner().invoke(app, [a if a != "shift" else "none" for a in args])  # the config's own calibration
+    assert bad.exit_code != 0 and "the config's own calibration" in bad.output
+    no_folds = CliRunner().invoke(app, ["sweep", "--dataset", str(ds.layout.root), "--out", str(tmp_path / "s"),
+                                        "--seeds", "0", "--calibrations", "shift"])
+    assert no_folds.exit_code == 2 and "--calibrations needs --folds" in no_folds.output
