@@ -16,15 +16,21 @@ from training.cli import app
 BUILDINGS = ("alpha", "beta", "gamma", "delta")
 
 
-def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_buildings(tmp_path: Path) -> None:
+def _sweep_args(tmp_path: Path, out: Path, *, subsets: str) -> list[str]:
+    """A labelled 4-building dataset and the arguments of a 2-fold tiny sweep over it."""
     ds = make_dataset(tmp_path / "ds", buildings=BUILDINGS, recordings_per_building=2, frames_per_recording=72)
     LabelStore(ds.layout.labels_db).add_many([(f, "go" if t else "no_go") for f, t in sorted(ds.truth.items())],
                                              "truth")
-    out = tmp_path / "cv"
     args = ["sweep", "--dataset", str(ds.layout.root), "--out", str(out), "--profile", "cpu",
             "--seeds", "0", "--folds", "2", "--positives", "10", "--negatives", "10"]
-    for item in [*TINY, "fc.subsets=F,RDF", "eval.unsup_subsets=RD"]:
+    for item in [*TINY, f"fc.subsets={subsets}", "eval.unsup_subsets=RD"]:
         args += ["--set", item]
+    return args
+
+
+def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_buildings(tmp_path: Path) -> None:
+    out = tmp_path / "cv"
+    args = _sweep_args(tmp_path, out, subsets="F,RDF")
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     doc = json.loads((out / "sweep.json").read_text())
@@ -49,14 +55,8 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
 
 def test_calibrations_refit_only_the_fc_layers_on_each_fold_s_backbone_and_are_chosen_with_the_cuts(
         tmp_path: Path) -> None:
-    ds = make_dataset(tmp_path / "ds", buildings=BUILDINGS, recordings_per_building=2, frames_per_recording=72)
-    LabelStore(ds.layout.labels_db).add_many([(f, "go" if t else "no_go") for f, t in sorted(ds.truth.items())],
-                                             "truth")
     out = tmp_path / "cv"
-    args = ["sweep", "--dataset", str(ds.layout.root), "--out", str(out), "--profile", "cpu", "--seeds", "0",
-            "--folds", "2", "--positives", "10", "--negatives", "10", "--calibrations", "shift"]
-    for item in [*TINY, "fc.subsets=RDF", "eval.unsup_subsets=RD"]:
-        args += ["--set", item]
+    args = [*_sweep_args(tmp_path, out, subsets="RDF"), "--calibrations", "shift"]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     doc = json.loads((out / "sweep.json").read_text())
@@ -80,6 +80,6 @@ def test_calibrations_refit_only_the_fc_layers_on_each_fold_s_backbone_and_are_c
     assert again.output.count("finished earlier on this backbone") == 2
     bad = CliRunner().invoke(app, [a if a != "shift" else "none" for a in args])  # the config's own calibration
     assert bad.exit_code != 0 and "the config's own calibration" in bad.output
-    no_folds = CliRunner().invoke(app, ["sweep", "--dataset", str(ds.layout.root), "--out", str(tmp_path / "s"),
+    no_folds = CliRunner().invoke(app, ["sweep", "--dataset", str(tmp_path / "ds"), "--out", str(tmp_path / "s"),
                                         "--seeds", "0", "--calibrations", "shift"])
     assert no_folds.exit_code == 2 and "--calibrations needs --folds" in no_folds.output
