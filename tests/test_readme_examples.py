@@ -5,7 +5,7 @@ temporary folder through a shell, with the venv's ``bin`` first on ``PATH`` (the
 gives). Every line must exit 0 and leave the files the README says it makes. To fit a test (about 3 minutes on 2
 cores) a few arguments are substituted, each listed in :data:`SUBSTITUTIONS` with why; nothing else is changed:
 
-- the world is smaller (``--minutes 0.3`` for ``--minutes 2``, the camera at the 3 Hz ingest samples at);
+- the world is smaller (``--minutes 0.3`` for ``--minutes 2``, the camera at the 3 Hz ingest samples at, seed 1);
 - the split's targets are ``--positives 5 --negatives 5`` (the README's are the defaults, 400 + 400);
 - ``gonogo-data label`` starts the real labelling app on a free port; the test waits for it to answer, stops it,
   and stands in for the person with ``gonogo-data labels import sim/truth_labels.csv --queue ...`` (the README's
@@ -36,7 +36,9 @@ TARGETS = "--positives 5 --negatives 5"
 # (the README's text, what the test runs instead, why): each must occur in the block, so a README change that
 # drops one fails here rather than silently testing the full-size world
 SUBSTITUTIONS: tuple[tuple[str, str, str], ...] = (
-    ("--minutes 2", "--minutes 0.3 --fps 3", "a tiny world: 10 recordings of 18 s, rendered at the ingest rate"),
+    ("--minutes 2", "--minutes 0.3 --fps 3 --seed 1",
+     "a tiny world: 10 recordings of 18 s, rendered at the ingest rate; seed 1, since 18 s of seed 0's drives reach "
+     "almost no obstacle in building_c, and a fold needs NO GO frames in every split"),
     ("--val-buildings building_d", f"--val-buildings building_d {TARGETS}", "5 + 5 frames per split, not 400 + 400"),
     ("all -d ds --out runs/r1 --profile cpu", f"all -d ds --out runs/r1 {SMOKE}", "the smoke profile, 2 variants"),
     ("--folds 3 --seeds 0", f"--folds 3 --seeds 0 {TARGETS} {SMOKE}", "smoke folds with small sets"),

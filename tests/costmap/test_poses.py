@@ -31,9 +31,10 @@ S = 1_000_000_000
 
 @pytest.fixture(scope="module")
 def world(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    """One simulated building, one 20 s rosbag1 recording (small renders), ingested."""
+    """One simulated building, one 20 s rosbag1 recording (small renders), ingested. Seed 23: its 20 s drive meets
+    obstacles and holds one mis-converged episode of the localiser, both of which the tests below need."""
     root = tmp_path_factory.mktemp("world")
-    simulate(root / "sim", SimConfig(fmt="rosbag1", buildings=1, minutes=20 / 60, seed=5, lens_px=32,
+    simulate(root / "sim", SimConfig(fmt="rosbag1", buildings=1, minutes=20 / 60, seed=23, lens_px=32,
                                      contact_sheet=False), progress=False)
     res = CliRunner().invoke(data_app, ["ingest", str(root / "sim"), "--dataset", str(root / "ds"), "--no-preview",
                                         "--jobs", "1"])
