@@ -75,37 +75,36 @@ class CalibrationFeatures:
     the part (the two-mode cut); no label is read for either."""
 
     positives: ExtractedFeatures
-    part: ExtractedFeatures | None  # None: fewer than MIN_CALIBRATION_FRAMES frames in the part
+    part: ExtractedFeatures
 
 
-def _part_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime, frames: pa.Table, image_size: int,
-                   what: str) -> ExtractedFeatures:
-    images = load_images(layout, [str(p) for p in frames.column("image_path").to_pylist()],
-                         [False] * frames.num_rows, image_size, what)
-    return extract_features(backbone.module, images, rt, batch_size=100)
+def _subset(f: ExtractedFeatures, rows: npt.NDArray[np.bool_]) -> ExtractedFeatures:
+    idx = torch.from_numpy(np.flatnonzero(rows))
+    return ExtractedFeatures({k: v[idx] for k, v in f.feats.items()}, f.r_s[rows], f.d_s[rows])
 
 
 def calibration_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime, buildings: Sequence[str],
                          image_size: int) -> tuple[dict[str, CalibrationFeatures], list[str]]:
     """The features of each building's calibration part (its auto-positives and all its frames; no label read),
-    once for every variant; and a note for each building that has none (no calibration part, or too few frames)."""
+    once for every variant, the part read and run through the backbone once; and a note for each building that
+    has none (no calibration part, or too few auto-positives)."""
     out: dict[str, CalibrationFeatures] = {}
     notes: list[str] = []
     for b in buildings:
         try:
-            frames = calibration_frames(layout, b)
             every = calibration_frames(layout, b, auto_positives_only=False)
         except GoNoGoError as err:
             notes.append(f"{b}: no percentile cut ({err.problem})")
             continue
-        if frames.num_rows < MIN_CALIBRATION_FRAMES:
-            notes.append(f"{b}: no percentile cut (only {frames.num_rows} calibration auto-positives; it needs "
+        positive = np.asarray(pc.equal(every.column("auto_label"), "positive").to_numpy(zero_copy_only=False), bool)
+        if int(positive.sum()) < MIN_CALIBRATION_FRAMES:
+            notes.append(f"{b}: no percentile cut (only {int(positive.sum())} calibration auto-positives; it needs "
                          f"{MIN_CALIBRATION_FRAMES})")
             continue
-        part = (_part_features(layout, backbone, rt, every, image_size, f"two-mode cut of {b}")
-                if every.num_rows >= MIN_CALIBRATION_FRAMES else None)
-        out[b] = CalibrationFeatures(_part_features(layout, backbone, rt, frames, image_size, f"percentile cut of {b}"),
-                                     part)
+        images = load_images(layout, [str(p) for p in every.column("image_path").to_pylist()],
+                             [False] * every.num_rows, image_size, f"label-free cuts of {b}")
+        part = extract_features(backbone.module, images, rt, batch_size=100)
+        out[b] = CalibrationFeatures(_subset(part, positive), part)
     return out, notes
 
 
@@ -144,10 +143,9 @@ def percentile_cuts(ckpt: Checkpoint, feats: Mapping[str, CalibrationFeatures]) 
         with torch.no_grad():
             prob = torch.sigmoid(head({k: f.positives.feats[k] for k in head.subset})).double().numpy()
         cuts[b] = {rule_name(p): float(np.percentile(prob, p)) for p in CUT_PERCENTILES}
-        if f.part is not None:
-            with torch.no_grad():
-                logit = head({k: f.part.feats[k] for k in head.subset}).double().numpy()
-            cuts[b][TWO_MODE_RULE] = two_mode_cut(logit)
+        with torch.no_grad():
+            logit = head({k: f.part.feats[k] for k in head.subset}).double().numpy()
+        cuts[b][TWO_MODE_RULE] = two_mode_cut(logit)
     return cuts
 
 

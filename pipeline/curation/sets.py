@@ -339,7 +339,8 @@ def calibration_frames(layout: DatasetLayout, building: str, *, flipped_twins: b
         layout: the dataset.
         building: a validation or test building of the split.
         flipped_twins: also return each frame's flipped twin (same image, mirrored when loaded).
-        auto_positives_only: only Algorithm 1's positives (the default); False gives every frame of the part.
+        auto_positives_only: only Algorithm 1's positives (the default); False gives every frame of the part,
+            with its ``auto_label`` column kept.
 
     Raises:
         SplitError: no split, a split without calibration parts, a building that is not a validation or test
@@ -363,5 +364,7 @@ def calibration_frames(layout: DatasetLayout, building: str, *, flipped_twins: b
     if not flipped_twins:
         frames = frames.filter(pc.invert(frames.column("flipped")))
     keep = [r == "calibration" for r in frame_roles(frames, info)]
-    frames = frames.filter(pa.array(keep, pa.bool_())).drop_columns(["auto_label"])
+    frames = frames.filter(pa.array(keep, pa.bool_()))
+    if auto_positives_only:
+        frames = frames.drop_columns(["auto_label"])
     return frames.sort_by([("recording_id", "ascending"), ("stamp_ns", "ascending"), ("flipped", "ascending")])
