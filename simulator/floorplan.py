@@ -393,11 +393,11 @@ def _obstacles(rng: np.random.Generator, extra: np.random.Generator, cv: _Canvas
     # Every building also has what a robot meets in its corridors even where its mix is light: one barrier
     # across a corridor (works, a queue, a closed-off stretch) and one bin standing in the main corridor. They
     # draw from ``extra`` last, so that everything else is where it was before they were added.
-    placer.rng = extra
+    last = _Placer(extra, cv, m, weights)
     corridors = [(plan.main, True)] + [(v, False) for v in plan.verts]
     fc, fh = corridors[int(extra.integers(len(corridors)))]
-    placer.fence_across(fc, fh, float(extra.uniform(0.25, 0.75)))
-    placer.place(_Placer.stretch(c, True, float(extra.uniform(0.15, 0.85)), 1.0), "bin")
+    last.fence_across(fc, fh, float(extra.uniform(0.25, 0.75)))
+    last.place(_Placer.stretch(c, True, float(extra.uniform(0.15, 0.85)), 1.0), "bin")
 
 
 def generate_building(name: str, seed: int) -> Building:
