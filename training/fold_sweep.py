@@ -27,7 +27,7 @@ from schemas.io import atomic_write_json, atomic_write_text, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import TABLE4_BUILDINGS
 from training import fold_table
-from training.config import CALIBRATIONS
+from training.config import CALIBRATIONS, TrainConfig
 from training.errors import ConfigError, RunError
 from training.folds import Fold, FoldData, dataset_buildings, plan_folds, prepare_fold
 from training.loop import Log, default_log
@@ -147,32 +147,46 @@ def _read_runs(layout: RunLayout) -> dict[str, FoldRunJson]:
     return runs if isinstance(runs, dict) else {}
 
 
-def _train_fold_seed(data: FoldData, seed: int, options: FoldSweepOptions, layout: RunLayout,
-                     record: FoldSweepJson, log: Log) -> None:
-    """Train and evaluate one fold and seed (skipped when it finished with the same config and sets)."""
-    key = f"fold-{data.fold.index}/seed-{seed}"
-    run_dir = layout.root / key
-    config = seed_config(options.profile, options.overrides, seed)
+def _recorded_run(data: FoldData, key: str, config: TrainConfig, options: FoldSweepOptions, layout: RunLayout,
+                  record: FoldSweepJson, log: Log, *, base: RunLayout | None = None) -> None:
+    """Run `all` into ``RUN_DIR/<key>`` with its state in ``sweep.json``; skipped when it finished with the same
+    config and sets (and, for a refit on ``base``'s GAN and Gen^-1, on the same backbone)."""
+    run = RunLayout(layout.root / key)
     config_fp, sets_fp = _digest(config.to_dict()), _sets_digest(summarise_sets(data.layout))
+    backbone = None if base is None else record["runs"][str(base.root.relative_to(layout.root))].get("finished_at",
+                                                                                                     "")
+    restart = options.restart and base is None
     prev = record["runs"].get(key, {})
-    run = RunLayout(run_dir)
-    if (not options.restart and prev.get("status") == "done" and prev.get("config") == config_fp
-            and prev.get("sets") == sets_fp and run.table4_parquet.is_file()):
-        log(f"sweep: {key} finished earlier with this config and these sets: skipped")
+    if (not restart and prev.get("status") == "done" and prev.get("config") == config_fp
+            and prev.get("sets") == sets_fp and prev.get("backbone") == backbone and run.table4_parquet.is_file()):
+        how = "with this config" if base is None else "on this backbone with this config"
+        log(f"sweep: {key} finished earlier {how} and these sets: skipped")
         return
-    record["runs"][key] = FoldRunJson(status="running", config=config_fp, sets=sets_fp)
+    entry = FoldRunJson(status="running", config=config_fp, sets=sets_fp)
+    if backbone is not None:
+        entry["backbone"] = backbone
+    record["runs"][key] = entry
     atomic_write_json(layout.sweep_json, record)
     t0 = time.perf_counter()
+    if base is not None:
+        _link_backbone(base, run)
 
     def fold_log(message: str) -> None:
         log(f"{key} {message}")
 
-    train_all(open_run(data.layout.root, run_dir, config, restart=options.restart), restart=options.restart,
-              log=fold_log)
-    record["runs"][key] = FoldRunJson(status="done", config=config_fp, sets=sets_fp,
-                                      seconds=round(time.perf_counter() - t0, 1),
-                                      finished_at=datetime.now(UTC).isoformat(timespec="seconds"))
+    train_all(open_run(data.layout.root, run.root, config, restart=restart), restart=restart, log=fold_log)
+    done = entry.copy()
+    done["status"], done["seconds"] = "done", round(time.perf_counter() - t0, 1)
+    done["finished_at"] = datetime.now(UTC).isoformat(timespec="seconds")
+    record["runs"][key] = done
     atomic_write_json(layout.sweep_json, record)
+
+
+def _train_fold_seed(data: FoldData, seed: int, options: FoldSweepOptions, layout: RunLayout,
+                     record: FoldSweepJson, log: Log) -> None:
+    """Train and evaluate one fold and seed (skipped when it finished with the same config and sets)."""
+    _recorded_run(data, f"fold-{data.fold.index}/seed-{seed}", seed_config(options.profile, options.overrides, seed),
+                  options, layout, record, log)
 
 
 def calibration_key(fold: int, seed: int, calibration: str) -> str:
@@ -197,30 +211,9 @@ def _calibration_run(data: FoldData, seed: int, calibration: str, options: FoldS
                      record: FoldSweepJson, log: Log) -> None:
     """Refit one fold and seed's FC layers with another feature calibration on the same GAN and Gen^-1, and
     evaluate (skipped when done on the same backbone, config and sets)."""
-    base_key = f"fold-{data.fold.index}/seed-{seed}"
-    key = calibration_key(data.fold.index, seed, calibration)
-    base, run = RunLayout(layout.root / base_key), RunLayout(layout.root / key)
     config = seed_config(options.profile, (*options.overrides, f"calibration={calibration}"), seed)
-    config_fp, sets_fp = _digest(config.to_dict()), _sets_digest(summarise_sets(data.layout))
-    backbone = record["runs"][base_key].get("finished_at", "")
-    prev = record["runs"].get(key, {})
-    if (prev.get("status") == "done" and prev.get("config") == config_fp and prev.get("sets") == sets_fp
-            and prev.get("backbone") == backbone and run.table4_parquet.is_file()):
-        log(f"sweep: {key} finished earlier on this backbone with this config and these sets: skipped")
-        return
-    record["runs"][key] = FoldRunJson(status="running", config=config_fp, sets=sets_fp, backbone=backbone)
-    atomic_write_json(layout.sweep_json, record)
-    t0 = time.perf_counter()
-    _link_backbone(base, run)
-
-    def fold_log(message: str) -> None:
-        log(f"{key} {message}")
-
-    train_all(open_run(data.layout.root, run.root, config), log=fold_log)
-    record["runs"][key] = FoldRunJson(status="done", config=config_fp, sets=sets_fp, backbone=backbone,
-                                      seconds=round(time.perf_counter() - t0, 1),
-                                      finished_at=datetime.now(UTC).isoformat(timespec="seconds"))
-    atomic_write_json(layout.sweep_json, record)
+    _recorded_run(data, calibration_key(data.fold.index, seed, calibration), config, options, layout, record, log,
+                  base=RunLayout(layout.root / f"fold-{data.fold.index}" / f"seed-{seed}"))
 
 
 def _write_tables(layout: RunLayout, folds: Sequence[Fold], options: FoldSweepOptions) -> tuple[
