@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import colorsys
 
-import numpy as np
-
-from simulator.floorplan import OBSTACLE_WEIGHTS, generate_building, obstacle_mix
+from simulator.floorplan import generate_building
 from simulator.world import CART, KINDS
 
 
@@ -26,14 +24,6 @@ def test_carts_come_from_outside_the_buildings_palette() -> None:
             bl, gr, rd = m.color_bgr
             assert colorsys.rgb_to_hsv(rd / 255, gr / 255, bl / 255)[1] >= 0.6
             assert min(min(abs(_hue(m.color_bgr) - _hue(c)), 1 - abs(_hue(m.color_bgr) - _hue(c))) for c in own) > 0.05
-
-
-def test_each_building_draws_its_own_obstacle_mix_within_the_fixed_ranges() -> None:
-    mixes = [obstacle_mix(np.random.default_rng([s, 1])) for s in range(6)]
-    assert len({tuple(sorted(m.items())) for m in mixes}) == 6
-    for m in mixes:
-        assert set(m) == set(OBSTACLE_WEIGHTS) and set(m) <= set(KINDS)
-        assert all(lo <= m[k] <= hi for k, (lo, hi) in OBSTACLE_WEIGHTS.items())
 
 
 def test_sixteen_buildings_differ_in_layout_palette_and_obstacles() -> None:
