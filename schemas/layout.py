@@ -234,6 +234,10 @@ class RunLayout:
     def metrics(self, variant: str) -> Path:
         return self.variant_dir(variant) / "metrics.json"
 
+    def predictions(self, variant: str) -> Path:
+        """The variant's per-frame scores (schemas.tables.EVAL_PREDICTIONS)."""
+        return self.variant_dir(variant) / "predictions.parquet"
+
     def model_card(self, variant: str) -> Path:
         return self.variant_dir(variant) / "README.md"
 

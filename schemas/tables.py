@@ -325,6 +325,28 @@ MAP_PREDICTIONS = TableSchema(
     ),
 )
 
+EVAL_PREDICTIONS = TableSchema(
+    name="eval_predictions",
+    version=1,
+    path="RUN_DIR/<variant>/predictions.parquet (written by `gonogo-train evaluate` for every FC and unsupervised "
+    "variant)",
+    description="A variant's score for every frame it was evaluated on (the test and val labeled sets) and, for an "
+    "FC variant, for every frame of each evaluated building's calibration part (no label read there): what seed "
+    "ensembles and new label-free cut rules are computed from without running the models again.",
+    columns=(
+        Column("frame_id", pa.string(), "frame id (`:flip` for a flipped twin)"),
+        Column("split", pa.string(), "`test` or `val` (a labeled set), or `calibration` (the building's calibration "
+               "part, unlabelled)", allowed=("test", "val", "calibration")),
+        Column("building", pa.string(), "the frame's building"),
+        Column("go", pa.bool_(), "the label (GO true); null in the calibration part", nullable=True),
+        Column("auto_positive", pa.bool_(), "Algorithm 1 called the frame positive"),
+        Column("score", pa.float64(), "higher means GO: the FC layer's logit, or -A for an unsupervised variant "
+               "((a_th - A) / scale with its building's own a_th where it is calibrated)"),
+        Column("pred", pa.bool_(), "the variant's call at its own cut (GO true); null in the calibration part",
+               nullable=True),
+    ),
+)
+
 EXPORT_LABEL_SOURCES = ("algorithm1", "hand")
 FRAME_PARTS = ("evaluation", "calibration", "guard")
 EXPORT_SPLITS = (*SPLITS, "unsplit")
@@ -429,10 +451,11 @@ TABLE4_BUILDINGS = TableSchema(
         Column("variant", pa.string(), "variant folder name (fc-RDF, unsup-RD, ...)"),
         Column("method", pa.string(), "method family (near-unsupervised, unsupervised, ...)"),
         Column("rule", pa.string(), "the cut: `own` (the variant's own), `pNN` (the NN-th percentile of p(GO) over "
-               "the building's calibration auto-positives) or `modes` (between the two modes of the logits of every "
-               "frame of the building's calibration part)"),
+               "the building's calibration auto-positives), `pNN-down` (that cut only where it is below the own cut) "
+               "or `modes` (between the two modes of the logits of every frame of the building's calibration part)"),
         Column("fold", pa.int64(), "the fold whose models scored the building (it never saw it)"),
-        Column("seed", pa.int64(), "the training seed"),
+        Column("seed", pa.int64(), "the training seed; -1 for a seed ensemble (`ens-<variant>`: the mean logit of the "
+               "fold's models of every seed)"),
         Column("building", pa.string(), "the held-out building"),
         Column("split", pa.string(), "`test` (reported) or `val` (settings are chosen on it)", allowed=("test", "val")),
         Column("n", pa.int64(), "frames of the building's labeled set"),
@@ -446,7 +469,7 @@ TABLE4_BUILDINGS = TableSchema(
 
 ALL_TABLES: tuple[TableSchema, ...] = (
     FRAMES, RECORDINGS, POSITIVES, CANDIDATES, LABELED, GAN_POOL, LABEL_EXPORT, TRUTH, TABLE4, TABLE4_SWEEP,
-    TABLE4_BUILDINGS, PLAN_PATH,
+    TABLE4_BUILDINGS, EVAL_PREDICTIONS, PLAN_PATH,
     MAP_PREDICTIONS, HF_EXPORT, IMAGEFOLDER_METADATA, LIVE_FRAMES,
 )
 

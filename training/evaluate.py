@@ -48,6 +48,7 @@ from training.loop import Log, default_log
 from training.metrics import auroc, binary_metrics, features_label, metrics_row, write_metrics
 from training.model import FCHead
 from training.per_building import building_figures, calibration_features, percentile_cuts, views_block, views_line
+from training.predictions import ScoredSplit, auto_positive_ids, fc_logits, predictions_table, write_predictions
 from training.reconstruction import MIN_POSITIVES, ReconstructionCheck, check_reconstruction
 from training.run import RunContext
 from training.runtime import Runtime, busy_warning, make_runtime
@@ -211,6 +212,7 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
                                                 cfg.model.image_size)
     for note in cut_notes:
         log(f"evaluate: {note}")
+    positive_ids = auto_positive_ids(ctx.dataset)
     if cfg.eval.reconstructors:
         from training.baselines.reconstructor_rows import baseline_residuals, run_reconstructors
 
@@ -278,6 +280,9 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         for flag in flags:
             log(flag.line())
         write_metrics(ctx.run, variant, row)
+        write_predictions(ctx.run, variant, predictions_table(
+            ckpt, [_scored(ckpt, es, scores[k], calibrated) for k, es in sets.items()], positive_ids,
+            cal_feats if not calibrated else None))
         alerts = [a for a in (smoke_alert(cfg.profile), cut_alert(row["cut_run"]), card_alert(flags)) if a]
         write_model_card(ctx.run, variant, row, summary=gonet_summary(ckpt),
                          stages=stages + gonet_variant_stage(ckpt),
@@ -319,6 +324,16 @@ def chance_flags(variant: str, ckpt: Checkpoint, sets: dict[str, EvalSet],
 
 def _f(v: float | None) -> str:
     return "n/a" if v is None else f"{v:.3f}"
+
+
+def _scored(ckpt: Checkpoint, es: EvalSet, scores: Scores, calibrated: bool) -> ScoredSplit:
+    """A split's rows of the variant's predictions: the FC layer's logits (on the features it scored), or -A."""
+    if ckpt.kind == "fc":
+        feats = es.calibrated if calibrated and es.calibrated is not None else es.feats
+        score = fc_logits(ckpt, feats)
+    else:
+        score = scores.score
+    return ScoredSplit(es.split, es.data.frame_ids, es.data.buildings, es.go, score, scores.pred)
 
 
 def score_set(ckpt: Checkpoint, es: EvalSet, cal: RunCalibration | None) -> Scores:

@@ -33,6 +33,7 @@ from training.folds import Fold, FoldData, dataset_buildings, plan_folds, prepar
 from training.loop import Log, default_log
 from training.pipeline import train_all
 from training.run import open_run, summarise_sets
+from training.seed_ensemble import fold_ensembles
 from training.sweep import _digest, _sets_digest, seed_config
 
 FOLD_SWEEP_FORMAT = 1
@@ -110,7 +111,7 @@ class FoldSweepReport:
 
     def summary_lines(self) -> list[str]:
         chosen = fold_table.choose_rules(self.scores)
-        lines = [f"{'variant':<11} {'cut':<5} {'n':>3} {'accuracy mean':>13} {'sd':>6} {'min':>6} {'max':>6}"]
+        lines = [f"{'variant':<11} {'cut':<8} {'n':>3} {'accuracy mean':>13} {'sd':>6} {'min':>6} {'max':>6}"]
         for variant, (rule, _) in chosen.items():
             for r in dict.fromkeys([fold_table.OWN_CUT, rule]):
                 test = [s.accuracy for s in self.scores if s.variant == variant and s.rule == r and s.split == "test"]
@@ -118,7 +119,7 @@ class FoldSweepReport:
                 if sp is None:
                     continue
                 sd = f"{sp.sd:.3f}" if sp.sd is not None else "–"
-                lines.append(f"{variant:<11} {r:<5} {sp.n:>3} {sp.mean:>13.3f} {sd:>6} {sp.min:>6.3f} {sp.max:>6.3f}")
+                lines.append(f"{variant:<11} {r:<8} {sp.n:>3} {sp.mean:>13.3f} {sd:>6} {sp.min:>6.3f} {sp.max:>6.3f}")
         lines += [f"{len(self.folds)} folds, over held-out test buildings (and seeds); the cut rule is chosen on the "
                   f"validation buildings; {self.seconds:.0f} s", f"wrote {self.markdown}", f"wrote {self.parquet}"]
         if self.profile == "smoke":
@@ -228,9 +229,14 @@ def _write_tables(layout: RunLayout, folds: Sequence[Fold], options: FoldSweepOp
         cuts += [m for m in more_cuts if m not in cuts]
     if not scores:
         raise RunError(layout.root, "no fold run has per-building figures", "run the sweep again")
+    notes: list[str] = []
+    for f in folds:  # each fold's seed ensembles (two or more seeds), from the runs' predictions
+        rows, more_notes = fold_ensembles(f.index, [(s, run) for i, s, run in runs if i == f.index], scores)
+        scores += rows
+        notes += more_notes
     md = fold_table.render_markdown(scores, folds=[f.describe() for f in folds], seeds=options.seeds,
                                     dataset=str(options.dataset), profile=options.profile,
-                                    overrides=options.overrides, cuts=cuts)
+                                    overrides=options.overrides, cuts=cuts, notes=notes)
     atomic_write_text(layout.table4_md, md)
     write_parquet(TABLE4_BUILDINGS, TABLE4_BUILDINGS.from_rows(fold_table.score_rows(scores), layout.table4_parquet),
                   layout.table4_parquet)

@@ -36,9 +36,9 @@ class BuildingScore:
 
     variant: str
     method: str
-    rule: str  # OWN_CUT, a percentile rule (p01, p05, p10) or the two-mode rule (modes)
+    rule: str  # OWN_CUT, a percentile rule (p01, p05, p10; pNN-down) or the two-mode rule (modes)
     fold: int
-    seed: int
+    seed: int  # the training seed; -1 for a seed ensemble (training.seed_ensemble)
     building: str
     split: str  # "test" or "val"
     n: int
@@ -166,7 +166,7 @@ def _building_rows(scores: Sequence[BuildingScore], chosen: dict[str, tuple[str,
 
 
 def render_markdown(scores: Sequence[BuildingScore], *, folds: Sequence[str], seeds: Sequence[int], dataset: str,
-                    profile: str, overrides: Sequence[str], cuts: Sequence[str]) -> str:
+                    profile: str, overrides: Sequence[str], cuts: Sequence[str], notes: Sequence[str] = ()) -> str:
     """``RUN_DIR/table4.md`` of a fold sweep (see the module docstring)."""
     chosen = choose_rules(scores)
     cut = f" (FIGURES FROM A CUT RUN: {'; '.join(cuts)})" if cuts else ""
@@ -178,11 +178,14 @@ def render_markdown(scores: Sequence[BuildingScore], *, folds: Sequence[str], se
              "Each cell is **mean ± sample sd [min, max]** over the held-out test buildings of every fold (and the "
              "seeds): each building is scored on its own, by the models of the one fold that never saw it. GO is "
              "the positive class. `own` is the variant's own cut; a percentile rule `pNN` cuts each building at the "
-             "NN-th percentile of p(GO) over the auto-positives of its calibration part, and `modes` between the "
+             "NN-th percentile of p(GO) over the auto-positives of its calibration part, `pNN-down` at that "
+             "percentile only where it is below the own cut, and `modes` between the "
              "two modes of the logits of every frame of that part (Otsu's rule); no label, no evaluated frame. The "
              "rule is chosen per variant on the validation buildings only. `flagged` counts the "
              "(building, seed) pairs the chance check flagged (AUROC < 0.5, one class for >= 95 %, or a ranking "
-             "inverted against the hold-out).", "",
+             "inverted against the hold-out). `ens-<variant>` is the fold's seed ensemble: the mean logit of the "
+             "variant's models of every seed, one score per building (n counts buildings, not seeds).", "",
+             *([*(f"- {n}" for n in notes), ""] if notes else []),
              "| Variant | cut | n | Accuracy | AUROC | Recall GO | Recall NO GO | flagged |",
              "|---|---|---:|---:|---:|---:|---:|---:|", *_summary_rows(scores, chosen), "",
              "## Cut rule chosen on the validation buildings", "",

@@ -10,6 +10,12 @@ examples, which need no person; the split fixes the part, and no labelled or eva
 figures are reported beside the FC layer's own cut of 0.5 for every building, so that the rule can be chosen on
 validation buildings (docs/crossval.md) and never on a test building. A building without a calibration part (a
 split made without validation buildings) gets no percentile cut, said so in the block.
+
+**The lowering-only cut** (``pNN-down``): the percentile cut where it is below the FC layer's own cut, the own cut
+where it is not. The auto-positives are GO views only: they can say that a new building's GO views score lower
+than the train buildings' did (the cut is too high for it), but not where its NO GO views lie, so this rule never
+raises the cut on their evidence. :func:`label_free_cuts` computes every rule from the scores alone, for one model
+or for a seed ensemble's mean logits (:mod:`training.seed_ensemble`).
 """
 
 from __future__ import annotations
@@ -38,12 +44,27 @@ from training.runtime import Runtime
 
 CUT_PERCENTILES = (1.0, 5.0, 10.0)  # the label-free cuts reported: these percentiles of p(GO) on auto-positives
 TWO_MODE_RULE = "modes"  # the label-free cut between the two modes of the logits of every calibration-part frame
+DOWN_SUFFIX = "-down"  # pNN-down: the percentile cut only where it lowers the own cut
 MIN_CALIBRATION_FRAMES = 10
 
 
 def rule_name(pct: float) -> str:
     """``p05`` for the 5th percentile."""
     return f"p{pct:02.0f}"
+
+
+def label_free_cuts(positive_prob: npt.NDArray[np.float64], part_logit: npt.NDArray[np.float64],
+                    own: float = 0.5) -> dict[str, float]:
+    """Every label-free cut of one building, as a probability: ``pNN`` (the NN-th percentile of p(GO) over its
+    calibration auto-positives, :data:`CUT_PERCENTILES`), ``pNN-down`` (that cut where it is below ``own``, else
+    ``own``) and ``modes`` (:func:`two_mode_cut` over the logits of every frame of the part)."""
+    cuts: dict[str, float] = {}
+    for p in CUT_PERCENTILES:
+        c = float(np.percentile(np.asarray(positive_prob, np.float64), p))
+        cuts[rule_name(p)] = c
+        cuts[rule_name(p) + DOWN_SUFFIX] = min(own, c)
+    cuts[TWO_MODE_RULE] = two_mode_cut(part_logit)
+    return cuts
 
 
 def _rates(go: npt.NDArray[np.bool_], pred: npt.NDArray[np.bool_]) -> dict[str, float]:
@@ -72,15 +93,12 @@ def building_figures(split: str, buildings: Sequence[str], go: npt.NDArray[np.bo
 @dataclass(frozen=True, eq=False)
 class CalibrationFeatures:
     """One building's calibration part, as features: its auto-positives (the percentile cuts) and every frame of
-    the part (the two-mode cut); no label is read for either."""
+    the part (the two-mode cut), with the part's frame ids and which of them are auto-positives; no label is read
+    for either."""
 
-    positives: ExtractedFeatures
     part: ExtractedFeatures
-
-
-def _subset(f: ExtractedFeatures, rows: npt.NDArray[np.bool_]) -> ExtractedFeatures:
-    idx = torch.from_numpy(np.flatnonzero(rows))
-    return ExtractedFeatures({k: v[idx] for k, v in f.feats.items()}, f.r_s[rows], f.d_s[rows])
+    frame_ids: tuple[str, ...]
+    positive: npt.NDArray[np.bool_]
 
 
 def calibration_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime, buildings: Sequence[str],
@@ -104,7 +122,8 @@ def calibration_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime,
         images = load_images(layout, [str(p) for p in every.column("image_path").to_pylist()],
                              [False] * every.num_rows, image_size, f"label-free cuts of {b}")
         part = extract_features(backbone.module, images, rt, batch_size=100)
-        out[b] = CalibrationFeatures(_subset(part, positive), part)
+        out[b] = CalibrationFeatures(part,
+                                     tuple(str(f) for f in every.column("frame_id").to_pylist()), positive)
     return out, notes
 
 
@@ -133,20 +152,19 @@ def two_mode_cut(logit: npt.NDArray[np.float64]) -> float:
 
 
 def percentile_cuts(ckpt: Checkpoint, feats: Mapping[str, CalibrationFeatures]) -> dict[str, dict[str, float]]:
-    """Each building's cuts at :data:`CUT_PERCENTILES` of an FC variant's p(GO) over its calibration
-    auto-positives, and its two-mode cut (:data:`TWO_MODE_RULE`, :func:`two_mode_cut`) over every frame of its
-    calibration part."""
+    """Each building's label-free cuts (:func:`label_free_cuts`) for an FC variant: from its p(GO) over the
+    building's calibration auto-positives and its logits over every frame of the part."""
     head = build_module(ckpt, "head")
     assert isinstance(head, FCHead)
-    cuts: dict[str, dict[str, float]] = {}
-    for b, f in feats.items():
-        with torch.no_grad():
-            prob = torch.sigmoid(head({k: f.positives.feats[k] for k in head.subset})).double().numpy()
-        cuts[b] = {rule_name(p): float(np.percentile(prob, p)) for p in CUT_PERCENTILES}
-        with torch.no_grad():
-            logit = head({k: f.part.feats[k] for k in head.subset}).double().numpy()
-        cuts[b][TWO_MODE_RULE] = two_mode_cut(logit)
-    return cuts
+    own = float(ckpt.extra.get("threshold", 0.5))
+    return {b: label_free_cuts(1.0 / (1.0 + np.exp(-logit[f.positive])), logit, own)
+            for b, f in feats.items() for logit in [part_logits(head, f)]}
+
+
+def part_logits(head: FCHead, f: CalibrationFeatures) -> npt.NDArray[np.float64]:
+    """The FC layer's logits over every frame of a building's calibration part."""
+    with torch.no_grad():
+        return np.asarray(head({k: f.part.feats[k] for k in head.subset}).double().numpy(), np.float64)
 
 
 def views_block(layout: DatasetLayout, frame_ids: Mapping[str, Sequence[str]]) -> dict[str, dict[str, int]]:

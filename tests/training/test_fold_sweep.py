@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pyarrow.parquet as pq
+import pytest
 from typer.testing import CliRunner
 
 from pipeline.labels.store import LabelStore
@@ -16,13 +17,13 @@ from training.cli import app
 BUILDINGS = ("alpha", "beta", "gamma", "delta")
 
 
-def _sweep_args(tmp_path: Path, out: Path, *, subsets: str) -> list[str]:
+def _sweep_args(tmp_path: Path, out: Path, *, subsets: str, seeds: str = "0") -> list[str]:
     """A labelled 4-building dataset and the arguments of a 2-fold tiny sweep over it."""
     ds = make_dataset(tmp_path / "ds", buildings=BUILDINGS, recordings_per_building=2, frames_per_recording=72)
     LabelStore(ds.layout.labels_db).add_many([(f, "go" if t else "no_go") for f, t in sorted(ds.truth.items())],
                                              "truth")
     args = ["sweep", "--dataset", str(ds.layout.root), "--out", str(out), "--profile", "cpu",
-            "--seeds", "0", "--folds", "2", "--positives", "10", "--negatives", "10"]
+            "--seeds", seeds, "--folds", "2", "--positives", "10", "--negatives", "10"]
     for item in [*TINY, f"fc.subsets={subsets}", "eval.unsup_subsets=RD"]:
         args += ["--set", item]
     return args
@@ -30,27 +31,43 @@ def _sweep_args(tmp_path: Path, out: Path, *, subsets: str) -> list[str]:
 
 def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_buildings(tmp_path: Path) -> None:
     out = tmp_path / "cv"
-    args = _sweep_args(tmp_path, out, subsets="F,RDF")
+    args = _sweep_args(tmp_path, out, subsets="F,RDF", seeds="0,1")
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     doc = json.loads((out / "sweep.json").read_text())
     assert doc["kind"] == "folds" and len(doc["folds"]) == 2
     assert sorted(b for f in doc["folds"] for b in f["test"]) == sorted(BUILDINGS)
-    assert all(r["status"] == "done" for r in doc["runs"].values()) and len(doc["runs"]) == 2
+    assert all(r["status"] == "done" for r in doc["runs"].values()) and len(doc["runs"]) == 4
     table = pq.read_table(out / "table4.parquet").to_pylist()
-    test_rows = [r for r in table if r["split"] == "test" and r["rule"] == "own" and r["variant"] == "fc-RDF"]
-    assert sorted(r["building"] for r in test_rows) == sorted(BUILDINGS)  # each building once
-    for r in test_rows:  # scored by the fold that held it out
-        fold = doc["folds"][r["fold"]]
-        assert r["building"] in fold["test"] and r["building"] not in fold["train"]
-    assert {r["rule"] for r in table if r["variant"] == "fc-RDF"} >= {"own", "p05", "modes"}
+    for seed in (0, 1):
+        test_rows = [r for r in table if r["split"] == "test" and r["rule"] == "own" and r["variant"] == "fc-RDF"
+                     and r["seed"] == seed]
+        assert sorted(r["building"] for r in test_rows) == sorted(BUILDINGS)  # each building once a seed
+        for r in test_rows:  # scored by the fold that held it out
+            fold = doc["folds"][r["fold"]]
+            assert r["building"] in fold["test"] and r["building"] not in fold["train"]
+    assert {r["rule"] for r in table if r["variant"] == "fc-RDF"} >= {"own", "p05", "p05-down", "modes"}
+    # every variant's per-frame scores reproduce its per-building figures
+    run = out / "fold-0" / "seed-1"
+    metrics = json.loads((run / "fc-RDF" / "metrics.json").read_text())
+    pred = pq.read_table(run / "fc-RDF" / "predictions.parquet").to_pylist()
+    assert {r["split"] for r in pred} == {"test", "val", "calibration"}
+    for b, e in metrics["per_building"].items():
+        rows = [r for r in pred if r["building"] == b and r["split"] == e["split"]]
+        assert len(rows) == e["n"]
+        assert sum((r["score"] >= 0) == r["go"] for r in rows) / len(rows) == pytest.approx(e["accuracy"])
+    assert all(r["go"] is None for r in pred if r["split"] == "calibration")
+    # the seed ensemble: one row per building and rule, from the two seeds' predictions
+    ens = [r for r in table if r["variant"] == "ens-fc-RDF" and r["split"] == "test" and r["rule"] == "own"]
+    assert sorted(r["building"] for r in ens) == sorted(BUILDINGS) and {r["seed"] for r in ens} == {-1}
+    assert not [r for r in table if r["variant"].startswith("ens-unsup")]
     md = (out / "table4.md").read_text()
-    assert md.startswith("# Table IV over held-out buildings (2 folds, seeds 0)")
-    assert "| `fc-RDF` | own | 4 |" in md and "## Per building (test)" in md
+    assert md.startswith("# Table IV over held-out buildings (2 folds, seeds 0, 1)")
+    assert "| `fc-RDF` | own | 8 |" in md and "| `ens-fc-RDF` | own | 4 |" in md and "## Per building (test)" in md
     assert "fc-RDF" in result.output and "2 folds, over held-out test buildings" in result.output
     again = CliRunner().invoke(app, args)  # resumable: nothing trained again
     assert again.exit_code == 0, again.output
-    assert again.output.count("finished earlier with this config and these sets: skipped") == 2
+    assert again.output.count("finished earlier with this config and these sets: skipped") == 4
 
 
 def test_calibrations_refit_only_the_fc_layers_on_each_fold_s_backbone_and_are_chosen_with_the_cuts(

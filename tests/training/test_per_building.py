@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from training.per_building import CUT_PERCENTILES, building_figures, rule_name, two_mode_cut
+from training.per_building import CUT_PERCENTILES, building_figures, label_free_cuts, rule_name, two_mode_cut
 
 
 def test_each_building_gets_its_own_figures_and_the_rates_at_each_percentile_cut() -> None:
@@ -43,3 +43,15 @@ def test_the_two_mode_cut_of_degenerate_logits_is_one_half() -> None:
     assert two_mode_cut(np.full(10, 2.0)) == 0.5
     cut = two_mode_cut(np.array([0.0, 0.0, 0.0, 4.0]))  # ties: the cut falls between the distinct values
     assert 0.5 < cut < 1 / (1 + np.exp(-4.0))
+
+
+def test_every_label_free_cut_from_the_scores_and_the_down_rule_only_ever_lowers_the_own_cut() -> None:
+    low = np.linspace(0.05, 0.45, 41)  # a building whose GO views all score under the own cut
+    high = np.linspace(0.60, 0.99, 40)  # one whose GO views score over it
+    part = np.log(np.r_[low, 0.01 * np.ones(20)] / (1 - np.r_[low, 0.01 * np.ones(20)]))
+    cuts = label_free_cuts(low, part, own=0.5)
+    assert set(cuts) == {"p01", "p05", "p10", "p01-down", "p05-down", "p10-down", "modes"}
+    assert cuts["p05"] == float(np.percentile(low, 5)) and cuts["p05-down"] == cuts["p05"] < 0.5
+    up = label_free_cuts(high, part, own=0.5)
+    assert up["p05"] > 0.5 and up["p05-down"] == 0.5  # the positives alone never raise the cut
+    assert up["modes"] == two_mode_cut(part)
