@@ -7,15 +7,20 @@ it as the variant ``ens-<variant>`` (for example ``ens-fc-RDF``) beside the sing
 :data:`ENSEMBLE_SEED` in ``table4.parquet``; it costs the training of every seed, and nothing else, since it is
 computed from each run's ``predictions.parquet`` (:mod:`training.predictions`).
 
-The ensemble is scored like a single FC variant: its own cut (the FC layer's 0.5, a logit of 0), and every
+An FC ensemble is scored like a single FC variant: its own cut (the FC layer's 0.5, a logit of 0), and every
 label-free cut of :func:`training.per_building.label_free_cuts` computed from the mean logits of the building's
-calibration part. The chance check is the same (:func:`training.chance.check_building`, without the hold-out
-rule, since the ensemble has no early-stopping hold-out of its own). A variant enters the ensemble only where
-every seed's run has scored the same frames; otherwise the fold has no ensemble row for it, and the note says why.
+calibration part. An unsupervised ensemble (``ens-unsup-RD``) scores -A averaged over the seeds, so its AUROC (the
+primary figure of an unsupervised variant) is that of the mean anomaly score; its cut is the mean of the seeds'
+a_th (each run's ``threshold`` in ``metrics.json``). A calibrated variant (a per-building a_th or standardised
+features) has no ensemble here. The chance check is the same (:func:`training.chance.check_building`, without
+the hold-out rule, since the ensemble has no early-stopping hold-out of its own). A variant enters the ensemble
+only where every seed's run has scored the same frames; otherwise the fold has no ensemble row for it, and the
+note says why.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 
 import numpy as np
@@ -59,6 +64,21 @@ def mean_logits(tables: Sequence[pa.Table]) -> tuple[pa.Table, npt.NDArray[np.fl
     return first, total / len(tables)
 
 
+def _unsup_cut(variant: str, runs: Sequence[tuple[int, RunLayout]]) -> float | None:
+    """The mean of the seeds' a_th as a cut on -A, or None where a run has none or is calibrated."""
+    ths = []
+    for _, run in runs:
+        try:
+            m = json.loads(run.metrics(variant).read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            return None
+        calibrated = (m.get("calibration") or {}).get("mode", "none") != "none" if isinstance(m, dict) else True
+        if not isinstance(m, dict) or "threshold" not in m or calibrated:
+            return None
+        ths.append(float(m["threshold"]))
+    return -float(np.mean(ths))
+
+
 def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[int, RunLayout]]
                     ) -> tuple[list[BuildingScore], str | None]:
     """A fold's ``ens-<variant>`` figures per validation and test building and rule (empty, with a note, where
@@ -67,6 +87,11 @@ def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[i
     name = ENSEMBLE_PREFIX + variant
     if len(runs) < 2:
         return [], None
+    unsup_cut = None
+    if variant.startswith("unsup-"):
+        unsup_cut = _unsup_cut(variant, runs)
+        if unsup_cut is None:
+            return [], f"fold {fold}: no {name} (a run's a_th is missing or calibrated per building)"
     if len(tables) < len(runs):
         return [], (f"fold {fold}: no {name} ({len(runs) - len(tables)} of {len(runs)} runs have no "
                     f"predictions.parquet; re-run `gonogo-train evaluate` on them)")
@@ -84,15 +109,19 @@ def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[i
             m = (split == s) & (building == b)
             go = np.asarray([go_col[i] for i in np.flatnonzero(m)], bool)
             lg = logit[m]
-            cal = (split == "calibration") & (building == b)
-            cuts = {OWN_CUT: OWN_PROB}
-            if int((cal & auto).sum()) >= MIN_CALIBRATION_FRAMES:
-                cuts |= label_free_cuts(_sigmoid(logit[cal & auto]), logit[cal], OWN_PROB)
-            prob = _sigmoid(lg)
             a = auroc(go, lg)
-            flagged = bool(check_building(name, s, b, go, prob >= OWN_PROB, lg))
-            for rule, cut in cuts.items():
-                r = binary_metrics(go, prob >= cut)
+            if unsup_cut is not None:  # -A against the mean a_th
+                calls = {OWN_CUT: lg > unsup_cut}
+            else:
+                cal = (split == "calibration") & (building == b)
+                cuts = {OWN_CUT: OWN_PROB}
+                if int((cal & auto).sum()) >= MIN_CALIBRATION_FRAMES:
+                    cuts |= label_free_cuts(_sigmoid(logit[cal & auto]), logit[cal], OWN_PROB)
+                prob = _sigmoid(lg)
+                calls = {rule: prob >= cut for rule, cut in cuts.items()}
+            flagged = bool(check_building(name, s, b, go, calls[OWN_CUT], lg))
+            for rule, pred in calls.items():
+                r = binary_metrics(go, pred)
                 out.append(BuildingScore(variant=name, method=method, rule=rule, fold=fold, seed=ENSEMBLE_SEED,
                                          building=str(b), split=s, n=int(m.sum()), accuracy=r.accuracy,
                                          recall_go=r.recall_go, recall_no_go=r.recall_no_go, auroc=a,
@@ -102,11 +131,12 @@ def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[i
 
 def fold_ensembles(fold: int, runs: Sequence[tuple[int, RunLayout]], scores: Sequence[BuildingScore]
                    ) -> tuple[list[BuildingScore], list[str]]:
-    """Every FC variant's seed ensemble of one fold (the variants and methods are those of ``scores``, the
-    single runs' figures of the fold)."""
+    """Every FC and unsupervised variant's seed ensemble of one fold (the variants and methods are those of
+    ``scores``, the single runs' figures of the fold)."""
     out: list[BuildingScore] = []
     notes: list[str] = []
-    methods = {s.variant: s.method for s in scores if s.fold == fold and s.variant.startswith("fc-")}
+    methods = {s.variant: s.method for s in scores
+               if s.fold == fold and s.variant.startswith(("fc-", "unsup-")) and s.seed != ENSEMBLE_SEED}
     for variant, method in methods.items():
         rows, note = ensemble_scores(fold, variant, f"seed ensemble of {method}" if method else "seed ensemble",
                                      runs)

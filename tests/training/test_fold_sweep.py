@@ -60,7 +60,8 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
     # the seed ensemble: one row per building and rule, from the two seeds' predictions
     ens = [r for r in table if r["variant"] == "ens-fc-RDF" and r["split"] == "test" and r["rule"] == "own"]
     assert sorted(r["building"] for r in ens) == sorted(BUILDINGS) and {r["seed"] for r in ens} == {-1}
-    assert not [r for r in table if r["variant"].startswith("ens-unsup")]
+    unsup = [r for r in table if r["variant"] == "ens-unsup-RD" and r["split"] == "test"]
+    assert sorted(r["building"] for r in unsup) == sorted(BUILDINGS) and {r["rule"] for r in unsup} == {"own"}
     md = (out / "table4.md").read_text()
     assert md.startswith("# Table IV over held-out buildings (2 folds, seeds 0, 1)")
     assert "| `fc-RDF` | own | 8 |" in md and "| `ens-fc-RDF` | own | 4 |" in md and "## Per building (test)" in md

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -66,3 +67,23 @@ def test_no_ensemble_without_every_seed_s_predictions_or_over_different_frames(t
     assert rows == [] and note is not None and "different frames" in note
     t0 = read_predictions(runs[0][1], "fc-RDF")
     assert t0 is not None and mean_logits([t0, t0]) is not None
+
+
+def test_an_unsupervised_ensemble_averages_minus_a_and_cuts_at_the_mean_a_th(tmp_path: Path) -> None:
+    go = np.r_[np.ones(20, bool), np.zeros(20, bool)]
+    a0, a1 = RNG.uniform(0.1, 0.3, 40) + 0.1 * ~go, RNG.uniform(0.1, 0.3, 40) + 0.1 * ~go  # A: NO GO higher
+    runs = [(0, RunLayout(tmp_path / "seed-0")), (1, RunLayout(tmp_path / "seed-1"))]
+    for (_, run), a, th in zip(runs, (a0, a1), (0.25, 0.31), strict=True):
+        rows = [{"frame_id": f"t{i}", "split": "test", "building": "t", "go": bool(go[i]), "auto_positive": False,
+                 "score": float(-a[i]), "pred": bool(a[i] < th)} for i in range(40)]
+        run.variant_dir("unsup-RD").mkdir(parents=True)
+        write_predictions(run, "unsup-RD", EVAL_PREDICTIONS.from_rows(rows))
+        run.metrics("unsup-RD").write_text(json.dumps({"threshold": th, "calibration": {"mode": "none"}}))
+    rows, note = ensemble_scores(0, "unsup-RD", "unsupervised", runs)
+    assert note is None and [r.rule for r in rows] == ["own"]
+    mean_a = (a0 + a1) / 2
+    assert rows[0].accuracy == float(((mean_a < 0.28) == go).mean())
+    assert rows[0].auroc == pytest.approx(float(np.mean([x > y for x in -mean_a[go] for y in -mean_a[~go]])))
+    runs[1][1].metrics("unsup-RD").write_text(json.dumps({"threshold": 0.3, "calibration": {"mode": "shift"}}))
+    rows, note = ensemble_scores(0, "unsup-RD", "unsupervised", runs)  # a per-building a_th: no ensemble
+    assert rows == [] and note is not None and "calibrated" in note
