@@ -74,10 +74,10 @@ def test_an_unsupervised_ensemble_averages_minus_a_and_cuts_at_the_mean_a_th(tmp
     a0, a1 = RNG.uniform(0.1, 0.3, 40) + 0.1 * ~go, RNG.uniform(0.1, 0.3, 40) + 0.1 * ~go  # A: NO GO higher
     runs = [(0, RunLayout(tmp_path / "seed-0")), (1, RunLayout(tmp_path / "seed-1"))]
     for (_, run), a, th in zip(runs, (a0, a1), (0.25, 0.31), strict=True):
-        rows = [{"frame_id": f"t{i}", "split": "test", "building": "t", "go": bool(go[i]), "auto_positive": False,
-                 "score": float(-a[i]), "pred": bool(a[i] < th)} for i in range(40)]
+        preds = [{"frame_id": f"t{i}", "split": "test", "building": "t", "go": bool(go[i]), "auto_positive": False,
+                  "score": float(-a[i]), "pred": bool(a[i] < th)} for i in range(40)]
         run.variant_dir("unsup-RD").mkdir(parents=True)
-        write_predictions(run, "unsup-RD", EVAL_PREDICTIONS.from_rows(rows))
+        write_predictions(run, "unsup-RD", EVAL_PREDICTIONS.from_rows(preds))
         run.metrics("unsup-RD").write_text(json.dumps({"threshold": th, "calibration": {"mode": "none"}}))
     rows, note = ensemble_scores(0, "unsup-RD", "unsupervised", runs)
     assert note is None and [r.rule for r in rows] == ["own"]
