@@ -9,6 +9,8 @@ deviation of A on the training positives). Images of any size are resized to the
 A variant trained with a ``calibration`` (``shift``, ``map``, ``features``) standardises the features with the
 statistics of the frames' building (``load_classifier(..., building=B)``; :mod:`training.calibration`), and a
 calibrated ``unsup-*`` variant uses that building's own a_th and scale.
+:func:`load_ensemble` serves a seed ensemble (the ``ens-<variant>`` rows of a fold sweep): the mean logit of one
+FC variant's models trained in several runs.
 Baselines (``trivial``, ``resnet50`` / ``resnet152``, ``anogan-*``) are rebuilt by
 :func:`training.baselines.load_baseline_classifier`. Every variant is a
 :class:`~training.classifier.GoNoGoClassifier`.
@@ -16,6 +18,7 @@ Baselines (``trivial``, ``resnet50`` / ``resnet152``, ``anogan-*``) are rebuilt 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
@@ -184,3 +187,51 @@ def load_classifier(run_dir: Path, variant: str = "fc-RDF", device: str | None =
         stats = calibrated_stats(run, ckpt, backbone, path, building)
         return classifier_from_checkpoint(variant, ckpt, backbone, runtime, path, stats)
     return load_baseline_classifier(run, variant, ckpt, runtime)
+
+
+def load_ensemble(run_dirs: Sequence[Path], variant: str = "fc-RDF", device: str | None = None,
+                  precision: str | None = None) -> GoNoGoClassifier:
+    """A seed ensemble of an FC variant: p(GO) = sigmoid(mean of the logits of the variant's model in each run),
+    each model on its own run's GAN and Gen^-1 (what a fold sweep reports as ``ens-<variant>``).
+
+    Raises:
+        CheckpointError: fewer than two runs, a run without the variant, an unsupervised or calibrated variant, or
+            models of different input sizes.
+    """
+    if len(run_dirs) < 2:
+        raise CheckpointError(Path(run_dirs[0]) if run_dirs else Path(), "an ensemble needs two or more runs",
+                              "pass every seed's run folder, or use load_classifier for one run")
+    models: list[GONetClassifier] = []
+    runtime: Runtime | None = None
+    size: int | None = None
+    for d in run_dirs:
+        run = RunLayout(Path(d))
+        path = run.checkpoint(variant)
+        if not path.exists():
+            raise CheckpointError(path, f"variant {variant!r} not trained in this run",
+                                  "pass runs that all trained it (`gonogo-train all`)")
+        ckpt = load_checkpoint(path)
+        if ckpt.kind != "fc" or is_calibrated(ckpt):
+            raise CheckpointError(path, "only uncalibrated fc-* variants are ensembled (mean logit)",
+                                  "pick an fc-* variant trained with calibration=none")
+        cfg = ckpt.train_config
+        if runtime is None:
+            runtime = make_runtime(device or "auto", precision or cfg.precision)
+        backbone = load_backbone(run, cfg.features)
+        check_backbone_tokens(ckpt, backbone, path)
+        head = build_module(ckpt, "head")
+        assert isinstance(head, FCHead)
+        if size is not None and backbone.module.generator.cfg.image_size != size:
+            raise CheckpointError(path, f"input side {backbone.module.generator.cfg.image_size}, the first run's is "
+                                  f"{size}", "ensemble runs of the same config")
+        size = backbone.module.generator.cfg.image_size
+        model = GONetClassifier(backbone.module, head, None)
+        runtime.prepare(model)
+        model.eval()
+        models.append(model)
+    assert runtime is not None and size is not None
+
+    def forward(x: Tensor) -> Tensor:
+        return torch.sigmoid(torch.stack([m(x).float() for m in models]).mean(0))
+
+    return GoNoGoClassifier(f"ens-{variant}", forward, [n for m in models for n in m.networks()], size, runtime)

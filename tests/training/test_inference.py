@@ -15,7 +15,7 @@ from tests.factories import FactoryDataset
 from training.checkpoint import build_module, load_backbone, load_checkpoint, save_checkpoint
 from training.data import load_labeled
 from training.errors import CheckpointError
-from training.inference import classifier_from_checkpoint, load_classifier
+from training.inference import classifier_from_checkpoint, load_classifier, load_ensemble
 from training.metrics import binary_metrics
 from training.model import Discriminator
 from training.runtime import make_runtime
@@ -125,3 +125,22 @@ def test_each_variant_runs_only_the_networks_its_features_need(
     # the networks it reports (for its memory figure) are the ones it ran
     ran = {bb.invgen: calls["invgen"], bb.generator: calls["generator"], bb.discriminator: calls["discriminator"]}
     assert {m for m, n in ran.items() if n} == {m for m in clf.modules if m in ran}
+
+
+def test_a_seed_ensemble_scores_the_mean_logit_of_its_runs(tiny_run: Path, run_copy: Path) -> None:
+    path = RunLayout(run_copy).checkpoint("fc-RDF")  # a second model: the same head with its logits doubled
+    ckpt = load_checkpoint(path)
+    ckpt.modules["head"] = {k: 2 * v if torch.is_floating_point(v) else v for k, v in ckpt.modules["head"].items()}
+    save_checkpoint(path, ckpt)
+    images = np.random.default_rng(5).integers(0, 256, (9, 40, 40, 3), dtype=np.uint8)
+    p1 = load_classifier(tiny_run, "fc-RDF", device="cpu", precision="fp32").predict_go(images)
+    p2 = load_classifier(run_copy, "fc-RDF", device="cpu", precision="fp32").predict_go(images)
+    ens = load_ensemble([tiny_run, run_copy], "fc-RDF", device="cpu", precision="fp32")
+    assert ens.variant == "ens-fc-RDF"
+    l1, l2 = np.log(p1 / (1 - p1)), np.log(p2 / (1 - p2))
+    want = 1 / (1 + np.exp(-(l1 + l2) / 2))
+    np.testing.assert_allclose(ens.predict_go(images), want, rtol=1e-4, atol=1e-6)
+    with pytest.raises(CheckpointError, match="two or more runs"):
+        load_ensemble([tiny_run])
+    with pytest.raises(CheckpointError, match="only uncalibrated fc"):
+        load_ensemble([tiny_run, run_copy], "unsup-RD")
