@@ -252,7 +252,8 @@ def sweep_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print the sweep's report as one JSON object.")] = False,
 ) -> None:
     """Run `all` once per seed into RUN_DIR/seed-K/ and write Table IV as mean, sample sd, min, max over seeds;
-    with --folds K, once per fold and seed, and Table IV over held-out buildings.
+    with --folds K, once per fold and seed, and Table IV over held-out buildings (with two or more seeds, each
+    fold's seed ensemble too: `ens-<variant>`, the mean logit of its seeds' models).
 
     A seed that finished with the same config and sets is skipped; an interrupted one resumes as `all` does.
 
@@ -260,6 +261,7 @@ def sweep_cmd(
     Example: gonogo-train sweep --dataset DIR --out runs/sweep --profile cpu --seeds 0,1,2
              gonogo-train sweep --dataset DIR --out runs/cv --folds 3 --seeds 0 --labels sim/truth_labels.csv
              gonogo-train sweep --dataset DIR --out runs/cv --folds 3 --seeds 0 --calibrations shift,features
+             gonogo-train sweep --dataset DIR --out runs/cv --folds 4 --val-per-fold 2 --seeds 0,1,2
     """
     from training.errors import ConfigError
     from training.sweep import parse_seeds, run_sweep
