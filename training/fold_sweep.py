@@ -111,7 +111,7 @@ class FoldSweepReport:
 
     def summary_lines(self) -> list[str]:
         chosen = fold_table.choose_rules(self.scores)
-        lines = [f"{'variant':<11} {'cut':<8} {'n':>3} {'accuracy mean':>13} {'sd':>6} {'min':>6} {'max':>6}"]
+        lines = [f"{'variant':<13} {'cut':<8} {'n':>3} {'accuracy mean':>13} {'sd':>6} {'min':>6} {'max':>6}"]
         for variant, (rule, _) in chosen.items():
             for r in dict.fromkeys([fold_table.OWN_CUT, rule]):
                 test = [s.accuracy for s in self.scores if s.variant == variant and s.rule == r and s.split == "test"]
@@ -119,7 +119,7 @@ class FoldSweepReport:
                 if sp is None:
                     continue
                 sd = f"{sp.sd:.3f}" if sp.sd is not None else "–"
-                lines.append(f"{variant:<11} {r:<8} {sp.n:>3} {sp.mean:>13.3f} {sd:>6} {sp.min:>6.3f} {sp.max:>6.3f}")
+                lines.append(f"{variant:<13} {r:<8} {sp.n:>3} {sp.mean:>13.3f} {sd:>6} {sp.min:>6.3f} {sp.max:>6.3f}")
         lines += [f"{len(self.folds)} folds, over held-out test buildings (and seeds); the cut rule is chosen on the "
                   f"validation buildings; {self.seconds:.0f} s", f"wrote {self.markdown}", f"wrote {self.parquet}"]
         if self.profile == "smoke":
