@@ -47,8 +47,15 @@ from training.inference import classifier_from_checkpoint, is_calibrated, unsup_
 from training.loop import Log, default_log
 from training.metrics import auroc, binary_metrics, features_label, metrics_row, write_metrics
 from training.model import FCHead
-from training.per_building import building_figures, calibration_features, percentile_cuts, views_block, views_line
-from training.predictions import ScoredSplit, auto_positive_ids, fc_logits, predictions_table, write_predictions
+from training.per_building import (
+    building_figures,
+    calibration_features,
+    calibration_logits,
+    percentile_cuts,
+    views_block,
+    views_line,
+)
+from training.predictions import ScoredSplit, auto_positive_ids, predictions_table, write_predictions
 from training.reconstruction import MIN_POSITIVES, ReconstructionCheck, check_reconstruction
 from training.run import RunContext
 from training.runtime import Runtime, busy_warning, make_runtime
@@ -106,6 +113,7 @@ class Scores:
     pred: npt.NDArray[np.bool_]
     score: npt.NDArray[np.float64]
     thresholds: dict[str, float]  # building (or "all") -> the cut
+    logit: npt.NDArray[np.float64] | None = None  # an FC variant's logit (score is its sigmoid); None for unsup
 
 
 def load_eval_sets(ctx: RunContext, backbone: Backbone, rt: Runtime, log: Log = default_log) -> dict[str, EvalSet]:
@@ -274,15 +282,15 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         row["chance"] = chance_block(flags, {k: es.buildings for k, es in sets.items()})
         row["cut_run"] = [*cuts, *([c] if (c := fc_cut(ckpt)) else [])]
         row["distinct_views"] = views
-        pct_cuts = percentile_cuts(ckpt, cal_feats) if ckpt.kind == "fc" and not calibrated else None
+        part = calibration_logits(ckpt, cal_feats) if ckpt.kind == "fc" and not calibrated else None
+        pct_cuts = percentile_cuts(ckpt, cal_feats, part) if part is not None else None
         row["per_building"] = {b: e for k, es in sets.items() for b, e in building_figures(
             k, es.data.buildings, es.go, scores[k].pred, scores[k].score, pct_cuts).items()}
         for flag in flags:
             log(flag.line())
         write_metrics(ctx.run, variant, row)
         write_predictions(ctx.run, variant, predictions_table(
-            ckpt, [_scored(ckpt, es, scores[k], calibrated) for k, es in sets.items()], positive_ids,
-            cal_feats if not calibrated else None))
+            [_scored(es, scores[k]) for k, es in sets.items()], positive_ids, cal_feats, part))
         alerts = [a for a in (smoke_alert(cfg.profile), cut_alert(row["cut_run"]), card_alert(flags)) if a]
         write_model_card(ctx.run, variant, row, summary=gonet_summary(ckpt),
                          stages=stages + gonet_variant_stage(ckpt),
@@ -326,13 +334,9 @@ def _f(v: float | None) -> str:
     return "n/a" if v is None else f"{v:.3f}"
 
 
-def _scored(ckpt: Checkpoint, es: EvalSet, scores: Scores, calibrated: bool) -> ScoredSplit:
-    """A split's rows of the variant's predictions: the FC layer's logits (on the features it scored), or -A."""
-    if ckpt.kind == "fc":
-        feats = es.calibrated if calibrated and es.calibrated is not None else es.feats
-        score = fc_logits(ckpt, feats)
-    else:
-        score = scores.score
+def _scored(es: EvalSet, scores: Scores) -> ScoredSplit:
+    """A split's rows of the variant's predictions: the FC layer's logits, or the unsupervised score (-A)."""
+    score = scores.logit if scores.logit is not None else scores.score
     return ScoredSplit(es.split, es.data.frame_ids, es.data.buildings, es.go, score, scores.pred)
 
 
@@ -346,9 +350,10 @@ def score_set(ckpt: Checkpoint, es: EvalSet, cal: RunCalibration | None) -> Scor
         if feats is None:
             raise ValueError(f"{es.split}: calibrated features missing")
         with torch.no_grad():
-            prob = torch.sigmoid(head({k: feats.feats[k] for k in head.subset})).double().numpy()
+            logit = head({k: feats.feats[k] for k in head.subset})
+        prob = torch.sigmoid(logit).double().numpy()
         th = float(ckpt.extra.get("threshold", 0.5))
-        return Scores(prob >= th, prob, {"all": th})
+        return Scores(prob >= th, prob, {"all": th}, logit.double().numpy())
     e = ckpt.extra
     a = anomaly_score(es.feats.r_s, es.feats.d_s, float(e["lam"]), str(e["subset"]))
     if cal is None:

@@ -42,14 +42,21 @@ from training.model import FCHead
 from training.runtime import Runtime, make_runtime
 
 
+def _fc_model(backbone: GONetBackbone, head: FCHead, runtime: Runtime,
+              standardiser: FeatureStandardiser | None = None) -> GONetClassifier:
+    """The FC layer on the backbone's features (logits out), prepared for the runtime, in eval mode."""
+    model = GONetClassifier(backbone, head, standardiser)
+    runtime.prepare(model)
+    model.eval()
+    return model
+
+
 def fc_classifier(variant: str, backbone: GONetBackbone, head: FCHead, runtime: Runtime,
                   standardiser: FeatureStandardiser | None = None) -> GoNoGoClassifier:
     """The near-unsupervised pipeline as a classifier: the FC layer on the features it uses, computed by only the
     networks those need (F alone: Dis once; R alone: Gen^-1 and Gen), standardised first by a calibrated
     variant's ``standardiser``."""
-    model = GONetClassifier(backbone, head, standardiser)
-    runtime.prepare(model)
-    model.eval()
+    model = _fc_model(backbone, head, runtime, standardiser)
 
     def forward(x: Tensor) -> Tensor:
         return torch.sigmoid(model(x).float())
@@ -225,10 +232,7 @@ def load_ensemble(run_dirs: Sequence[Path], variant: str = "fc-RDF", device: str
             raise CheckpointError(path, f"input side {backbone.module.generator.cfg.image_size}, the first run's is "
                                   f"{size}", "ensemble runs of the same config")
         size = backbone.module.generator.cfg.image_size
-        model = GONetClassifier(backbone.module, head, None)
-        runtime.prepare(model)
-        model.eval()
-        models.append(model)
+        models.append(_fc_model(backbone.module, head, runtime))
     assert runtime is not None and size is not None
 
     def forward(x: Tensor) -> Tensor:

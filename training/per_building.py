@@ -151,20 +151,27 @@ def two_mode_cut(logit: npt.NDArray[np.float64]) -> float:
     return float(1.0 / (1.0 + np.exp(-cut_logit)))
 
 
-def percentile_cuts(ckpt: Checkpoint, feats: Mapping[str, CalibrationFeatures]) -> dict[str, dict[str, float]]:
-    """Each building's label-free cuts (:func:`label_free_cuts`) for an FC variant: from its p(GO) over the
-    building's calibration auto-positives and its logits over every frame of the part."""
+def calibration_logits(ckpt: Checkpoint,
+                       feats: Mapping[str, CalibrationFeatures]) -> dict[str, npt.NDArray[np.float64]]:
+    """An FC variant's logits over every frame of each building's calibration part (once per variant: the cuts and
+    the predictions file both use them)."""
     head = build_module(ckpt, "head")
     assert isinstance(head, FCHead)
-    own = float(ckpt.extra.get("threshold", 0.5))
-    return {b: label_free_cuts(1.0 / (1.0 + np.exp(-logit[f.positive])), logit, own)
-            for b, f in feats.items() for logit in [part_logits(head, f)]}
-
-
-def part_logits(head: FCHead, f: CalibrationFeatures) -> npt.NDArray[np.float64]:
-    """The FC layer's logits over every frame of a building's calibration part."""
+    out = {}
     with torch.no_grad():
-        return np.asarray(head({k: f.part.feats[k] for k in head.subset}).double().numpy(), np.float64)
+        for b, f in feats.items():
+            out[b] = np.asarray(head({k: f.part.feats[k] for k in head.subset}).double().numpy(), np.float64)
+    return out
+
+
+def percentile_cuts(ckpt: Checkpoint, feats: Mapping[str, CalibrationFeatures],
+                    logits: Mapping[str, npt.NDArray[np.float64]]) -> dict[str, dict[str, float]]:
+    """Each building's label-free cuts (:func:`label_free_cuts`) for an FC variant, from its ``logits`` over the
+    building's calibration part (:func:`calibration_logits`): p(GO) over the part's auto-positives and the logits
+    of every frame."""
+    own = float(ckpt.extra.get("threshold", 0.5))
+    return {b: label_free_cuts(1.0 / (1.0 + np.exp(-logits[b][f.positive])), logits[b], own)
+            for b, f in feats.items()}
 
 
 def views_block(layout: DatasetLayout, frame_ids: Mapping[str, Sequence[str]]) -> dict[str, dict[str, int]]:

@@ -16,16 +16,12 @@ import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 import pyarrow.compute as pc
-import torch
 
 from pipeline.dataset.manifest import read_frames
 from schemas.io import read_parquet, write_parquet
 from schemas.layout import DatasetLayout, RunLayout
 from schemas.tables import EVAL_PREDICTIONS
-from training.checkpoint import Checkpoint, build_module
-from training.features import ExtractedFeatures
-from training.model import FCHead
-from training.per_building import CalibrationFeatures, part_logits
+from training.per_building import CalibrationFeatures
 
 
 @dataclass(frozen=True)
@@ -40,14 +36,6 @@ class ScoredSplit:
     pred: npt.NDArray[np.bool_]
 
 
-def fc_logits(ckpt: Checkpoint, feats: ExtractedFeatures) -> npt.NDArray[np.float64]:
-    """An FC variant's logits (its score before the sigmoid) over a set of features."""
-    head = build_module(ckpt, "head")
-    assert isinstance(head, FCHead)
-    with torch.no_grad():
-        return np.asarray(head({k: feats.feats[k] for k in head.subset}).double().numpy(), np.float64)
-
-
 def auto_positive_ids(layout: DatasetLayout) -> frozenset[str]:
     """The ids of every frame Algorithm 1 called positive (read once per evaluation)."""
     frames = read_frames(layout, columns=["frame_id", "auto_label"])
@@ -55,10 +43,11 @@ def auto_positive_ids(layout: DatasetLayout) -> frozenset[str]:
     return frozenset(str(f) for f in frames.filter(keep).column("frame_id").to_pylist())
 
 
-def predictions_table(ckpt: Checkpoint, splits: list[ScoredSplit], positives: frozenset[str],
-                      calibration: Mapping[str, CalibrationFeatures] | None) -> pa.Table:
-    """The EVAL_PREDICTIONS rows: the labeled splits, then (``calibration`` given, FC only) each building's
-    calibration part with the FC layer's logits."""
+def predictions_table(splits: list[ScoredSplit], positives: frozenset[str],
+                      calibration: Mapping[str, CalibrationFeatures],
+                      calibration_logits: Mapping[str, npt.NDArray[np.float64]] | None) -> pa.Table:
+    """The EVAL_PREDICTIONS rows: the labeled splits, then (an uncalibrated FC variant's ``calibration_logits``
+    given) each building's calibration part with those logits."""
     cols: dict[str, list[object]] = {c: [] for c in EVAL_PREDICTIONS.names}
     for s in splits:
         cols["frame_id"] += list(s.frame_ids)
@@ -68,18 +57,15 @@ def predictions_table(ckpt: Checkpoint, splits: list[ScoredSplit], positives: fr
         cols["auto_positive"] += [f in positives for f in s.frame_ids]
         cols["score"] += [float(v) for v in s.score]
         cols["pred"] += [bool(p) for p in s.pred]
-    if calibration is not None and ckpt.kind == "fc":
-        head = build_module(ckpt, "head")
-        assert isinstance(head, FCHead)
-        for b, f in sorted(calibration.items()):
-            logit = part_logits(head, f)
-            cols["frame_id"] += list(f.frame_ids)
-            cols["split"] += ["calibration"] * len(f.frame_ids)
-            cols["building"] += [b] * len(f.frame_ids)
-            cols["go"] += [None] * len(f.frame_ids)
-            cols["auto_positive"] += [bool(p) for p in f.positive]
-            cols["score"] += [float(v) for v in logit]
-            cols["pred"] += [None] * len(f.frame_ids)
+    for b, logit in sorted((calibration_logits or {}).items()):
+        f = calibration[b]
+        cols["frame_id"] += list(f.frame_ids)
+        cols["split"] += ["calibration"] * len(f.frame_ids)
+        cols["building"] += [b] * len(f.frame_ids)
+        cols["go"] += [None] * len(f.frame_ids)
+        cols["auto_positive"] += [bool(p) for p in f.positive]
+        cols["score"] += [float(v) for v in logit]
+        cols["pred"] += [None] * len(f.frame_ids)
     return EVAL_PREDICTIONS.from_columns(cols)
 
 
