@@ -44,6 +44,15 @@ COLUMNS = ["frame_id", "recording_id", "stamp_ns", "lens", "flipped", "image_pat
            "map_x_m", "map_y_m", "map_yaw_rad", "map_std_m"]
 
 
+def unsure_phrase(unsure: int, left_out: int, max_pose_std: float, hint: str = "") -> str:
+    """What became of the frames the localiser was unsure of (the costmap's and the live run's poses line)."""
+    out = (f"{unsure} frames localised with a std over {max_pose_std:g} m{hint}: {unsure - left_out} placed by "
+           "odometry from the last sure pose")
+    if left_out:
+        out += f", {left_out} left out (no sure pose within {MAX_DEAD_RECKONING_S:g} s before them)"
+    return out
+
+
 @dataclass(frozen=True)
 class PoseChoice:
     """The poses a costmap uses: ``frame`` ``map`` or ``odom``, and where they came from."""
@@ -63,13 +72,9 @@ class PoseChoice:
             why = "" if self.source == "odometry-chosen" else " (the recording has no localisation)"
             return f"poses: odometry frame{why}"
         extra = f", {self.frames_without} frames without one left out" if self.frames_without else ""
-        if self.frames_unsure:
-            held = self.frames_unsure - self.frames_unsure_left_out
-            extra += (f", {self.frames_unsure} frames localised with a std over {self.max_pose_std_m:g} m "
-                      f"(--max-pose-std): {held} placed by odometry from the last sure pose")
-            if self.frames_unsure_left_out:
-                extra += (f", {self.frames_unsure_left_out} left out (no sure pose within "
-                          f"{MAX_DEAD_RECKONING_S:g} s before them)")
+        if self.frames_unsure and self.max_pose_std_m is not None:
+            extra += ", " + unsure_phrase(self.frames_unsure, self.frames_unsure_left_out, self.max_pose_std_m,
+                                          " (--max-pose-std)")
         if self.frames_no_std:
             extra += f", {self.frames_no_std} frames without a reported std kept"
         return f"poses: map frame from {self.source} ({self.topic}){extra}"
@@ -117,11 +122,11 @@ def load_posed_frames(layout: DatasetLayout, recording_id: str, poses: str = "au
     base = frames.drop_columns(["map_x_m", "map_y_m", "map_yaw_rad", "map_std_m"])
     if poses == "odometry" or not has_map:
         return base, PoseChoice(ODOM, "odometry-chosen" if poses == "odometry" and has_map else "odometry")
-    std = pc.fill_null(frames["map_std_m"], float("nan")).to_numpy(zero_copy_only=False).astype(np.float64)
-    unsure = np.isfinite(mx) & (std > max_pose_std) if max_pose_std is not None else np.zeros(mx.size, bool)
-
     def col(name: str) -> npt.NDArray[np.float64]:
         return np.asarray(pc.fill_null(frames[name], float("nan")).to_numpy(zero_copy_only=False), np.float64)
+
+    std = col("map_std_m")
+    unsure = np.isfinite(mx) & (std > max_pose_std) if max_pose_std is not None else np.zeros(mx.size, bool)
 
     placed = dead_reckon(frames["stamp_ns"].to_numpy(zero_copy_only=False).astype(np.int64),
                          (col("map_x_m"), col("map_y_m"), col("map_yaw_rad")), (col("x_m"), col("y_m"), col("yaw_rad")),

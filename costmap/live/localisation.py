@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from costmap.poses import MAX_DEAD_RECKONING_S
+from costmap.poses import MAX_DEAD_RECKONING_S, unsure_phrase
 from pipeline.ingest.poses import correction_at, std_at
 from pipeline.ingest.timebase import CameraClock, motion_times
 
@@ -193,11 +193,7 @@ class LiveLocalisation:
         if self.chosen in ("tf", "amcl"):
             extra = ""
             if self.unsure and self.max_pose_std is not None:
-                extra = (f"; {self.unsure} frames localised with a std over {self.max_pose_std:g} m: "
-                         f"{self.unsure - self.unsure_left_out} placed by odometry from the last sure pose")
-                if self.unsure_left_out:
-                    extra += f", {self.unsure_left_out} left off the costmap (no sure pose within "
-                    extra += f"{MAX_DEAD_RECKONING_S:g} s before them)"
+                extra = "; " + unsure_phrase(self.unsure, self.unsure_left_out, self.max_pose_std)
             return f"poses: map frame from {self.chosen} ({self.topic}){extra}"
         why = {"odometry": "--pose-source odometry", "tf": "no map -> odom on /tf before the first frame",
                "amcl": "no /amcl_pose before the first frame"}.get(self.want,
