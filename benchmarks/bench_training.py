@@ -9,6 +9,9 @@ Times
 - the **R+D+F feed-forward pipeline** (Gen^-1, Gen, Dis, FC layer; uint8 RGB in, probability out) at batch 1 and
   batched, in every mode of ``--modes``: float32 / bf16 autocast, contiguous / channels_last (``cl``), eager /
   ``torch.compile`` (``compile``);
+- with ``--layers``, every **convolution of Gen and Dis alone** (forward and both gradients, at the step's batch,
+  channels_last): its GFLOP/s and share of the roof, and the time-weighted share of them all, which is the
+  ceiling a step made of these kernels can reach;
 - a **roofline**: the pipeline's floating-point operations per image (counted with
   ``torch.utils.flop_counter``), the rate of a large matrix product in float32 and in bf16 (what the cores can
   do at best here), and, per mode, the GFLOP/s achieved and the fixed cost per call that the batch-1 rate
@@ -19,7 +22,7 @@ Prints images/s and the ratio against the float32 eager baseline measured in the
 
     python -m benchmarks.bench_training [--steps 3] [--seconds 2] [--sizes 128,64] [--threads 0]
         [--modes fp32,fp32+cl,fp32+compile,bf16,bf16+cl,bf16+cl+compile] [--no-gan] [--no-pipeline]
-        [--rounds 5] [--gan-steps 2] [--compile]
+        [--rounds 5] [--gan-steps 2] [--compile] [--layers]
 
 On a machine busy with other work, two threads wait on each other and every figure drops many times over
 (`os.getloadavg()` shows it); compare ratios within one run only.
@@ -36,7 +39,7 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from benchmarks.gan_speed import run_gan_benchmark
+from benchmarks.gan_speed import layer_report, run_gan_benchmark
 from training.classifier import GoNoGoClassifier
 from training.config import FeatureConfig, ModelConfig
 from training.features import GONetBackbone
@@ -129,6 +132,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the training-step timings")
     ap.add_argument("--gan-steps", type=int, default=2, help="steps per variant and round")
     ap.add_argument("--compile", action="store_true", help="also time the torch.compile'd fast step")
+    ap.add_argument("--layers", action="store_true",
+                    help="also time every convolution of Gen and Dis alone: the ceiling its kernels set on the step")
     args = ap.parse_args()
     make_runtime("cpu", "fp32", args.threads)  # sets the thread count
     modes = [Mode.parse(m) for m in args.modes.split(",")]
@@ -142,6 +147,10 @@ def main() -> None:
                                       threads=torch.get_num_threads(), seconds=args.seconds, compile=args.compile):
             print(line, flush=True)
         print(f"load after the training steps: {_loadavg()}")
+    if args.layers:
+        for cfg in sizes.values():
+            for line in layer_report(cfg, 100):
+                print(line, flush=True)
     if args.no_pipeline:
         return
     roof = {"fp32": gemm_gflops(torch.float32, args.seconds)}

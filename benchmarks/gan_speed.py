@@ -16,12 +16,13 @@ from __future__ import annotations
 import os
 import statistics
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import partial
 
 import torch
 import torch.nn.functional as F
+from torch import Tensor, nn
 from torch.utils.flop_counter import FlopCounterMode
 
 from training.config import ModelConfig
@@ -160,14 +161,18 @@ class Timing:
         return statistics.median(r), min(r), max(r)
 
 
-def interleaved(variants: dict[str, Step], batch: int, steps: int, rounds: int) -> dict[str, Timing]:
+def interleaved(variants: dict[str, Step], batch: int, steps: int, rounds: int,
+                roof_seconds: float = 0.5) -> tuple[dict[str, Timing], list[float]]:
     """Warm every variant up (two steps: a compiled one compiles here), then ``rounds`` rounds of ``steps`` steps
-    per variant, in turn."""
+    per variant, in turn, each round ending with the float32 roof timed again (:func:`gemm_cpu_gflops`): the
+    roofs, one per round, come back beside the timings. A core's speed moves between runs (its clock, a
+    neighbour's load; by a quarter on these machines), so each round's share is taken against that round's roof."""
     for step in variants.values():
         step()
         step()
     wall: dict[str, list[float]] = {k: [] for k in variants}
     cpu: dict[str, list[float]] = {k: [] for k in variants}
+    roofs: list[float] = []
     for _ in range(rounds):
         for k, step in variants.items():
             w0, c0 = time.perf_counter(), time.process_time()
@@ -176,23 +181,34 @@ def interleaved(variants: dict[str, Step], batch: int, steps: int, rounds: int) 
             n = steps * batch
             wall[k].append(n / (time.perf_counter() - w0))
             cpu[k].append(n / max(time.process_time() - c0, 1e-9))
-    return {k: Timing(k, wall[k], cpu[k]) for k in variants}
+        roofs.append(gemm_cpu_gflops(roof_seconds))
+    return {k: Timing(k, wall[k], cpu[k]) for k in variants}, roofs
 
 
-def report(title: str, timings: dict[str, Timing], flops: dict[str, float], roof: float) -> list[str]:
-    """Lines: per variant images/s (wall, per CPU-second), GFLOP/s per thread and share of the roof (on the
-    variant's own operations per image), ratios against the first variant (today's)."""
+def roof_shares(t: Timing, flops_per_image: float, roofs: Sequence[float]) -> list[float]:
+    """The share of the float32 roof in each round: the round's GFLOP/s per thread over the round's roof."""
+    return [rate * flops_per_image / 1e9 / roof for rate, roof in zip(t.cpu, roofs, strict=True)]
+
+
+def report(title: str, measured: tuple[dict[str, Timing], list[float]], flops: dict[str, float]) -> list[str]:
+    """Lines: per variant images/s (wall, per CPU-second), GFLOP/s per thread and the share of the roof (on the
+    variant's own operations per image; the median of the rounds' shares against each round's own roof, with their
+    range), ratios against the first variant (today's)."""
+    timings, roofs = measured
     base = next(iter(timings.values()))
     per = ", ".join(f"{k} {v / 1e6:.0f}" for k, v in flops.items())
-    lines = [f"{title}: MFLOP per image (forward + backward): {per}"]
+    lines = [f"{title}: MFLOP per image (forward + backward): {per}; fp32 roof per round {min(roofs):.1f}-"
+             f"{max(roofs):.1f} GFLOP/s per thread (median {statistics.median(roofs):.1f})"]
     for t in timings.values():
         cpu_rate = statistics.median(t.cpu)
         gflops = cpu_rate * flops[t.name] / 1e9  # per CPU-second = per thread-second
+        shares = roof_shares(t, flops[t.name], roofs)
         rc, lo, hi = t.ratio(base)
         rw = t.ratio(base, cpu=False)[0]
         lines.append(f"  {t.name:>22}: {statistics.median(t.wall):7.1f} img/s wall, {cpu_rate:7.1f} img/s "
-                     f"per thread-second | {gflops:5.1f} GFLOP/s per thread = {100 * gflops / roof:3.0f}% of the fp32 "
-                     f"roof | x{rc:.2f} vs today (CPU time; rounds {lo:.2f}-{hi:.2f}), x{rw:.2f} (wall)")
+                     f"per thread-second | {gflops:5.1f} GFLOP/s per thread = {100 * statistics.median(shares):3.0f}% "
+                     f"of the fp32 roof (rounds {100 * min(shares):.0f}-{100 * max(shares):.0f}%) | x{rc:.2f} vs "
+                     f"today (CPU time; rounds {lo:.2f}-{hi:.2f}), x{rw:.2f} (wall)")
     return lines
 
 
@@ -202,7 +218,8 @@ def run_gan_benchmark(sizes: dict[int, ModelConfig], *, batch: int, steps: int, 
     measurement ends."""
     roof = gemm_cpu_gflops(seconds)
     yield from [f"fp32 roof (1024x1024 matrix product, per CPU-second = per thread): {roof:.1f} GFLOP/s with "
-             f"{threads} thread(s)"]
+             f"{threads} thread(s) at the start; timed again after every round, and each round's share is taken "
+             f"against its own"]
     fast = {"fast (fused Adam)": StepOptions(channels_last=False),
             "fast + channels_last": StepOptions(channels_last=True)}
     if compile:
@@ -216,12 +233,88 @@ def run_gan_benchmark(sizes: dict[int, ModelConfig], *, batch: int, steps: int, 
                  **{k: step_flops(partial(fast_gan_step, cfg, batch, uncompiled(o))) / batch
                     for k, o in fast.items()}}
         yield from report(f"DCGAN step {size}x{size} width {cfg.width}, batch {batch}",
-                        interleaved(gan, batch, steps, rounds), flops, roof)
+                        interleaved(gan, batch, steps, rounds), flops)
         inv = {"today": today_invgen_step(cfg, batch),
                **{k: fast_invgen_step(cfg, batch, o) for k, o in fast.items()}}
         flops = {"today": step_flops(partial(today_invgen_step, cfg, batch)) / batch,
                  **{k: step_flops(partial(fast_invgen_step, cfg, batch, uncompiled(o))) / batch
                     for k, o in fast.items()}}
         yield from report(f"Gen^-1 step {size}x{size} width {cfg.width}, batch {batch}",
-                        interleaved(inv, batch, steps, rounds), flops, roof)
+                        interleaved(inv, batch, steps, rounds), flops)
     yield f"threads {threads}; load {' / '.join(f'{v:.1f}' for v in os.getloadavg())}"
+
+
+@dataclass(frozen=True)
+class LayerRate:
+    """One convolution of Gen or Dis, alone: forward and backward (input and weight gradients) at the step's
+    batch, channels_last, timed on CPU time against the roof timed beside it."""
+
+    name: str
+    shape: tuple[int, ...]
+    mflop_per_image: float
+    gflops: float
+    roof: float
+
+    @property
+    def share(self) -> float:
+        return self.gflops / self.roof
+
+
+def conv_layers(cfg: ModelConfig, batch: int) -> list[tuple[str, nn.Module, tuple[int, ...]]]:
+    """Every convolution of Gen and Dis with the input shape it sees in the step (one forward pass, recorded)."""
+    torch.manual_seed(0)
+    gen, dis = Generator(cfg), Discriminator(cfg)
+    found: list[tuple[str, nn.Module, tuple[int, ...]]] = []
+    hooks = []
+    for net, tag in ((gen, "Gen"), (dis, "Dis")):
+        for name, m in net.named_modules():
+            if isinstance(m, nn.Conv2d | nn.ConvTranspose2d):
+                def hook(mod: nn.Module, args: tuple[Tensor, ...], label: str = f"{tag}.{name}") -> None:
+                    found.append((label, mod, tuple(args[0].shape)))
+                hooks.append(m.register_forward_pre_hook(hook))
+    with torch.no_grad():
+        dis(gen(torch.randn(batch, cfg.nz)))
+    for h in hooks:
+        h.remove()
+    return found
+
+
+def layer_rates(cfg: ModelConfig, batch: int, reps: int = 3, roof_seconds: float = 0.5) -> list[LayerRate]:
+    """Each convolution's own rate (what oneDNN reaches on that shape) and its share of the roof."""
+    out = []
+    for label, mod, shape in conv_layers(cfg, batch):
+        mod = mod.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+        x = torch.randn(shape).contiguous(memory_format=torch.channels_last).requires_grad_(True)
+
+        def once(m: nn.Module = mod, xin: Tensor = x) -> None:
+            m.zero_grad(set_to_none=True)
+            y = m(xin)
+            y.backward(torch.ones_like(y))  # type: ignore[no-untyped-call]
+
+        once()
+        with FlopCounterMode(display=False) as counter:
+            once()
+        flops = float(counter.get_total_flops())
+        c0 = time.process_time()
+        for _ in range(reps):
+            once()
+        rate = flops * reps / max(time.process_time() - c0, 1e-9) / 1e9
+        out.append(LayerRate(label, shape, flops / batch / 1e6, rate, gemm_cpu_gflops(roof_seconds)))
+    return out
+
+
+def layer_report(cfg: ModelConfig, batch: int) -> list[str]:
+    """Lines: every convolution's operations per image, GFLOP/s and share of the roof, and what the step would
+    reach if every convolution ran at its own measured rate (time-weighted: total operations over total time)."""
+    rates = layer_rates(cfg, batch)
+    lines = [f"convolutions alone ({cfg.image_size} px, width {cfg.width}, batch {batch}, channels_last, forward + "
+             f"input and weight gradients):"]
+    for r in rates:
+        lines.append(f"  {r.name:<14} in {'x'.join(map(str, r.shape[1:])):>11}: {r.mflop_per_image:6.1f} MFLOP/image, "
+                     f"{r.gflops:5.1f} GFLOP/s = {100 * r.share:3.0f}% of the roof")
+    total = sum(r.mflop_per_image for r in rates)
+    seconds = sum(r.mflop_per_image / r.gflops for r in rates)
+    roof = statistics.median(r.roof for r in rates)
+    lines.append(f"  all of them, time-weighted: {total / seconds:.1f} GFLOP/s = {100 * total / seconds / roof:.0f}% "
+                 f"of the roof ({roof:.1f}): the ceiling of a step made of these kernels")
+    return lines
