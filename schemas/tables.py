@@ -442,7 +442,7 @@ LIVE_FRAMES = TableSchema(
 
 TABLE4_BUILDINGS = TableSchema(
     name="table4_buildings",
-    version=1,
+    version=2,
     path="RUN_DIR/table4.parquet of a building-level cross-validation (gonogo-train sweep --folds K; the folds' own "
     "runs are RUN_DIR/fold-I/seed-K/)",
     description="Every held-out building's figures for each variant, cut rule, fold and seed: the rows the fold "
@@ -459,7 +459,11 @@ TABLE4_BUILDINGS = TableSchema(
         Column("building", pa.string(), "the held-out building"),
         Column("split", pa.string(), "`test` (reported) or `val` (settings are chosen on it)", allowed=("test", "val")),
         Column("n", pa.int64(), "frames of the building's labeled set"),
-        Column("accuracy", pa.float64(), "accuracy on the building"),
+        Column("n_go", pa.int64(), "GO frames among them"),
+        Column("n_no_go", pa.int64(), "NO GO frames among them"),
+        Column("accuracy", pa.float64(), "accuracy on the building (its GO and NO GO frames in their own numbers)"),
+        Column("balanced_accuracy", pa.float64(), "the mean of the two recalls (what the accuracy would be with as "
+               "many NO GO as GO frames); null with one class", nullable=True),
         Column("recall_go", pa.float64(), "recall of GO on the building"),
         Column("recall_no_go", pa.float64(), "recall of NO GO on the building"),
         Column("auroc", pa.float64(), "AUROC on the building; null with one class", nullable=True),

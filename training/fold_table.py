@@ -42,11 +42,22 @@ class BuildingScore:
     building: str
     split: str  # "test" or "val"
     n: int
+    n_go: int
+    n_no_go: int
     accuracy: float
     recall_go: float
     recall_no_go: float
     auroc: float | None
     chance_flagged: bool  # the chance check flagged this building for this variant (at its own cut)
+
+    @property
+    def balanced_accuracy(self) -> float | None:
+        """The mean of the two recalls: the accuracy with as many NO GO as GO frames (None with one class). The
+        held-out sets hold more GO than NO GO views (a building's NO GO views are fewer once near-duplicates are
+        collapsed), so the plain accuracy leans towards GO recall."""
+        if not self.n_go or not self.n_no_go:
+            return None
+        return (self.recall_go + self.recall_no_go) / 2.0
 
 
 def _read(path: Path) -> dict[str, Any]:
@@ -71,6 +82,7 @@ def collect(runs: Sequence[tuple[int, int, RunLayout]]) -> tuple[list[BuildingSc
             for building, e in (raw.get("per_building") or {}).items():
                 common = {"variant": variant, "method": str(raw.get("method", "")), "fold": fold, "seed": seed,
                           "building": building, "split": str(e["split"]), "n": int(e["n"]),
+                          "n_go": int(e.get("n_go", 0)), "n_no_go": int(e.get("n_no_go", 0)),
                           "chance_flagged": building in flagged}
                 out.append(BuildingScore(rule=OWN_CUT, accuracy=float(e["accuracy"]),
                                          recall_go=float(e["recall_go"]), recall_no_go=float(e["recall_no_go"]),
@@ -144,7 +156,8 @@ def _summary_rows(scores: Sequence[BuildingScore], chosen: dict[str, tuple[str, 
             flagged = len({(s.fold, s.seed, s.building) for s in test if s.chance_flagged})
             label = f"{r}{' (chosen on validation)' if r == rule and r != OWN_CUT else ''}"
             rows.append(f"| `{variant}` | {label} | {len(test)} | {_cell(_spread(test, 'accuracy'))} | "
-                        f"{_cell(_spread(test, 'auroc'))} | {_cell(_spread(test, 'recall_go'))} | "
+                        f"{_cell(_spread(test, 'balanced_accuracy'))} | {_cell(_spread(test, 'auroc'))} | "
+                        f"{_cell(_spread(test, 'recall_go'))} | "
                         f"{_cell(_spread(test, 'recall_no_go'))} | {flagged} |")
     return rows
 
@@ -184,10 +197,12 @@ def render_markdown(scores: Sequence[BuildingScore], *, folds: Sequence[str], se
              "rule is chosen per variant on the validation buildings only. `flagged` counts the "
              "(building, seed) pairs the chance check flagged (AUROC < 0.5, one class for >= 95 %, or a ranking "
              "inverted against the hold-out). `ens-<variant>` is the fold's seed ensemble: the mean logit of the "
-             "variant's models of every seed, one score per building (n counts buildings, not seeds).", "",
+             "variant's models of every seed, one score per building (n counts buildings, not seeds). The held-out "
+             "sets hold more GO than NO GO views, so beside the accuracy stands the balanced accuracy (the mean of "
+             "the two recalls).", "",
              *([*(f"- {n}" for n in notes), ""] if notes else []),
-             "| Variant | cut | n | Accuracy | AUROC | Recall GO | Recall NO GO | flagged |",
-             "|---|---|---:|---:|---:|---:|---:|---:|", *_summary_rows(scores, chosen), "",
+             "| Variant | cut | n | Accuracy | Balanced accuracy | AUROC | Recall GO | Recall NO GO | flagged |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|", *_summary_rows(scores, chosen), "",
              "## Cut rule chosen on the validation buildings", "",
              "| Variant | chosen | mean validation accuracy per rule |", "|---|---|---|"]
     for variant, (rule, means) in chosen.items():
@@ -202,4 +217,4 @@ def render_markdown(scores: Sequence[BuildingScore], *, folds: Sequence[str], se
 
 def score_rows(scores: Sequence[BuildingScore]) -> list[dict[str, Any]]:
     """The TABLE4_BUILDINGS rows."""
-    return [asdict(s) for s in scores]
+    return [asdict(s) | {"balanced_accuracy": s.balanced_accuracy} for s in scores]

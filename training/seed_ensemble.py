@@ -123,7 +123,8 @@ def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[i
             for rule, pred in calls.items():
                 r = binary_metrics(go, pred)
                 out.append(BuildingScore(variant=name, method=method, rule=rule, fold=fold, seed=ENSEMBLE_SEED,
-                                         building=str(b), split=s, n=int(m.sum()), accuracy=r.accuracy,
+                                         building=str(b), split=s, n=int(m.sum()), n_go=int(go.sum()),
+                                         n_no_go=int((~go).sum()), accuracy=r.accuracy,
                                          recall_go=r.recall_go, recall_no_go=r.recall_no_go, auroc=a,
                                          chance_flagged=flagged))
     return out, None

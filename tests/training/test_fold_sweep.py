@@ -47,6 +47,11 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
             fold = doc["folds"][r["fold"]]
             assert r["building"] in fold["test"] and r["building"] not in fold["train"]
     assert {r["rule"] for r in table if r["variant"] == "fc-RDF"} >= {"own", "p05", "p05-down", "modes"}
+    for r in table:  # both classes counted; the balanced accuracy is the mean of the two recalls
+        assert r["n_go"] + r["n_no_go"] == r["n"]
+        both = r["n_go"] > 0 and r["n_no_go"] > 0
+        assert (r["balanced_accuracy"] == pytest.approx((r["recall_go"] + r["recall_no_go"]) / 2) if both
+                else r["balanced_accuracy"] is None)
     # every variant's per-frame scores reproduce its per-building figures
     run = out / "fold-0" / "seed-1"
     metrics = json.loads((run / "fc-RDF" / "metrics.json").read_text())
@@ -64,6 +69,7 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
     assert sorted(r["building"] for r in unsup) == sorted(BUILDINGS) and {r["rule"] for r in unsup} == {"own"}
     md = (out / "table4.md").read_text()
     assert md.startswith("# Table IV over held-out buildings (2 folds, seeds 0, 1)")
+    assert "| Accuracy | Balanced accuracy | AUROC |" in md
     assert "| `fc-RDF` | own | 8 |" in md and "| `ens-fc-RDF` | own | 4 |" in md and "## Per building (test)" in md
     assert "fc-RDF" in result.output and "2 folds, over held-out test buildings" in result.output
     again = CliRunner().invoke(app, args)  # resumable: nothing trained again
