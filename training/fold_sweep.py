@@ -29,6 +29,7 @@ from schemas.tables import TABLE4_BUILDINGS
 from training import fold_table
 from training.config import CALIBRATIONS, TrainConfig
 from training.errors import ConfigError, RunError
+from training.fold_figure import BUILDINGS_FIGURE, buildings_figure
 from training.folds import Fold, FoldData, dataset_buildings, plan_folds, prepare_fold
 from training.loop import Log, default_log
 from training.pipeline import train_all
@@ -108,6 +109,7 @@ class FoldSweepReport:
     seconds: float
     cuts: tuple[str, ...]
     profile: str = "cpu"
+    figure: Path | None = None  # RUN_DIR/figures/buildings.png (training.fold_figure)
 
     def summary_lines(self) -> list[str]:
         chosen = fold_table.choose_rules(self.scores)
@@ -121,7 +123,8 @@ class FoldSweepReport:
                 sd = f"{sp.sd:.3f}" if sp.sd is not None else "–"
                 lines.append(f"{variant:<13} {r:<8} {sp.n:>3} {sp.mean:>13.3f} {sd:>6} {sp.min:>6.3f} {sp.max:>6.3f}")
         lines += [f"{len(self.folds)} folds, over held-out test buildings (and seeds); the cut rule is chosen on the "
-                  f"validation buildings; {self.seconds:.0f} s", f"wrote {self.markdown}", f"wrote {self.parquet}"]
+                  f"validation buildings; {self.seconds:.0f} s", f"wrote {self.markdown}", f"wrote {self.parquet}",
+                  *([f"wrote {self.figure} (every held-out building, accuracy and AUROC)"] if self.figure else [])]
         if self.profile == "smoke":
             lines.append("WARNING: smoke profile: a set-up check; these figures mean nothing (use --profile cpu)")
         if self.cuts:
@@ -218,7 +221,7 @@ def _calibration_run(data: FoldData, seed: int, calibration: str, options: FoldS
 
 
 def _write_tables(layout: RunLayout, folds: Sequence[Fold], options: FoldSweepOptions) -> tuple[
-        list[fold_table.BuildingScore], list[str]]:
+        list[fold_table.BuildingScore], list[str], Path | None]:
     runs = [(f.index, s, RunLayout(layout.root / f"fold-{f.index}" / f"seed-{s}")) for f in folds
             for s in options.seeds]
     scores, cuts = fold_table.collect(runs)
@@ -240,7 +243,13 @@ def _write_tables(layout: RunLayout, folds: Sequence[Fold], options: FoldSweepOp
     atomic_write_text(layout.table4_md, md)
     write_parquet(TABLE4_BUILDINGS, TABLE4_BUILDINGS.from_rows(fold_table.score_rows(scores), layout.table4_parquet),
                   layout.table4_parquet)
-    return scores, cuts
+    seeds = ", ".join(map(str, options.seeds))
+    figure = buildings_figure(layout.figure(BUILDINGS_FIGURE), scores,
+                              f"{len(folds)} folds, seeds {seeds}, {options.dataset.name}, profile {options.profile}: "
+                              f"each variant at the cut chosen on the validation buildings"
+                              f"{' (CUT RUN)' if cuts else ''}"
+                              f"{' (SMOKE: MEANS NOTHING)' if options.profile == 'smoke' else ''}")
+    return scores, cuts, figure
 
 
 def _check_calibrations(options: FoldSweepOptions) -> None:
@@ -291,6 +300,6 @@ def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSwe
             _train_fold_seed(data, seed, options, layout, record, log)
             for calibration in options.calibrations:
                 _calibration_run(data, seed, calibration, options, layout, record, log)
-    scores, cuts = _write_tables(layout, folds, options)
+    scores, cuts, figure = _write_tables(layout, folds, options)
     return FoldSweepReport(tuple(folds), tuple(scores), layout.table4_md, layout.table4_parquet,
-                           time.perf_counter() - t0, tuple(cuts), options.profile)
+                           time.perf_counter() - t0, tuple(cuts), options.profile, figure)

@@ -72,6 +72,8 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
     assert "| Accuracy | Balanced accuracy | AUROC |" in md
     assert "| `fc-RDF` | own | 8 |" in md and "| `ens-fc-RDF` | own | 4 |" in md and "## Per building (test)" in md
     assert "fc-RDF" in result.output and "2 folds, over held-out test buildings" in result.output
+    figure = out / "figures" / "buildings.png"  # the picture of every held-out building
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"wrote {figure}" in result.output
     again = CliRunner().invoke(app, args)  # resumable: nothing trained again
     assert again.exit_code == 0, again.output
     assert again.output.count("finished earlier with this config and these sets: skipped") == 4
