@@ -37,7 +37,8 @@ from training.model import FCHead, feature_shapes, from_model_output, to_model_i
 from training.runtime import Runtime
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_png(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` as a PNG atomically (a temporary file beside ``path``, then a rename) and close it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_path(path)
     fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
@@ -74,7 +75,7 @@ def training_curves(path: Path, gan: Mapping[str, Sequence[float]], invgen: Mapp
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _to_hwc(images: Tensor) -> npt.NDArray[np.uint8]:
@@ -98,7 +99,7 @@ def reconstruction_grid(path: Path, x_u8: Tensor, x_rec: Tensor, residuals: Sequ
     axes[0][0].text(-0.1, 0.5, "X", transform=axes[0][0].transAxes, ha="right", va="center")
     axes[1][0].text(-0.1, 0.5, "X'", transform=axes[1][0].transAxes, ha="right", va="center")
     fig.suptitle(title, fontsize=10)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def gradient_saliency(model: GONetClassifier, x_u8: Tensor, device: torch.device,
@@ -129,7 +130,7 @@ def saliency_figure(path: Path, saliency: npt.NDArray[np.float64], mean_image: n
     fig.colorbar(im, ax=axes[1], fraction=0.046)
     for ax in axes:
         ax.axis("off")
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def weight_image_figure(path: Path, weights: Tensor, title: str) -> Path:
@@ -141,7 +142,7 @@ def weight_image_figure(path: Path, weights: Tensor, title: str) -> Path:
     ax.set_title(title, fontsize=9)
     ax.axis("off")
     fig.colorbar(im, ax=ax, fraction=0.046)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def anomaly_histogram(path: Path, a_go: npt.NDArray[np.float64], a_no_go: npt.NDArray[np.float64],
@@ -156,7 +157,7 @@ def anomaly_histogram(path: Path, a_go: npt.NDArray[np.float64], a_no_go: npt.ND
         ax.axvline(th, color="k", linestyle=style, label=f"{name} = {th:.3f}")
     ax.set(xlabel="A = (1 - λ) R_s + λ D_s", ylabel="frames", title="Anomaly score on the test split")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def sample_grid(path: Path, samples: Tensor, title: str = "Gen(z)") -> Path:
@@ -171,7 +172,7 @@ def sample_grid(path: Path, samples: Tensor, title: str = "Gen(z)") -> Path:
         if i < n:
             ax.imshow(imgs[i])
     fig.suptitle(title, fontsize=10)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def draw_run_figures(run: RunLayout, cfg: TrainConfig, backbone: Backbone, test: LabeledSet,

@@ -18,7 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from schemas.io import temp_path
+from training.figures import save_png
 from training.fold_table import BuildingScore, choose_rules
 
 # the variants drawn, in this order, where the sweep scored them
@@ -78,9 +78,4 @@ def buildings_figure(path: Path, scores: Sequence[BuildingScore], title: str) ->
     axes[0].set_title(title, fontsize=9)
     axes[1].set_xticks(range(len(order)), [b.removeprefix("building_") for b in order], rotation=90, fontsize=8)
     axes[1].set_xlabel("held-out test building (each scored by the fold that never saw it)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_path(path)
-    fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_png(fig, path)
