@@ -269,6 +269,12 @@ class RunLayout:
         """``RUN_DIR/sweep.json``: a sweep's settings and which seeds finished (with what config)."""
         return self.root / "sweep.json"
 
+    @property
+    def sweep_lock(self) -> Path:
+        """``RUN_DIR/.sweep.lock``: held while a fold sweep's process updates ``sweep.json`` (``--jobs N`` runs
+        several at once)."""
+        return self.root / ".sweep.lock"
+
 
 @dataclass(frozen=True)
 class MapLayout:

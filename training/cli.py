@@ -249,6 +249,9 @@ def sweep_cmd(
         "--calibrations", help="--folds: more feature calibrations (shift, map, features, none), comma-separated: "
         "each fold's FC layers are refitted with each on the same GAN and Gen^-1, and the calibration and cut are "
         "chosen together on the validation buildings.")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="--folds: fold and seed runs trained at once, each in a "
+                                      "process of its own; each gets threads = cores / N unless --set threads=... "
+                                      "is given.", min=1)] = 1,
     as_json: Annotated[bool, typer.Option("--json", help="Print the sweep's report as one JSON object.")] = False,
 ) -> None:
     """Run `all` once per seed into RUN_DIR/seed-K/ and write Table IV as mean, sample sd, min, max over seeds;
@@ -261,7 +264,7 @@ def sweep_cmd(
     Example: gonogo-train sweep --dataset DIR --out runs/sweep --profile cpu --seeds 0,1,2
              gonogo-train sweep --dataset DIR --out runs/cv --folds 3 --seeds 0 --labels sim/truth_labels.csv
              gonogo-train sweep --dataset DIR --out runs/cv --folds 3 --seeds 0 --calibrations shift,features
-             gonogo-train sweep --dataset DIR --out runs/cv --folds 4 --val-per-fold 2 --seeds 0,1,2
+             gonogo-train sweep --dataset DIR --out runs/cv --folds 4 --val-per-fold 2 --seeds 0,1,2 --jobs 2
     """
     from training.errors import ConfigError
     from training.sweep import parse_seeds, run_sweep
@@ -271,6 +274,8 @@ def sweep_cmd(
         seed_list = parse_seeds(seeds)
     except ConfigError as err:
         raise typer.BadParameter(f"{err.problem}; {err.hint}", param_hint="--seeds") from err
+    if jobs > 1 and not folds:
+        raise typer.BadParameter("--jobs needs --folds", param_hint="--jobs")
     if calibrations and not folds:
         raise typer.BadParameter("--calibrations needs --folds (the choice is made on each fold's validation "
                                  "buildings)", param_hint="--calibrations")
@@ -282,7 +287,7 @@ def sweep_cmd(
         fold_report = run_fold_sweep(FoldSweepOptions(
             run_dir=out, dataset=dataset, folds=folds, seeds=seed_list, profile=profile, overrides=tuple(sets or ()),
             val_per_fold=val_per_fold, labels=labels, split_seed=split_seed, positives=positives,
-            negatives=negatives, restart=restart,
+            negatives=negatives, restart=restart, jobs=jobs,
             calibrations=tuple(c.strip() for v in calibrations or () for c in v.split(",") if c.strip())))
         if as_json:
             echo_json(fold_report)

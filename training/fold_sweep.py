@@ -12,11 +12,15 @@ buildings (:mod:`training.fold_table`): ``RUN_DIR/table4.md`` and ``RUN_DIR/tabl
 
 from __future__ import annotations
 
+import fcntl
 import json
+import multiprocessing
 import os
 import shutil
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -96,6 +100,7 @@ class FoldSweepOptions:
     negatives: int = 100
     restart: bool = False
     calibrations: tuple[str, ...] = ()  # more calibrations refitted on each fold's backbones (CALIBRATIONS)
+    jobs: int = 1  # fold and seed runs trained at once, each in a process of its own
 
 
 @dataclass(frozen=True)
@@ -151,16 +156,43 @@ def _read_runs(layout: RunLayout) -> dict[str, FoldRunJson]:
     return runs if isinstance(runs, dict) else {}
 
 
+@contextmanager
+def _locked(layout: RunLayout) -> Iterator[None]:
+    """Hold ``RUN_DIR/.sweep.lock`` (an exclusive ``flock``): one process at a time reads and rewrites
+    ``sweep.json``, so that runs finishing at once in ``--jobs N`` processes each keep their entry."""
+    with open(layout.sweep_lock, "a+b") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _write_record(layout: RunLayout, record: FoldSweepJson) -> None:
+    """Write the sweep's settings and folds, keeping every run entry already on disk (under the lock)."""
+    with _locked(layout):
+        record["runs"] = {**record["runs"], **_read_runs(layout)}
+        atomic_write_json(layout.sweep_json, record)
+
+
+def _set_run(layout: RunLayout, key: str, entry: FoldRunJson) -> None:
+    """Record one run's state in ``sweep.json`` (read again under the lock: other processes may have written)."""
+    with _locked(layout):
+        doc = json.loads(layout.sweep_json.read_text(encoding="utf-8"))
+        doc["runs"][key] = entry
+        atomic_write_json(layout.sweep_json, doc)
+
+
 def _recorded_run(data: FoldData, key: str, config: TrainConfig, options: FoldSweepOptions, layout: RunLayout,
-                  record: FoldSweepJson, log: Log, *, base: RunLayout | None = None) -> None:
+                  log: Log, *, base: RunLayout | None = None) -> None:
     """Run `all` into ``RUN_DIR/<key>`` with its state in ``sweep.json``; skipped when it finished with the same
     config and sets (and, for a refit on ``base``'s GAN and Gen^-1, on the same backbone)."""
     run = RunLayout(layout.root / key)
     config_fp, sets_fp = _digest(config.to_dict()), _sets_digest(summarise_sets(data.layout))
-    backbone = None if base is None else record["runs"][str(base.root.relative_to(layout.root))].get("finished_at",
-                                                                                                     "")
+    runs = _read_runs(layout)
+    backbone = None if base is None else runs[str(base.root.relative_to(layout.root))].get("finished_at", "")
     restart = options.restart and base is None
-    prev = record["runs"].get(key, {})
+    prev = runs.get(key, {})
     if (not restart and prev.get("status") == "done" and prev.get("config") == config_fp
             and prev.get("sets") == sets_fp and prev.get("backbone") == backbone and run.table4_parquet.is_file()):
         how = "with this config" if base is None else "on this backbone with this config"
@@ -169,8 +201,7 @@ def _recorded_run(data: FoldData, key: str, config: TrainConfig, options: FoldSw
     entry = FoldRunJson(status="running", config=config_fp, sets=sets_fp)
     if backbone is not None:
         entry["backbone"] = backbone
-    record["runs"][key] = entry
-    atomic_write_json(layout.sweep_json, record)
+    _set_run(layout, key, entry)
     t0 = time.perf_counter()
     if base is not None:
         _link_backbone(base, run)
@@ -182,15 +213,26 @@ def _recorded_run(data: FoldData, key: str, config: TrainConfig, options: FoldSw
     done = entry.copy()
     done["status"], done["seconds"] = "done", round(time.perf_counter() - t0, 1)
     done["finished_at"] = datetime.now(UTC).isoformat(timespec="seconds")
-    record["runs"][key] = done
-    atomic_write_json(layout.sweep_json, record)
+    _set_run(layout, key, done)
 
 
-def _train_fold_seed(data: FoldData, seed: int, options: FoldSweepOptions, layout: RunLayout,
-                     record: FoldSweepJson, log: Log) -> None:
-    """Train and evaluate one fold and seed (skipped when it finished with the same config and sets)."""
+def _train_fold_seed(data: FoldData, seed: int, options: FoldSweepOptions, layout: RunLayout, log: Log) -> None:
+    """Train and evaluate one fold and seed (skipped when it finished with the same config and sets), then refit
+    its FC layers with every ``--calibrations`` entry on the same GAN and Gen^-1."""
     _recorded_run(data, f"fold-{data.fold.index}/seed-{seed}", seed_config(options.profile, options.overrides, seed),
-                  options, layout, record, log)
+                  options, layout, log)
+    for calibration in options.calibrations:
+        _calibration_run(data, seed, calibration, options, layout, log)
+
+
+def _fold_seed_job(data: FoldData, seed: int, options: FoldSweepOptions, root: Path) -> str | None:
+    """One fold and seed in a process of its own (``--jobs N``): None when it finished, else what went wrong (a
+    message, not the exception: the project's errors carry paths and hints that need not survive pickling)."""
+    try:
+        _train_fold_seed(data, seed, options, RunLayout(root), default_log)
+    except Exception as err:  # reported by the parent, with the run's name
+        return f"{type(err).__name__}: {err}"
+    return None
 
 
 def calibration_key(fold: int, seed: int, calibration: str) -> str:
@@ -212,11 +254,11 @@ def _link_backbone(base: RunLayout, run: RunLayout) -> None:
 
 
 def _calibration_run(data: FoldData, seed: int, calibration: str, options: FoldSweepOptions, layout: RunLayout,
-                     record: FoldSweepJson, log: Log) -> None:
+                     log: Log) -> None:
     """Refit one fold and seed's FC layers with another feature calibration on the same GAN and Gen^-1, and
     evaluate (skipped when done on the same backbone, config and sets)."""
     config = seed_config(options.profile, (*options.overrides, f"calibration={calibration}"), seed)
-    _recorded_run(data, calibration_key(data.fold.index, seed, calibration), config, options, layout, record, log,
+    _recorded_run(data, calibration_key(data.fold.index, seed, calibration), config, options, layout, log,
                   base=RunLayout(layout.root / f"fold-{data.fold.index}" / f"seed-{seed}"))
 
 
@@ -264,6 +306,35 @@ def _check_calibrations(options: FoldSweepOptions) -> None:
         raise ConfigError("--calibrations", "a calibration is named twice", "name each once")
 
 
+def jobs_threads(options: FoldSweepOptions, cores: int | None = None) -> FoldSweepOptions:
+    """With ``--jobs N`` and no ``threads=`` override, each run gets ``threads = cores // N`` (at least 1), recorded
+    in its config like any override: N runs of every core each would wait on each other."""
+    if options.jobs <= 1 or any(o.split("=", 1)[0].strip() == "threads" for o in options.overrides):
+        return options
+    threads = max(1, (cores or os.cpu_count() or 1) // options.jobs)
+    return replace(options, overrides=(*options.overrides, f"threads={threads}"))
+
+
+def _run_jobs(prepared: Sequence[FoldData], options: FoldSweepOptions, layout: RunLayout, log: Log) -> None:
+    """Every fold and seed, ``options.jobs`` at a time, each in a fresh process (spawned: no state of this one is
+    shared). A failed run does not stop the others; the sweep fails after they end, naming each failed run."""
+    tasks = [(data, seed) for seed in options.seeds for data in prepared]
+    log(f"sweep: {len(tasks)} fold and seed runs, {min(options.jobs, len(tasks))} at a time")
+    failed: list[str] = []
+    with ProcessPoolExecutor(max_workers=min(options.jobs, len(tasks)),
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(_fold_seed_job, data, seed, options, layout.root): f"fold-{data.fold.index}/seed-{seed}"
+                   for data, seed in tasks}
+        for future in as_completed(futures):
+            problem = future.result()
+            if problem is not None:
+                failed.append(f"{futures[future]} ({problem})")
+                log(f"sweep: {futures[future]} failed: {problem}")
+    if failed:
+        raise RunError(layout.root, f"{len(failed)} of {len(tasks)} fold and seed runs failed: {'; '.join(failed)}",
+                       "mend what the messages name and run the sweep again: finished runs are skipped")
+
+
 def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSweepReport:
     """Run the building-level cross-validation (see the module docstring).
 
@@ -273,6 +344,9 @@ def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSwe
         SplitError, LabelError, TrainingDataError: a fold cannot be split, labelled or trained.
     """
     t0 = time.perf_counter()
+    if options.jobs < 1:
+        raise ConfigError("--jobs", f"{options.jobs} runs at a time", "give 1 or more")
+    options = jobs_threads(options)
     _check_calibrations(options)
     layout = RunLayout(Path(options.run_dir))
     if layout.config_json.is_file():
@@ -289,17 +363,20 @@ def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSwe
                            labels=str(options.labels) if options.labels else None,
                            calibrations=list(options.calibrations), folds=[_fold_json(f) for f in folds],
                            runs=_read_runs(layout))
-    atomic_write_json(layout.sweep_json, record)
+    _write_record(layout, record)
+    prepared: list[FoldData] = []
     for fold in folds:
         log(f"sweep: {fold.describe()}")
         data = prepare_fold(source, fold, layout.root / f"fold-{fold.index}" / "dataset", labels=options.labels,
                             split_seed=options.split_seed, positives=options.positives, negatives=options.negatives)
         for note in data.notes:
             log(f"sweep: fold {fold.index}: {note}")
-        for seed in options.seeds:
-            _train_fold_seed(data, seed, options, layout, record, log)
-            for calibration in options.calibrations:
-                _calibration_run(data, seed, calibration, options, layout, record, log)
+        if options.jobs == 1:
+            for seed in options.seeds:
+                _train_fold_seed(data, seed, options, layout, log)
+        prepared.append(data)
+    if options.jobs > 1:
+        _run_jobs(prepared, options, layout, log)
     scores, cuts, figure = _write_tables(layout, folds, options)
     return FoldSweepReport(tuple(folds), tuple(scores), layout.table4_md, layout.table4_parquet,
                            time.perf_counter() - t0, tuple(cuts), options.profile, figure)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -109,3 +110,31 @@ def test_calibrations_refit_only_the_fc_layers_on_each_fold_s_backbone_and_are_c
     no_folds = CliRunner().invoke(app, ["sweep", "--dataset", str(tmp_path / "ds"), "--out", str(tmp_path / "s"),
                                         "--seeds", "0", "--calibrations", "shift"])
     assert no_folds.exit_code == 2 and "--calibrations needs --folds" in no_folds.output
+
+
+def test_jobs_train_fold_runs_in_parallel_processes_into_the_same_models_and_one_record(tmp_path: Path) -> None:
+    serial, parallel = tmp_path / "cv1", tmp_path / "cv2"
+    args = _sweep_args(tmp_path, serial, subsets="RDF")
+    one = CliRunner().invoke(app, [*args, "--set", "threads=1"])
+    assert one.exit_code == 0, one.output
+    args2 = [a if a != str(serial) else str(parallel) for a in args]
+    two = CliRunner().invoke(app, [*args2, "--jobs", "2"])  # threads = cores // 2 = 1 on 2 cores; pinned below
+    assert two.exit_code == 0, two.output
+    doc = json.loads((parallel / "sweep.json").read_text())
+    assert sorted(doc["runs"]) == ["fold-0/seed-0", "fold-1/seed-0"]  # both processes' entries kept
+    assert all(r["status"] == "done" for r in doc["runs"].values())
+    threads = json.loads((parallel / "fold-0" / "seed-0" / "config.json").read_text())["config"]["threads"]
+    assert threads == max(1, (os.cpu_count() or 1) // 2)
+    if threads == 1:  # the same thread count: the same models, whichever process trained them
+        key = ("variant", "rule", "building", "split")
+        rows = {tuple(r[k] for k in key): r for r in pq.read_table(serial / "table4.parquet").to_pylist()}
+        rows2 = {tuple(r[k] for k in key): r for r in pq.read_table(parallel / "table4.parquet").to_pylist()}
+        assert rows.keys() == rows2.keys()
+        for k, r in rows.items():
+            assert (r["accuracy"], r["auroc"]) == (rows2[k]["accuracy"], rows2[k]["auroc"]), k
+    again = CliRunner().invoke(app, [*args2, "--jobs", "2"])  # resumable in parallel too
+    assert again.exit_code == 0, again.output
+    assert json.loads((parallel / "sweep.json").read_text())["runs"] == doc["runs"]  # nothing trained again
+    no_folds = CliRunner().invoke(app, ["sweep", "--dataset", str(tmp_path / "ds"), "--out", str(tmp_path / "s"),
+                                        "--seeds", "0", "--jobs", "2"])
+    assert no_folds.exit_code == 2 and "--jobs needs --folds" in no_folds.output
