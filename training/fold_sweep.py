@@ -7,80 +7,44 @@ every ``--calibrations`` entry on the same GAN and Gen^-1 (``RUN_DIR/fold-I/seed
 rules are named ``C:own``, ``C:p01``, ..., and chosen on the validation buildings with the rest), then write Table
 IV over held-out
 buildings (:mod:`training.fold_table`): ``RUN_DIR/table4.md`` and ``RUN_DIR/table4.parquet`` (TABLE4_BUILDINGS).
-``RUN_DIR/sweep.json`` is the typed record :class:`FoldSweepJson`.
+``RUN_DIR/sweep.json`` is the typed record :class:`training.fold_record.FoldSweepJson`.
 """
 
 from __future__ import annotations
 
-import fcntl
-import json
 import multiprocessing
 import os
 import shutil
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TypedDict
 
 from pipeline.dataset.directory import open_dataset
-from schemas.io import atomic_write_json, atomic_write_text, write_parquet
+from schemas.io import atomic_write_text, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import TABLE4_BUILDINGS
 from training import fold_table
 from training.config import CALIBRATIONS, TrainConfig
 from training.errors import ConfigError, RunError
 from training.fold_figure import BUILDINGS_FIGURE, buildings_figure
+from training.fold_record import (
+    FOLD_SWEEP_FORMAT,
+    FoldRunJson,
+    FoldSweepJson,
+    fold_json,
+    read_runs,
+    set_run,
+    write_record,
+)
 from training.folds import Fold, FoldData, dataset_buildings, plan_folds, prepare_fold
 from training.loop import Log, default_log
 from training.pipeline import train_all
 from training.run import open_run, summarise_sets
 from training.seed_ensemble import fold_ensembles
 from training.sweep import _digest, _sets_digest, seed_config
-
-FOLD_SWEEP_FORMAT = 1
-
-
-class FoldJson(TypedDict):
-    """One fold in ``sweep.json``."""
-
-    index: int
-    test: list[str]
-    val: list[str]
-    train: list[str]
-
-
-class FoldRunJson(TypedDict, total=False):
-    """One fold and seed's run in ``sweep.json``."""
-
-    status: str  # "running" or "done"
-    config: str  # fingerprint of the resolved config
-    sets: str  # fingerprint of the fold's sets
-    seconds: float
-    finished_at: str
-    backbone: str  # a calibration run: the finished_at of the fold and seed's run whose GAN and Gen^-1 it reuses
-
-
-class FoldSweepJson(TypedDict):
-    """``RUN_DIR/sweep.json`` of a building-level cross-validation."""
-
-    format_version: int
-    kind: str  # "folds"
-    dataset: str
-    profile: str
-    overrides: list[str]
-    seeds: list[int]
-    split_seed: int
-    positives: int
-    negatives: int
-    val_per_fold: int
-    labels: str | None  # the truth label file that labelled the queues, if any
-    calibrations: list[str]  # the calibrations refitted on each fold's backbones beside the config's own
-    folds: list[FoldJson]
-    runs: dict[str, FoldRunJson]  # "fold-I/seed-K" -> its run
 
 
 @dataclass(frozen=True)
@@ -137,59 +101,13 @@ class FoldSweepReport:
         return lines
 
 
-def _fold_json(f: Fold) -> FoldJson:
-    return FoldJson(index=f.index, test=list(f.test), val=list(f.val), train=list(f.train))
-
-
-def _read_runs(layout: RunLayout) -> dict[str, FoldRunJson]:
-    if not layout.sweep_json.is_file():
-        return {}
-    try:
-        doc = json.loads(layout.sweep_json.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as err:
-        raise RunError(layout.sweep_json, f"unreadable sweep record ({err})", "delete it; finished runs resume") \
-            from err
-    if not isinstance(doc, dict) or doc.get("kind") != "folds":
-        raise RunError(layout.sweep_json, "not the record of a fold sweep (a seed sweep's?)",
-                       "give the fold sweep another --out")
-    runs = doc.get("runs", {})
-    return runs if isinstance(runs, dict) else {}
-
-
-@contextmanager
-def _locked(layout: RunLayout) -> Iterator[None]:
-    """Hold ``RUN_DIR/.sweep.lock`` (an exclusive ``flock``): one process at a time reads and rewrites
-    ``sweep.json``, so that runs finishing at once in ``--jobs N`` processes each keep their entry."""
-    with open(layout.sweep_lock, "a+b") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
-def _write_record(layout: RunLayout, record: FoldSweepJson) -> None:
-    """Write the sweep's settings and folds, keeping every run entry already on disk (under the lock)."""
-    with _locked(layout):
-        record["runs"] = {**record["runs"], **_read_runs(layout)}
-        atomic_write_json(layout.sweep_json, record)
-
-
-def _set_run(layout: RunLayout, key: str, entry: FoldRunJson) -> None:
-    """Record one run's state in ``sweep.json`` (read again under the lock: other processes may have written)."""
-    with _locked(layout):
-        doc = json.loads(layout.sweep_json.read_text(encoding="utf-8"))
-        doc["runs"][key] = entry
-        atomic_write_json(layout.sweep_json, doc)
-
-
 def _recorded_run(data: FoldData, key: str, config: TrainConfig, options: FoldSweepOptions, layout: RunLayout,
                   log: Log, *, base: RunLayout | None = None) -> None:
     """Run `all` into ``RUN_DIR/<key>`` with its state in ``sweep.json``; skipped when it finished with the same
     config and sets (and, for a refit on ``base``'s GAN and Gen^-1, on the same backbone)."""
     run = RunLayout(layout.root / key)
     config_fp, sets_fp = _digest(config.to_dict()), _sets_digest(summarise_sets(data.layout))
-    runs = _read_runs(layout)
+    runs = read_runs(layout)
     backbone = None if base is None else runs[str(base.root.relative_to(layout.root))].get("finished_at", "")
     restart = options.restart and base is None
     prev = runs.get(key, {})
@@ -201,7 +119,7 @@ def _recorded_run(data: FoldData, key: str, config: TrainConfig, options: FoldSw
     entry = FoldRunJson(status="running", config=config_fp, sets=sets_fp)
     if backbone is not None:
         entry["backbone"] = backbone
-    _set_run(layout, key, entry)
+    set_run(layout, key, entry)
     t0 = time.perf_counter()
     if base is not None:
         _link_backbone(base, run)
@@ -213,7 +131,7 @@ def _recorded_run(data: FoldData, key: str, config: TrainConfig, options: FoldSw
     done = entry.copy()
     done["status"], done["seconds"] = "done", round(time.perf_counter() - t0, 1)
     done["finished_at"] = datetime.now(UTC).isoformat(timespec="seconds")
-    _set_run(layout, key, done)
+    set_run(layout, key, done)
 
 
 def _train_fold_seed(data: FoldData, seed: int, options: FoldSweepOptions, layout: RunLayout, log: Log) -> None:
@@ -307,9 +225,10 @@ def _check_calibrations(options: FoldSweepOptions) -> None:
 
 
 def jobs_threads(options: FoldSweepOptions, cores: int | None = None) -> FoldSweepOptions:
-    """With ``--jobs N`` and no ``threads=`` override, each run gets ``threads = cores // N`` (at least 1), recorded
-    in its config like any override: N runs of every core each would wait on each other."""
-    if options.jobs <= 1 or any(o.split("=", 1)[0].strip() == "threads" for o in options.overrides):
+    """With ``--jobs N`` and no thread count pinned (``threads=0``, every core), each run gets ``threads = cores //
+    N`` (at least 1), recorded in its config like any override: N runs of every core each would wait on each
+    other."""
+    if options.jobs <= 1 or seed_config(options.profile, options.overrides, 0).threads > 0:
         return options
     threads = max(1, (cores or os.cpu_count() or 1) // options.jobs)
     return replace(options, overrides=(*options.overrides, f"threads={threads}"))
@@ -361,9 +280,9 @@ def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSwe
                            split_seed=options.split_seed, positives=options.positives, negatives=options.negatives,
                            val_per_fold=options.val_per_fold,
                            labels=str(options.labels) if options.labels else None,
-                           calibrations=list(options.calibrations), folds=[_fold_json(f) for f in folds],
-                           runs=_read_runs(layout))
-    _write_record(layout, record)
+                           calibrations=list(options.calibrations), folds=[fold_json(f) for f in folds],
+                           runs={})  # write_record keeps every run already recorded
+    write_record(layout, record)
     prepared: list[FoldData] = []
     for fold in folds:
         log(f"sweep: {fold.describe()}")

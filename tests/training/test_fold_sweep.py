@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
+from dataclasses import replace
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -14,6 +14,7 @@ from pipeline.labels.store import LabelStore
 from tests.factories import make_dataset
 from tests.training.gonet_fixtures import TINY
 from training.cli import app
+from training.fold_sweep import FoldSweepOptions, jobs_threads
 
 BUILDINGS = ("alpha", "beta", "gamma", "delta")
 
@@ -117,24 +118,32 @@ def test_jobs_train_fold_runs_in_parallel_processes_into_the_same_models_and_one
     args = _sweep_args(tmp_path, serial, subsets="RDF")
     one = CliRunner().invoke(app, [*args, "--set", "threads=1"])
     assert one.exit_code == 0, one.output
-    args2 = [a if a != str(serial) else str(parallel) for a in args]
-    two = CliRunner().invoke(app, [*args2, "--jobs", "2"])  # threads = cores // 2 = 1 on 2 cores; pinned below
+    args2 = [*(a if a != str(serial) else str(parallel) for a in args), "--set", "threads=1"]
+    two = CliRunner().invoke(app, [*args2, "--jobs", "2"])
     assert two.exit_code == 0, two.output
     doc = json.loads((parallel / "sweep.json").read_text())
     assert sorted(doc["runs"]) == ["fold-0/seed-0", "fold-1/seed-0"]  # both processes' entries kept
     assert all(r["status"] == "done" for r in doc["runs"].values())
-    threads = json.loads((parallel / "fold-0" / "seed-0" / "config.json").read_text())["config"]["threads"]
-    assert threads == max(1, (os.cpu_count() or 1) // 2)
-    if threads == 1:  # the same thread count: the same models, whichever process trained them
-        key = ("variant", "rule", "building", "split")
-        rows = {tuple(r[k] for k in key): r for r in pq.read_table(serial / "table4.parquet").to_pylist()}
-        rows2 = {tuple(r[k] for k in key): r for r in pq.read_table(parallel / "table4.parquet").to_pylist()}
-        assert rows.keys() == rows2.keys()
-        for k, r in rows.items():
-            assert (r["accuracy"], r["auroc"]) == (rows2[k]["accuracy"], rows2[k]["auroc"]), k
+    assert json.loads((parallel / "fold-0" / "seed-0" / "config.json").read_text())["config"]["threads"] == 1
+    # the same thread count: the same models, whichever process trained them
+    key = ("variant", "rule", "building", "split")
+    rows = {tuple(r[k] for k in key): r for r in pq.read_table(serial / "table4.parquet").to_pylist()}
+    rows2 = {tuple(r[k] for k in key): r for r in pq.read_table(parallel / "table4.parquet").to_pylist()}
+    assert rows.keys() == rows2.keys()
+    for k, r in rows.items():
+        assert (r["accuracy"], r["auroc"]) == (rows2[k]["accuracy"], rows2[k]["auroc"]), k
     again = CliRunner().invoke(app, [*args2, "--jobs", "2"])  # resumable in parallel too
     assert again.exit_code == 0, again.output
     assert json.loads((parallel / "sweep.json").read_text())["runs"] == doc["runs"]  # nothing trained again
     no_folds = CliRunner().invoke(app, ["sweep", "--dataset", str(tmp_path / "ds"), "--out", str(tmp_path / "s"),
                                         "--seeds", "0", "--jobs", "2"])
     assert no_folds.exit_code == 2 and "--jobs needs --folds" in no_folds.output
+
+
+def test_jobs_share_the_cores_unless_the_thread_count_is_pinned(tmp_path: Path) -> None:
+    base = FoldSweepOptions(run_dir=tmp_path / "cv", dataset=tmp_path / "ds", folds=2, jobs=2)
+    assert jobs_threads(base, cores=8).overrides == ("threads=4",)
+    assert jobs_threads(replace(base, jobs=16), cores=8).overrides == ("threads=1",)  # at least one
+    pinned = replace(base, overrides=("threads=3",))
+    assert jobs_threads(pinned, cores=8) == pinned
+    assert jobs_threads(replace(base, jobs=1), cores=8).overrides == ()
