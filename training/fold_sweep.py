@@ -27,6 +27,7 @@ from schemas.io import atomic_write_text, write_parquet
 from schemas.layout import RunLayout
 from schemas.tables import TABLE4_BUILDINGS
 from training import fold_table
+from training.baselines.trivial import train_trivial_into
 from training.config import CALIBRATIONS, TrainConfig
 from training.errors import ConfigError, RunError
 from training.fold_figure import BUILDINGS_FIGURE, buildings_figure
@@ -45,6 +46,12 @@ from training.pipeline import train_all
 from training.run import open_run, summarise_sets
 from training.seed_ensemble import fold_ensembles
 from training.sweep import _digest, _sets_digest, seed_config
+from training.table4 import write_table4
+
+#: The baselines a fold sweep can train into every fold and seed run, beside GONet: the trivial baseline (16x16
+#: thumbnails, logistic regression, seconds a fold) is the first row a reviewer reads GONet against. ResNet and
+#: AnoGAN stay with `gonogo-train ablation` (weights files; minutes a building).
+FOLD_BASELINES = ("trivial",)
 
 
 @dataclass(frozen=True)
@@ -65,6 +72,7 @@ class FoldSweepOptions:
     restart: bool = False
     calibrations: tuple[str, ...] = ()  # more calibrations refitted on each fold's backbones (CALIBRATIONS)
     jobs: int = 1  # fold and seed runs trained at once, each in a process of its own
+    baselines: tuple[str, ...] = FOLD_BASELINES  # baselines trained into every fold and seed run (FOLD_BASELINES)
 
 
 @dataclass(frozen=True)
@@ -137,10 +145,22 @@ def _recorded_run(data: FoldData, key: str, config: TrainConfig, options: FoldSw
 def _train_fold_seed(data: FoldData, seed: int, options: FoldSweepOptions, layout: RunLayout, log: Log) -> None:
     """Train and evaluate one fold and seed (skipped when it finished with the same config and sets), then refit
     its FC layers with every ``--calibrations`` entry on the same GAN and Gen^-1."""
-    _recorded_run(data, f"fold-{data.fold.index}/seed-{seed}", seed_config(options.profile, options.overrides, seed),
-                  options, layout, log)
+    key = f"fold-{data.fold.index}/seed-{seed}"
+    config = seed_config(options.profile, options.overrides, seed)
+    _recorded_run(data, key, config, options, layout, log)
+    if "trivial" in options.baselines:
+        _trivial_run(data, RunLayout(layout.root / key), config, seed, log)
     for calibration in options.calibrations:
         _calibration_run(data, seed, calibration, options, layout, log)
+
+
+def _trivial_run(data: FoldData, run: RunLayout, config: TrainConfig, seed: int, log: Log) -> None:
+    """The trivial baseline in a finished fold run (where it is missing), and the run's own Table IV with it."""
+    outcome = train_trivial_into(run, data.layout, config, seed)
+    if outcome is not None:
+        write_table4(run, str(data.layout.root))
+        log(f"sweep: {run.root.parent.name}/{run.root.name} trivial baseline: accuracy "
+            f"{outcome.metrics['accuracy']:.3f} ({outcome.seconds:.0f} s)")
 
 
 def _fold_seed_job(data: FoldData, seed: int, options: FoldSweepOptions, root: Path) -> str | None:
@@ -267,6 +287,10 @@ def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSwe
         raise ConfigError("--jobs", f"{options.jobs} runs at a time", "give 1 or more")
     options = jobs_threads(options)
     _check_calibrations(options)
+    unknown = [b for b in options.baselines if b not in FOLD_BASELINES]
+    if unknown:
+        raise ConfigError("--baselines", f"{', '.join(unknown)} unknown",
+                          f"use {', '.join(FOLD_BASELINES)} or none (the others: gonogo-train ablation)")
     layout = RunLayout(Path(options.run_dir))
     if layout.config_json.is_file():
         raise RunError(layout.root, "holds a single training run (config.json), not a sweep",

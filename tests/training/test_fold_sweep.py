@@ -69,6 +69,13 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
     assert sorted(r["building"] for r in ens) == sorted(BUILDINGS) and {r["seed"] for r in ens} == {-1}
     unsup = [r for r in table if r["variant"] == "ens-unsup-RD" and r["split"] == "test"]
     assert sorted(r["building"] for r in unsup) == sorted(BUILDINGS) and {r["rule"] for r in unsup} == {"own"}
+    # the trivial baseline beside GONet in every fold and seed run, each test building on its own
+    trivial = [r for r in table if r["variant"] == "trivial" and r["split"] == "test"]
+    assert sorted((r["seed"], r["building"]) for r in trivial) == sorted((s, b) for s in (0, 1) for b in BUILDINGS)
+    assert {r["rule"] for r in trivial} == {"own"}
+    tm = json.loads((run / "trivial" / "metrics.json").read_text())
+    assert sum(e["n"] for e in tm["per_building"].values()) == tm["n_test"]
+    assert "trivial baseline: accuracy" in result.output
     md = (out / "table4.md").read_text()
     assert md.startswith("# Table IV over held-out buildings (2 folds, seeds 0, 1)")
     assert "| Accuracy | Balanced accuracy | AUROC |" in md
@@ -79,6 +86,7 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
     again = CliRunner().invoke(app, args)  # resumable: nothing trained again
     assert again.exit_code == 0, again.output
     assert again.output.count("finished earlier with this config and these sets: skipped") == 4
+    assert "trivial baseline" not in again.output  # its figures are there: not trained again
 
 
 def test_calibrations_refit_only_the_fc_layers_on_each_fold_s_backbone_and_are_chosen_with_the_cuts(
@@ -147,3 +155,16 @@ def test_jobs_share_the_cores_unless_the_thread_count_is_pinned(tmp_path: Path) 
     pinned = replace(base, overrides=("threads=3",))
     assert jobs_threads(pinned, cores=8) == pinned
     assert jobs_threads(replace(base, jobs=1), cores=8).overrides == ()
+
+
+def test_baselines_none_trains_no_baseline_and_an_unknown_one_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "cv"
+    args = _sweep_args(tmp_path, out, subsets="RDF")
+    bad = CliRunner().invoke(app, [*args, "--baselines", "resnet50"])
+    assert bad.exit_code != 0 and "--baselines" in bad.output and "resnet50 unknown" in bad.output
+    assert not (out / "sweep.json").exists()
+    result = CliRunner().invoke(app, [*args, "--baselines", "none"])
+    assert result.exit_code == 0, result.output
+    table = pq.read_table(out / "table4.parquet").to_pylist()
+    assert "trivial" not in {r["variant"] for r in table} and "fc-RDF" in {r["variant"] for r in table}
+    assert not (out / "fold-0" / "seed-0" / "trivial").exists()

@@ -3,8 +3,9 @@
 A baseline gets a :class:`BaselineInputs` (the run, its resolved config, the runtime and both labeled sets,
 loaded once by :mod:`training.data`), scores the test set through a :class:`~training.classifier.GoNoGoClassifier`,
 measures it with :func:`training.throughput.measure_classifier`, and writes
-``RUN_DIR/<variant>/metrics.json`` (the evaluation's row format: the TABLE4 columns plus details) and the
-model card (:func:`training.card.write_model_card`) through :func:`finish_variant`.
+``RUN_DIR/<variant>/metrics.json`` (the evaluation's row format: the TABLE4 columns plus details, and each test
+building's figures on its own in ``per_building``, as GONet's rows have them) and the model card
+(:func:`training.card.write_model_card`) through :func:`finish_variant`.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from training.config import TrainConfig
 from training.data import LabeledSet, flip
 from training.holdout import holdout_split
 from training.metrics import metrics_row, write_metrics
+from training.per_building import building_figures
 from training.runtime import Runtime
 from training.table4 import CANONICAL_ROWS, VariantSpec
 from training.throughput import TIMING_METHOD, Throughput, measure_classifier
@@ -131,6 +133,10 @@ def finish_variant(inputs: BaselineInputs, variant: str, y_pred_go: npt.ArrayLik
                       hardware=inputs.runtime.description, timing_method=TIMING_METHOD,
                       profile=inputs.config.profile, train_split=split_summary(inputs.train),
                       test_split=split_summary(inputs.test), **extra)
+    if score_go is not None:  # each test building on its own, as GONet's rows are (the fold sweep's table)
+        row["per_building"] = building_figures(
+            "test", scored.buildings, scored.go.numpy().astype(bool), np.asarray(y_pred_go, dtype=bool),
+            np.asarray(score_go, dtype=np.float64))
     row = _clean(row)
     path = write_metrics(inputs.run, variant, row)
     card = write_model_card(inputs.run, variant, row, summary=summary, stages=stages, extra_metrics=extra_metrics,

@@ -8,6 +8,7 @@ whole recordings.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import asdict
 
@@ -15,12 +16,15 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from schemas.layout import DatasetLayout, RunLayout
 from training.baselines.common import BaselineInputs, BaselineOutcome, evaluate_classifier, finish_variant, holdout_rows
 from training.baselines.probe import LinearProbe, ProbeConfig, fit_probe
 from training.checkpoint import Checkpoint, new_checkpoint, save_checkpoint
 from training.classifier import GoNoGoClassifier
+from training.config import TrainConfig
+from training.data import load_labeled
 from training.model import to_model_input
-from training.runtime import Runtime
+from training.runtime import Runtime, make_runtime
 
 THUMB = 16
 
@@ -107,6 +111,19 @@ def train_trivial(inputs: BaselineInputs, probe_cfg: ProbeConfig | None = None) 
         stages=stages, fit=asdict(fit), probe=asdict(cfg))
     return BaselineOutcome("trivial", row, path, inputs.run.checkpoint("trivial"), card, (),
                            time.perf_counter() - t0)
+
+
+def train_trivial_into(run: RunLayout, dataset: DatasetLayout, config: TrainConfig,
+                       seed: int) -> BaselineOutcome | None:
+    """Fit the trivial baseline into ``run`` on ``dataset``'s train and test sets (what a fold sweep does for every
+    fold and seed); None, and nothing trained, where its metrics already hold each test building's figures."""
+    metrics = run.metrics("trivial")
+    if metrics.is_file() and "per_building" in json.loads(metrics.read_text(encoding="utf-8")):
+        return None
+    runtime = make_runtime(config.device, config.precision, config.threads)
+    inputs = BaselineInputs(run=run, config=config, runtime=runtime, train=load_labeled(dataset, "train", 128),
+                            test=load_labeled(dataset, "test", 128), dataset=dataset.root, seed=seed)
+    return train_trivial(inputs, ProbeConfig())
 
 
 def load_trivial(ckpt: Checkpoint, runtime: Runtime) -> GoNoGoClassifier:
