@@ -347,15 +347,14 @@ SETTING_CHOICES: tuple[SettingChoice, ...] = (
                   "not measured on a validation building in this profile: sized so that Gen^-1's 1,100 steps end "
                   "within its 240 s budget on 2 idle AVX2 cores (docs/gan_speed.md); the paper's batch is 100"),
     SettingChoice("cpu", "augment.stages", "fc",
-                  "not measured on a validation building in this profile: the paper's augmentation (the flipped "
-                  "twins of the GAN pool, nothing else) for the GAN and "
-                  "Gen^-1, the photometric jitter (gains, contrast, brightness, channel shuffle for half and grey "
-                  "for a tenth of the images) only for the FC layer's copies; `augment.stages=gan,invgen,fc` is the "
-                  "option. Reason: with the jitter the GAN models every colour order of the buildings and X' is "
-                  "the same colourful average for every input (the reconstruction probe of issue 24); without it "
-                  "the reconstruction ratio fell from 1.05 to 0.75 on the second world (one seed, "
-                  "docs/unsupervised.md), at the price of the FC variants' transfer there (R+D+F 0.560 against "
-                  "0.980, one seed, seen on the test building before this choice: not a validation result)"),
+                  "chosen on validation buildings: the paper's augmentation (the flipped twins of the GAN pool, "
+                  "nothing else) for the GAN and Gen^-1, the photometric jitter (gains, contrast, brightness, "
+                  "channel shuffle for half and grey for a tenth of the images) only for the FC layer's copies, "
+                  "against `augment.stages=gan,invgen,fc` (the jitter for all three). On the 12 validation buildings "
+                  "of the 24-building world (simulate seed 67, 4 folds, seed 0): fc-RDF 0.899 against 0.884 at its "
+                  "chosen cut, unsup-RD AUROC 0.821 against 0.788; with the jitter X' is further from X than the "
+                  "mean GO image is (reconstruction ratio 1.09-1.35 against 0.69-0.73), the reading of the "
+                  "reconstruction probe of issue 24 (docs/unsupervised.md)"),
 )
 #: How the settings of a profile without a SettingChoice entry came about.
 PROFILE_PROVENANCE: dict[str, str] = {
