@@ -60,13 +60,14 @@ def buildings_figure(path: Path, scores: Sequence[BuildingScore], title: str) ->
             if not values:
                 continue
             xs = [x_of[b] + offset for b in values]
-            colour = f"C{k}"
+            style = DRAWN.index(variant)  # the same colour and marker for a variant in every figure
+            colour = f"C{style}"
             for xb, vals in zip(xs, values.values(), strict=True):
                 ax.scatter([xb] * len(vals), vals, s=8, color=colour, alpha=0.4, linewidths=0)
             means = [statistics.fmean(v) for v in values.values()]
             overall = statistics.fmean(means)
             label = f"{variant} ({rule}): mean {overall:.3f}, min {min(min(v) for v in values.values()):.3f}"
-            ax.scatter(xs, means, s=28, color=colour, marker=MARKERS[k % len(MARKERS)], label=label)
+            ax.scatter(xs, means, s=28, color=colour, marker=MARKERS[style], label=label)
     for ax, name in zip(axes, ("accuracy at the chosen cut", "AUROC"), strict=True):
         ax.axhline(0.5, color="grey", lw=0.8, ls=":")
         ax.axhline(FLOOR, color="firebrick", lw=0.8, ls="--")
