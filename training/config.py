@@ -352,9 +352,12 @@ SETTING_CHOICES: tuple[SettingChoice, ...] = (
                   "channel shuffle for half and grey for a tenth of the images) only for the FC layer's copies, "
                   "against `augment.stages=gan,invgen,fc` (the jitter for all three). On the 12 validation buildings "
                   "of the 24-building world (simulate seed 67, 4 folds, seed 0): fc-RDF 0.899 against 0.884 at its "
-                  "chosen cut, unsup-RD AUROC 0.821 against 0.788; with the jitter X' is further from X than the "
-                  "mean GO image is (reconstruction ratio 1.09-1.35 against 0.69-0.73), the reading of the "
-                  "reconstruction probe of issue 24 (docs/unsupervised.md)"),
+                  "chosen cut, unsup-RD AUROC 0.821 against 0.788; on the 36-building world (seed 79) the jitter won "
+                  "(0.872 against 0.858, unsup-RD 0.587 against 0.645). Over the 24 validation buildings of both, "
+                  "fc-RDF ties (0.8787 against 0.8781) and unsup-RD's AUROC decides (0.733 against 0.688). With the "
+                  "jitter X' is further from X than the mean GO image is (reconstruction ratio 1.09-1.35 against "
+                  "0.69-0.73), the reading of the reconstruction probe of issue 24 (docs/unsupervised.md, "
+                  "docs/crossval.md)"),
 )
 #: How the settings of a profile without a SettingChoice entry came about.
 PROFILE_PROVENANCE: dict[str, str] = {
