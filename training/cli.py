@@ -252,9 +252,9 @@ def sweep_cmd(
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="--folds: fold and seed runs trained at once, each in a "
                                       "process of its own; each gets threads = cores / N unless --set threads=... "
                                       "is given.", min=1)] = 1,
-    baselines: Annotated[str, typer.Option("--baselines", help="--folds: baselines trained into every fold and "
-                                           "seed run and scored per building beside GONet: trivial (the default) "
-                                           "or none.")] = "trivial",
+    baselines: Annotated[list[str] | None, typer.Option(
+        "--baselines", help="--folds: baselines trained into every fold and seed run and scored per building beside "
+        "GONet: trivial (the default) or none.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the sweep's report as one JSON object.")] = False,
 ) -> None:
     """Run `all` once per seed into RUN_DIR/seed-K/ and write Table IV as mean, sample sd, min, max over seeds;
@@ -291,8 +291,8 @@ def sweep_cmd(
             run_dir=out, dataset=dataset, folds=folds, seeds=seed_list, profile=profile, overrides=tuple(sets or ()),
             val_per_fold=val_per_fold, labels=labels, split_seed=split_seed, positives=positives,
             negatives=negatives, restart=restart, jobs=jobs,
-            baselines=tuple(b.strip() for b in baselines.split(",") if b.strip() and b.strip() != "none"),
-            calibrations=tuple(c.strip() for v in calibrations or () for c in v.split(",") if c.strip())))
+            baselines=tuple(b for b in split_list(baselines or ["trivial"]) if b != "none"),
+            calibrations=tuple(split_list(calibrations))))
         if as_json:
             echo_json(fold_report)
             return

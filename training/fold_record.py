@@ -60,7 +60,6 @@ class FoldSweepJson(TypedDict):
     runs: dict[str, FoldRunJson]  # "fold-I/seed-K" -> its run
 
 
-
 def fold_json(f: Fold) -> FoldJson:
     return FoldJson(index=f.index, test=list(f.test), val=list(f.val), train=list(f.train))
 
