@@ -314,3 +314,5 @@ if importlib.util.find_spec("training.cli_export") is not None:
     importlib.import_module("training.cli_export").register(app)
 if importlib.util.find_spec("training.cli_rank") is not None:
     importlib.import_module("training.cli_rank").register(app)
+if importlib.util.find_spec("training.cli_choose") is not None:
+    importlib.import_module("training.cli_choose").register(app)
