@@ -346,6 +346,16 @@ SETTING_CHOICES: tuple[SettingChoice, ...] = (
     SettingChoice("cpu", "invgen.batch_size", "32",
                   "not measured on a validation building in this profile: sized so that Gen^-1's 1,100 steps end "
                   "within its 240 s budget on 2 idle AVX2 cores (docs/gan_speed.md); the paper's batch is 100"),
+    SettingChoice("cpu", "gan.steps", "1200",
+                  "not measured on a validation building as the default: sized for `make demo`'s time on 2 cores. "
+                  "On the 36-building world (simulate seed 79, 24 train buildings a fold, seed 0) twice the steps "
+                  "(2,400 GAN + 2,200 Gen^-1) won on its 12 validation buildings: fc-RDF 0.869 against 0.858 with "
+                  "flips only, 0.899 with the jitter (chosen there; test 0.864 against 0.850), reconstruction ratio "
+                  "0.53-0.61 against 0.67-0.83 (docs/crossval.md). With many train buildings, compare with "
+                  "`gonogo-train choose`"),
+    SettingChoice("cpu", "invgen.steps", "1100",
+                  "not measured on a validation building as the default: set with gan.steps (its entry gives the "
+                  "36-building world's test of 2,200)"),
     SettingChoice("cpu", "augment.stages", "fc",
                   "chosen on validation buildings: the paper's augmentation (the flipped twins of the GAN pool, "
                   "nothing else) for the GAN and Gen^-1, the photometric jitter (gains, contrast, brightness, "
