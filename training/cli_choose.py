@@ -28,8 +28,8 @@ def register(app: typer.Typer) -> None:
             "order given decides.")] = "unsup-RD",
         margin: Annotated[float, typer.Option("--margin", help="Figures within this of the best one tie with it.",
                                               min=0.0)] = 0.005,
-        out: Annotated[Path | None, typer.Option("--out", help="Also write the report (Markdown) to this "
-                                                 "file.")] = None,
+        report: Annotated[Path | None, typer.Option("--report", help="Also write the report (Markdown) to "
+                                                    "this file.")] = None,
         as_json: Annotated[bool, typer.Option("--json", help="Print the choice as one JSON object.")] = False,
     ) -> None:
         """Choose a setting among fold sweeps on their validation buildings only, by a rule fixed in advance,
@@ -46,8 +46,8 @@ def register(app: typer.Typer) -> None:
                           margin=margin)
         choice = choose_setting([Path(s) for s in split_list(sweeps)], rule)
         text = choice.render()
-        if out is not None:
-            atomic_write_text(out, text)
+        if report is not None:
+            atomic_write_text(report, text)
         if as_json:
             echo_json(choice)
             return

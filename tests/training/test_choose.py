@@ -134,7 +134,7 @@ def test_the_command_prints_the_choice_writes_it_and_gives_json(tmp_path: Path) 
     b = _sweep(tmp_path, "cv-2x", val={"own": 0.86}, unsup_val=0.6, test=0.8)
     report = tmp_path / "choice.md"
     runner = CliRunner()
-    result = runner.invoke(app, ["choose", "--sweeps", f"{a},{b}", "--out", str(report)])
+    result = runner.invoke(app, ["choose", "--sweeps", f"{a},{b}", "--report", str(report)])
     assert result.exit_code == 0, result.output
     assert "Chosen: **`cv-2x`**" in result.output
     assert report.read_text(encoding="utf-8") == result.output
