@@ -15,20 +15,15 @@ what the choice cost or won, and no test figure took part in it.
 
 from __future__ import annotations
 
-import json
 import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-from schemas.io import read_parquet
 from schemas.layout import RunLayout
-from schemas.tables import TABLE4_BUILDINGS
 from training.errors import RunError
-from training.fold_table import OWN_CUT, BuildingScore, choose_rules
-
-FLOOR = 0.75  # the accuracy a held-out building should not fall below (the bar); counted, not chosen on
+from training.fold_record import FoldSweepJson, read_record
+from training.fold_table import FLOOR, OWN_CUT, BuildingScore, choose_rules, read_scores
 
 
 @dataclass(frozen=True)
@@ -124,28 +119,16 @@ class Choice:
         return "\n".join(lines) + "\n"
 
 
-def _scores(sweep: Path) -> list[BuildingScore]:
-    table = read_parquet(TABLE4_BUILDINGS, RunLayout(sweep).table4_parquet)
-    fields = list(BuildingScore.__dataclass_fields__)
-    return [BuildingScore(**{k: row[k] for k in fields}) for row in table.to_pylist()]
+def _record(sweep: Path) -> FoldSweepJson:
+    layout = RunLayout(sweep)
+    record = read_record(layout, hint="run `gonogo-train sweep --folds K --val-per-fold N` (a choice needs "
+                                      "validation buildings)")
+    if record is None:
+        raise RunError(layout.sweep_json, "no sweep record here", "give the folder of a `gonogo-train sweep --folds K`")
+    return record
 
 
-def _record(sweep: Path) -> dict[str, Any]:
-    path = RunLayout(sweep).sweep_json
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        raise RunError(path, "no sweep record here", "give the folder of a `gonogo-train sweep --folds K`") from err
-    except (OSError, json.JSONDecodeError) as err:
-        raise RunError(path, f"unreadable sweep record ({err})", "run the sweep again; finished runs resume") \
-            from err
-    if not isinstance(doc, dict) or doc.get("kind") != "folds":
-        raise RunError(path, "not a fold sweep (a choice needs validation buildings)",
-                       "run `gonogo-train sweep --folds K --val-per-fold N`")
-    return doc
-
-
-def _folds_of(doc: dict[str, Any]) -> list[tuple[int, tuple[str, ...], tuple[str, ...]]]:
+def _folds_of(doc: FoldSweepJson) -> list[tuple[int, tuple[str, ...], tuple[str, ...]]]:
     return sorted((int(f["index"]), tuple(sorted(f["test"])), tuple(sorted(f["val"]))) for f in doc["folds"])
 
 
@@ -165,8 +148,8 @@ def _test_figures(scores: Sequence[BuildingScore]) -> TestFigures | None:
                        below_floor=sum(a < FLOOR for a in acc))
 
 
-def _candidate(sweep: Path, doc: dict[str, Any], rule: ChoiceRule) -> Candidate:
-    scores = _scores(sweep)
+def _candidate(sweep: Path, doc: FoldSweepJson, rule: ChoiceRule) -> Candidate:
+    scores = read_scores(RunLayout(sweep))
     mine = [s for s in scores if s.variant == rule.variant]
     if not any(s.split == "val" for s in mine):
         raise RunError(RunLayout(sweep).table4_parquet, f"no validation building scored for {rule.variant}",

@@ -355,7 +355,7 @@ SETTING_CHOICES: tuple[SettingChoice, ...] = (
                   "`gonogo-train choose`"),
     SettingChoice("cpu", "invgen.steps", "1100",
                   "not measured on a validation building as the default: set with gan.steps (its entry gives the "
-                  "36-building world's test of 2,200)"),
+                  "36-building world's trial of 2,200 steps)"),
     SettingChoice("cpu", "augment.stages", "fc",
                   "chosen on validation buildings: the paper's augmentation (the flipped twins of the GAN pool, "
                   "nothing else) for the GAN and Gen^-1, the photometric jitter (gains, contrast, brightness, "

@@ -19,12 +19,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from training.figures import save_png
-from training.fold_table import BuildingScore, choose_rules
+from training.fold_table import FLOOR, BuildingScore, choose_rules
 
 # the variants drawn, in this order, where the sweep scored them
 DRAWN = ("fc-RDF", "ens-fc-RDF", "fc-RF", "trivial", "unsup-RD", "ens-unsup-RD", "recon-pca", "recon-mean")
 MARKERS = ("o", "D", "s", "*", "v", "^", "x", "+")
-FLOOR, TARGET = 0.75, 0.90
+TARGET = 0.90
 BUILDINGS_FIGURE = "buildings"  # RunLayout.figure(BUILDINGS_FIGURE): RUN_DIR/figures/buildings.png
 
 

@@ -11,7 +11,7 @@ import fcntl
 import json
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import TypedDict
+from typing import TypedDict, cast
 
 from schemas.io import atomic_write_json
 from schemas.layout import RunLayout
@@ -64,18 +64,27 @@ def fold_json(f: Fold) -> FoldJson:
     return FoldJson(index=f.index, test=list(f.test), val=list(f.val), train=list(f.train))
 
 
-def read_runs(layout: RunLayout) -> dict[str, FoldRunJson]:
+def read_record(layout: RunLayout, hint: str = "give the fold sweep another --out") -> FoldSweepJson | None:
+    """``RUN_DIR/sweep.json`` of a fold sweep (None where there is none yet).
+
+    Raises:
+        RunError: the file is unreadable, or the record of a seed sweep (``hint`` says what to do then).
+    """
     if not layout.sweep_json.is_file():
-        return {}
+        return None
     try:
         doc = json.loads(layout.sweep_json.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as err:
         raise RunError(layout.sweep_json, f"unreadable sweep record ({err})", "delete it; finished runs resume") \
             from err
     if not isinstance(doc, dict) or doc.get("kind") != "folds":
-        raise RunError(layout.sweep_json, "not the record of a fold sweep (a seed sweep's?)",
-                       "give the fold sweep another --out")
-    runs = doc.get("runs", {})
+        raise RunError(layout.sweep_json, "not a fold sweep's record (a seed sweep's?)", hint)
+    return cast(FoldSweepJson, doc)
+
+
+def read_runs(layout: RunLayout) -> dict[str, FoldRunJson]:
+    record = read_record(layout)
+    runs = record.get("runs", {}) if record is not None else {}
     return runs if isinstance(runs, dict) else {}
 
 

@@ -22,12 +22,15 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from schemas.io import read_parquet
 from schemas.layout import RunLayout
+from schemas.tables import TABLE4_BUILDINGS
 from training.chance import flags_of
 from training.cut_run import cuts_of
 from training.table4 import CANONICAL_VARIANTS
 
 OWN_CUT = "own"  # the variant's own cut (the FC layer's 0.5, the unsupervised a_th)
+FLOOR = 0.75  # the accuracy no held-out building should fall below (issue 23's bar); counted, never chosen on
 
 
 @dataclass(frozen=True)
@@ -218,3 +221,14 @@ def render_markdown(scores: Sequence[BuildingScore], *, folds: Sequence[str], se
 def score_rows(scores: Sequence[BuildingScore]) -> list[dict[str, Any]]:
     """The TABLE4_BUILDINGS rows."""
     return [asdict(s) | {"balanced_accuracy": s.balanced_accuracy} for s in scores]
+
+
+def read_scores(layout: RunLayout) -> list[BuildingScore]:
+    """The records of a fold sweep's ``RUN_DIR/table4.parquet`` (what :func:`score_rows` wrote).
+
+    Raises:
+        SchemaError: the table is missing, unreadable or of a newer version.
+    """
+    table = read_parquet(TABLE4_BUILDINGS, layout.table4_parquet)
+    fields = list(BuildingScore.__dataclass_fields__)
+    return [BuildingScore(**{k: row[k] for k in fields}) for row in table.to_pylist()]
