@@ -331,7 +331,8 @@ EVAL_PREDICTIONS = TableSchema(
     path="RUN_DIR/<variant>/predictions.parquet (written by `gonogo-train evaluate` for every FC and unsupervised "
     "variant)",
     description="A variant's score for every frame it was evaluated on (the test and val labeled sets) and, for an "
-    "FC variant, for every frame of each evaluated building's calibration part (no label read there): what seed "
+    "uncalibrated FC or unsupervised variant, for every frame of each evaluated building's calibration part (no "
+    "label read there): what seed "
     "ensembles and new label-free cut rules are computed from without running the models again.",
     columns=(
         Column("frame_id", pa.string(), "frame id (`:flip` for a flipped twin)"),

@@ -48,10 +48,13 @@ from training.loop import Log, default_log
 from training.metrics import auroc, binary_metrics, features_label, metrics_row, write_metrics
 from training.model import FCHead
 from training.per_building import (
+    CalibrationFeatures,
     building_figures,
     calibration_features,
     calibration_logits,
     percentile_cuts,
+    unsup_cuts,
+    unsup_part_scores,
     views_block,
     views_line,
 )
@@ -282,8 +285,7 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         row["chance"] = chance_block(flags, {k: es.buildings for k, es in sets.items()})
         row["cut_run"] = [*cuts, *([c] if (c := fc_cut(ckpt)) else [])]
         row["distinct_views"] = views
-        part = calibration_logits(ckpt, cal_feats) if ckpt.kind == "fc" and not calibrated else None
-        pct_cuts = percentile_cuts(ckpt, cal_feats, part) if part is not None else None
+        part, pct_cuts = _part_scores(ckpt, calibrated, cal_feats, rule)
         row["per_building"] = {b: e for k, es in sets.items() for b, e in building_figures(
             k, es.data.buildings, es.go, scores[k].pred, scores[k].score, pct_cuts).items()}
         for flag in flags:
@@ -314,6 +316,21 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         draw_run_figures(ctx.run, cfg, backbone, test.data, test.feats, rt, fc_histories, rows, figure_cal)
     write_table(ctx.run, log)
     return rows
+
+
+def _part_scores(ckpt: Checkpoint, calibrated: bool, cal_feats: dict[str, CalibrationFeatures],
+                 rule: RuleChoice | None) -> tuple[dict[str, npt.NDArray[np.float64]] | None,
+                                                  dict[str, dict[str, float]] | None]:
+    """An uncalibrated variant's scores over each building's calibration part (an FC variant's logits, an
+    unsupervised variant's -A) and its label-free cuts from them; (None, None) for a calibrated variant."""
+    if calibrated:
+        return None, None
+    if ckpt.kind == "fc":
+        logits = calibration_logits(ckpt, cal_feats)
+        return logits, percentile_cuts(ckpt, cal_feats, logits)
+    scores = unsup_part_scores(ckpt, cal_feats)
+    a_th = rule.threshold if rule is not None else float(ckpt.extra["threshold"])
+    return scores, unsup_cuts(a_th, cal_feats, scores)
 
 
 def chance_flags(variant: str, ckpt: Checkpoint, sets: dict[str, EvalSet],

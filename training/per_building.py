@@ -16,6 +16,11 @@ where it is not. The auto-positives are GO views only: they can say that a new b
 than the train buildings' did (the cut is too high for it), but not where its NO GO views lie, so this rule never
 raises the cut on their evidence. :func:`label_free_cuts` computes every rule from the scores alone, for one model
 or for a seed ensemble's mean logits (:mod:`training.seed_ensemble`).
+
+**An unsupervised variant** gets the same rules on its score -A (:func:`unsup_cuts`): its own cut is a_th, fixed
+on the train buildings' positives (their 95th percentile of A, or the paper's 0.17); ``p05`` is the 95th
+percentile of A over the new building's own calibration auto-positives, the same rule on that building's GO views,
+so it follows the building's own scale of A. No label is read for either.
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ from schemas.errors import GoNoGoError
 from schemas.layout import DatasetLayout
 from training.checkpoint import Backbone, Checkpoint, build_module
 from training.data import load_images
-from training.features import ExtractedFeatures, extract_features
+from training.features import ExtractedFeatures, anomaly_score, extract_features
 from training.metrics import auroc, binary_metrics
 from training.model import FCHead
 from training.runtime import Runtime
@@ -54,16 +59,21 @@ def rule_name(pct: float) -> str:
 
 
 def label_free_cuts(positive_prob: npt.NDArray[np.float64], part_logit: npt.NDArray[np.float64],
-                    own: float = 0.5) -> dict[str, float]:
-    """Every label-free cut of one building, as a probability: ``pNN`` (the NN-th percentile of p(GO) over its
-    calibration auto-positives, :data:`CUT_PERCENTILES`), ``pNN-down`` (that cut where it is below ``own``, else
-    ``own``) and ``modes`` (:func:`two_mode_cut` over the logits of every frame of the part)."""
+                    own: float = 0.5, *, probability: bool = True) -> dict[str, float]:
+    """Every label-free cut of one building, on the score's scale (higher means GO): ``pNN`` (the NN-th percentile
+    of the score over its calibration auto-positives, :data:`CUT_PERCENTILES`), ``pNN-down`` (that cut where it is
+    below ``own``, else ``own``) and ``modes`` (:func:`two_mode_cut` over the scores of every frame of the part).
+
+    ``probability`` (an FC variant): the auto-positives' score is p(GO), the part's is the logit, and the cuts are
+    probabilities. Without it (an unsupervised variant) both are -A and so are the cuts: ``p05`` is then the 95th
+    percentile of A over the building's own auto-positives, the a_th rule of the train positives applied to the
+    new building's GO views (:func:`unsup_cuts`)."""
     cuts: dict[str, float] = {}
     for p in CUT_PERCENTILES:
         c = float(np.percentile(np.asarray(positive_prob, np.float64), p))
         cuts[rule_name(p)] = c
         cuts[rule_name(p) + DOWN_SUFFIX] = min(own, c)
-    cuts[TWO_MODE_RULE] = two_mode_cut(part_logit)
+    cuts[TWO_MODE_RULE] = two_mode_cut(part_logit, probability=probability)
     return cuts
 
 
@@ -127,9 +137,10 @@ def calibration_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime,
     return out, notes
 
 
-def two_mode_cut(logit: npt.NDArray[np.float64]) -> float:
+def two_mode_cut(logit: npt.NDArray[np.float64], *, probability: bool = True) -> float:
     """The cut between the two modes of a building's logits (Otsu's rule: the threshold that maximises the
-    between-class variance of the two sides), as a probability.
+    between-class variance of the two sides), as a probability (``probability=False``: on the scores' own scale,
+    for -A).
 
     A building's frames are GO and NO GO views, so an FC layer whose ranking transfers gives its logits two
     modes wherever the building's own offset puts them; the cut follows the valley, not the train buildings' 0.5.
@@ -137,7 +148,7 @@ def two_mode_cut(logit: npt.NDArray[np.float64]) -> float:
     """
     x = np.sort(np.asarray(logit, np.float64))
     if x.size < 2 or x[0] == x[-1]:
-        return 0.5
+        return 0.5 if probability else float(x[0]) if x.size else 0.0
     n = x.size
     csum = np.cumsum(x)
     k = np.arange(1, n)  # the first k values on the low side
@@ -148,7 +159,7 @@ def two_mode_cut(logit: npt.NDArray[np.float64]) -> float:
     between[x[1:] == x[:-1]] = -1.0  # a cut must fall between two distinct values
     i = int(np.argmax(between))
     cut_logit = 0.5 * (x[i] + x[i + 1])
-    return float(1.0 / (1.0 + np.exp(-cut_logit)))
+    return float(1.0 / (1.0 + np.exp(-cut_logit))) if probability else float(cut_logit)
 
 
 def calibration_logits(ckpt: Checkpoint,
@@ -171,6 +182,23 @@ def percentile_cuts(ckpt: Checkpoint, feats: Mapping[str, CalibrationFeatures],
     of every frame."""
     own = float(ckpt.extra.get("threshold", 0.5))
     return {b: label_free_cuts(1.0 / (1.0 + np.exp(-logits[b][f.positive])), logits[b], own)
+            for b, f in feats.items()}
+
+
+def unsup_part_scores(ckpt: Checkpoint,
+                      feats: Mapping[str, CalibrationFeatures]) -> dict[str, npt.NDArray[np.float64]]:
+    """An unsupervised variant's score, -A (eq. 5, its own lambda and subset), over every frame of each building's
+    calibration part (the cuts and the predictions file both use them)."""
+    e = ckpt.extra
+    return {b: -anomaly_score(f.part.r_s, f.part.d_s, float(e["lam"]), str(e["subset"])) for b, f in feats.items()}
+
+
+def unsup_cuts(a_th: float, feats: Mapping[str, CalibrationFeatures],
+               scores: Mapping[str, npt.NDArray[np.float64]]) -> dict[str, dict[str, float]]:
+    """Each building's label-free cuts for an unsupervised variant, on -A, from its ``scores`` over the building's
+    calibration part (:func:`unsup_part_scores`); ``a_th`` is the variant's own cut (``pNN-down`` never goes
+    above -a_th, i.e. never calls more frames NO GO than a_th does)."""
+    return {b: label_free_cuts(scores[b][f.positive], scores[b], -a_th, probability=False)
             for b, f in feats.items()}
 
 

@@ -2,9 +2,10 @@
 
 A variant's figures are computed from these scores, and so are the figures no single run can give: a seed
 ensemble (the mean logit of a fold's seeds, :mod:`training.seed_ensemble`) and a label-free cut rule added later.
-Neither needs the models again. The rows are the test and val labeled sets and, for an uncalibrated FC variant,
-every frame of each evaluated building's calibration part (unlabelled: ``go`` and ``pred`` are null there, and
-no label is read for them). The schema is :data:`schemas.tables.EVAL_PREDICTIONS`.
+Neither needs the models again. The rows are the test and val labeled sets and, for an uncalibrated variant,
+every frame of each evaluated building's calibration part with the variant's score there (an FC variant's logit,
+an unsupervised variant's -A; unlabelled: ``go`` and ``pred`` are null there, and no label is read for them).
+The schema is :data:`schemas.tables.EVAL_PREDICTIONS`.
 """
 
 from __future__ import annotations
@@ -46,8 +47,8 @@ def auto_positive_ids(layout: DatasetLayout) -> frozenset[str]:
 def predictions_table(splits: list[ScoredSplit], positives: frozenset[str],
                       calibration: Mapping[str, CalibrationFeatures],
                       calibration_logits: Mapping[str, npt.NDArray[np.float64]] | None) -> pa.Table:
-    """The EVAL_PREDICTIONS rows: the labeled splits, then (an uncalibrated FC variant's ``calibration_logits``
-    given) each building's calibration part with those logits."""
+    """The EVAL_PREDICTIONS rows: the labeled splits, then (an uncalibrated variant's ``calibration_logits``
+    given: an FC variant's logits, an unsupervised variant's -A) each building's calibration part with them."""
     cols: dict[str, list[object]] = {c: [] for c in EVAL_PREDICTIONS.names}
     for s in splits:
         cols["frame_id"] += list(s.frame_ids)

@@ -11,11 +11,12 @@ An FC ensemble is scored like a single FC variant: its own cut (the FC layer's 0
 label-free cut of :func:`training.per_building.label_free_cuts` computed from the mean logits of the building's
 calibration part. An unsupervised ensemble (``ens-unsup-RD``) scores -A averaged over the seeds, so its AUROC (the
 primary figure of an unsupervised variant) is that of the mean anomaly score; its cut is the mean of the seeds'
-a_th (each run's ``threshold`` in ``metrics.json``). A calibrated variant (a per-building a_th or standardised
-features) has no ensemble here. The chance check is the same (:func:`training.chance.check_building`, without
-the hold-out rule, since the ensemble has no early-stopping hold-out of its own). A variant enters the ensemble
-only where every seed's run has scored the same frames; otherwise the fold has no ensemble row for it, and the
-note says why.
+a_th (each run's ``threshold`` in ``metrics.json``), and every label-free cut on the mean -A of the building's
+calibration part (:func:`training.per_building.unsup_cuts`' rules). A calibrated variant (a per-building a_th or
+standardised features) has no ensemble here. The chance check is the same (:func:`training.chance.check_building`,
+without the hold-out rule, since the ensemble has no early-stopping hold-out of its own). A variant enters the
+ensemble only where every seed's run has scored the same frames; otherwise the fold has no ensemble row for it, and
+the note says why.
 """
 
 from __future__ import annotations
@@ -110,10 +111,13 @@ def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[i
             go = np.asarray([go_col[i] for i in np.flatnonzero(m)], bool)
             lg = logit[m]
             a = auroc(go, lg)
-            if unsup_cut is not None:  # -A against the mean a_th
+            cal = (split == "calibration") & (building == b)
+            if unsup_cut is not None:  # -A against the mean a_th, and the label-free cuts on -A
                 calls = {OWN_CUT: lg > unsup_cut}
+                if int((cal & auto).sum()) >= MIN_CALIBRATION_FRAMES:
+                    calls |= {rule: lg >= cut for rule, cut in label_free_cuts(
+                        logit[cal & auto], logit[cal], unsup_cut, probability=False).items()}
             else:
-                cal = (split == "calibration") & (building == b)
                 cuts = {OWN_CUT: OWN_PROB}
                 if int((cal & auto).sum()) >= MIN_CALIBRATION_FRAMES:
                     cuts |= label_free_cuts(_sigmoid(logit[cal & auto]), logit[cal], OWN_PROB)

@@ -6,6 +6,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
@@ -68,7 +69,19 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
     ens = [r for r in table if r["variant"] == "ens-fc-RDF" and r["split"] == "test" and r["rule"] == "own"]
     assert sorted(r["building"] for r in ens) == sorted(BUILDINGS) and {r["seed"] for r in ens} == {-1}
     unsup = [r for r in table if r["variant"] == "ens-unsup-RD" and r["split"] == "test"]
-    assert sorted(r["building"] for r in unsup) == sorted(BUILDINGS) and {r["rule"] for r in unsup} == {"own"}
+    assert sorted(r["building"] for r in unsup if r["rule"] == "own") == sorted(BUILDINGS)
+    assert {r["rule"] for r in unsup} == {"own", "p01", "p05", "p10", "p01-down", "p05-down", "p10-down", "modes"}
+    # an unsupervised variant gets the label-free cuts on -A too, from its building's calibration part
+    assert {r["rule"] for r in table if r["variant"] == "unsup-RD" and r["seed"] == 0} >= {"own", "p05", "modes"}
+    um = json.loads((run / "unsup-RD" / "metrics.json").read_text())
+    upred = pq.read_table(run / "unsup-RD" / "predictions.parquet").to_pylist()
+    for b, e in um["per_building"].items():
+        cal = [-r["score"] for r in upred if r["building"] == b and r["split"] == "calibration" and r["auto_positive"]]
+        assert e["cut_rules"]["p05"]["cut"] == pytest.approx(-float(np.percentile(cal, 95)))  # A's 95th there
+        rows = [r for r in upred if r["building"] == b and r["split"] == e["split"]]
+        at = sum((r["score"] >= e["cut_rules"]["p05"]["cut"]) == r["go"] for r in rows) / len(rows)
+        assert at == pytest.approx(e["cut_rules"]["p05"]["accuracy"])
+        assert e["cut_rules"]["p05-down"]["cut"] <= -um["threshold"] + 1e-12  # never more NO GO than a_th
     # the trivial baseline beside GONet in every fold and seed run, each test building on its own
     trivial = [r for r in table if r["variant"] == "trivial" and r["split"] == "test"]
     assert sorted((r["seed"], r["building"]) for r in trivial) == sorted((s, b) for s in (0, 1) for b in BUILDINGS)

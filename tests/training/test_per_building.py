@@ -3,8 +3,20 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from training.per_building import CUT_PERCENTILES, building_figures, label_free_cuts, rule_name, two_mode_cut
+from training.checkpoint import Checkpoint
+from training.features import ExtractedFeatures
+from training.per_building import (
+    CUT_PERCENTILES,
+    CalibrationFeatures,
+    building_figures,
+    label_free_cuts,
+    rule_name,
+    two_mode_cut,
+    unsup_cuts,
+    unsup_part_scores,
+)
 
 
 def test_each_building_gets_its_own_figures_and_the_rates_at_each_percentile_cut() -> None:
@@ -55,3 +67,29 @@ def test_every_label_free_cut_from_the_scores_and_the_down_rule_only_ever_lowers
     up = label_free_cuts(high, part, own=0.5)
     assert up["p05"] > 0.5 and up["p05-down"] == 0.5  # the positives alone never raise the cut
     assert up["modes"] == two_mode_cut(part)
+
+
+def _part(a: np.ndarray, positive: np.ndarray) -> CalibrationFeatures:
+    """A calibration part whose residuals give A = a (lambda 0: A is R_s)."""
+    feats = ExtractedFeatures({}, np.asarray(a, np.float64), np.zeros(len(a)))
+    return CalibrationFeatures(feats, tuple(f"f{i}" for i in range(len(a))), positive)
+
+
+def test_an_unsupervised_variant_s_cuts_follow_the_new_building_s_own_scale_of_a() -> None:
+    rng = np.random.default_rng(1)
+    a_th = 0.30  # fixed on the train buildings' positives
+    go_a, no_go_a = rng.uniform(0.35, 0.45, 60), rng.uniform(0.55, 0.70, 30)  # every A above the train a_th
+    part = _part(np.r_[go_a, no_go_a], np.r_[np.ones(60, bool), np.zeros(30, bool)])
+    ckpt = Checkpoint(kind="unsup", config={}, model_args={}, extra={"lam": 0.0, "subset": "R", "threshold": a_th})
+    scores = unsup_part_scores(ckpt, {"b": part})
+    assert np.allclose(scores["b"], -np.r_[go_a, no_go_a])
+    cuts = unsup_cuts(a_th, {"b": part}, scores)["b"]
+    assert cuts["p05"] == pytest.approx(-float(np.percentile(go_a, 95)))  # the a_th rule on the building's GO views
+    assert cuts["p05-down"] == cuts["p05"] < -a_th  # lowered on -A: a_th raised to the building's scale
+    assert no_go_a.min() > -cuts["modes"] > go_a.max()  # Otsu on -A, not squashed into a probability
+    calls_go = -go_a >= cuts["p05"]
+    assert calls_go.mean() >= 0.95 and not (-go_a > -a_th).any()  # the train a_th calls every GO view NO GO
+    assert not (-no_go_a >= cuts["p05"]).any()
+    low = _part(np.r_[go_a, no_go_a] - 0.3, part.positive)  # a building scored below the train scale
+    down = unsup_cuts(a_th, {"b": low}, unsup_part_scores(ckpt, {"b": low}))["b"]
+    assert down["p05"] > -a_th and down["p05-down"] == -a_th  # the GO views alone never lower a_th

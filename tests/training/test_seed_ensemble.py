@@ -87,3 +87,24 @@ def test_an_unsupervised_ensemble_averages_minus_a_and_cuts_at_the_mean_a_th(tmp
     runs[1][1].metrics("unsup-RD").write_text(json.dumps({"threshold": 0.3, "calibration": {"mode": "shift"}}))
     rows, note = ensemble_scores(0, "unsup-RD", "unsupervised", runs)  # a per-building a_th: no ensemble
     assert rows == [] and note is not None and "calibrated" in note
+
+
+def test_an_unsupervised_ensemble_gets_the_label_free_cuts_on_the_mean_minus_a_of_the_calibration_part(
+        tmp_path: Path) -> None:
+    go = np.r_[np.ones(20, bool), np.zeros(20, bool)]
+    runs = [(0, RunLayout(tmp_path / "seed-0")), (1, RunLayout(tmp_path / "seed-1"))]
+    cal_a = [RNG.uniform(0.5, 0.6, 30), RNG.uniform(0.5, 0.6, 30)]  # the new building's GO views: above a_th
+    for (_, run), ca, th in zip(runs, cal_a, (0.25, 0.31), strict=True):
+        a = np.r_[RNG.uniform(0.5, 0.6, 20), RNG.uniform(0.8, 0.9, 20)]
+        preds = [{"frame_id": f"t{i}", "split": "test", "building": "t", "go": bool(go[i]), "auto_positive": False,
+                  "score": float(-a[i]), "pred": bool(a[i] < th)} for i in range(40)]
+        preds += [{"frame_id": f"c{i}", "split": "calibration", "building": "t", "go": None, "auto_positive": True,
+                   "score": float(-ca[i]), "pred": None} for i in range(30)]
+        run.variant_dir("unsup-RD").mkdir(parents=True)
+        write_predictions(run, "unsup-RD", EVAL_PREDICTIONS.from_rows(preds))
+        run.metrics("unsup-RD").write_text(json.dumps({"threshold": th, "calibration": {"mode": "none"}}))
+    rows, note = ensemble_scores(0, "unsup-RD", "unsupervised", runs)
+    by_rule = {r.rule: r for r in rows}
+    assert note is None and set(by_rule) >= {"own", "p05", "p05-down", "modes"}
+    assert by_rule["own"].recall_go == 0.0  # the mean a_th (0.28) calls every GO view of this building NO GO
+    assert by_rule["p05"].recall_go > 0.9 and by_rule["p05"].recall_no_go == 1.0  # its own GO views' 95th pct
