@@ -1,7 +1,7 @@
 """Table IV over held-out buildings: what `gonogo-train sweep --folds K` writes.
 
 Every fold's runs record each held-out building's figures (``per_building`` of every variant's ``metrics.json``:
-the variant's own cut and, for an uncalibrated FC variant, the label-free percentile cuts of
+the variant's own cut and, for an uncalibrated FC or unsupervised variant, the label-free percentile cuts of
 :mod:`training.per_building`). :func:`collect` reads them into :class:`BuildingScore` records (one per variant,
 cut rule, fold, seed and building), the rows of ``RUN_DIR/table4.parquet`` (the TABLE4_BUILDINGS schema).
 
