@@ -328,9 +328,9 @@ def _part_scores(ckpt: Checkpoint, calibrated: bool, cal_feats: dict[str, Calibr
     if ckpt.kind == "fc":
         logits = calibration_logits(ckpt, cal_feats)
         return logits, percentile_cuts(ckpt, cal_feats, logits)
+    assert rule is not None  # an uncalibrated unsupervised variant always has its a_th rule applied
     scores = unsup_part_scores(ckpt, cal_feats)
-    a_th = rule.threshold if rule is not None else float(ckpt.extra["threshold"])
-    return scores, unsup_cuts(a_th, cal_feats, scores)
+    return scores, unsup_cuts(rule.threshold, cal_feats, scores)
 
 
 def chance_flags(variant: str, ckpt: Checkpoint, sets: dict[str, EvalSet],

@@ -148,7 +148,9 @@ def two_mode_cut(logit: npt.NDArray[np.float64], *, probability: bool = True) ->
     """
     x = np.sort(np.asarray(logit, np.float64))
     if x.size < 2 or x[0] == x[-1]:
-        return 0.5 if probability else float(x[0]) if x.size else 0.0
+        if probability:
+            return 0.5
+        return float(x[0]) if x.size else 0.0
     n = x.size
     csum = np.cumsum(x)
     k = np.arange(1, n)  # the first k values on the low side
