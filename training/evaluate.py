@@ -47,6 +47,8 @@ from training.inference import classifier_from_checkpoint, is_calibrated, unsup_
 from training.loop import Log, default_log
 from training.metrics import auroc, binary_metrics, features_label, metrics_row, write_metrics
 from training.model import FCHead
+from training.own_eval import own_part_scores, own_predictions, own_row, own_twin
+from training.own_maps import base_variant, is_own, own_maps, own_variant
 from training.per_building import (
     CalibrationFeatures,
     building_figures,
@@ -223,6 +225,7 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
                                                 cfg.model.image_size)
     for note in cut_notes:
         log(f"evaluate: {note}")
+    own = {b: own_maps(b, f.part, f.positive) for b, f in cal_feats.items()}
     positive_ids = auto_positive_ids(ctx.dataset)
     if cfg.eval.reconstructors:
         from training.baselines.reconstructor_rows import baseline_residuals, run_reconstructors
@@ -238,7 +241,17 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     names = variants or [v for v in configured if ctx.run.checkpoint(v).exists()]
     if not names:
         raise CheckpointError(ctx.run.root, "no trained fc-* / unsup-* variant", "run `gonogo-train fc` first")
-    ckpts = {v: load_checkpoint(ctx.run.checkpoint(v)) for v in names}
+    ckpts = {v: load_checkpoint(ctx.run.checkpoint(base_variant(v))) for v in names}
+    if variants is None:  # each uncalibrated unsupervised variant is scored against the buildings' own GO views too
+        ckpts |= {own_variant(v): c for v, c in ckpts.items() if c.kind == "unsup" and not is_calibrated(c)}
+    ckpts = {v: own_twin(c) if is_own(v) else c for v, c in ckpts.items()}
+    evaluated = sorted({b for es in sets.values() for b in es.buildings})
+    for v in [v for v in ckpts if is_own(v)]:
+        if (missing := [b for b in evaluated if b not in own]) or is_calibrated(ckpts[v]):
+            why = (f"{', '.join(missing)} without calibration auto-positives to read its own GO views from"
+                   if missing else "its base variant is calibrated per building")
+            log(f"evaluate: {v}: not scored ({why})")
+            del ckpts[v]
     cal: RunCalibration | None = None
     if any(is_calibrated(c) for c in ckpts.values()):
         cal, sets = calibrate_eval_sets(ctx, backbone, rt, sets, log)
@@ -246,25 +259,38 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     rows: list[dict[str, Any]] = []
     fc_histories: dict[str, dict[str, list[float]]] = {}
     for variant, ckpt in ckpts.items():
-        path = ctx.run.checkpoint(variant)
+        path = ctx.run.checkpoint(base_variant(variant))
         calibrated = is_calibrated(ckpt)
         if calibrated and ckpt.kind == "fc" and cal is not None and ckpt.extra.get("calibration_token") != cal.token:
             raise CheckpointError(path, "fitted on other calibration statistics than the run's current ones",
                                   "re-run `gonogo-train fc` (then `evaluate`) on this run")
         speed_stats = cal.stats(test.buildings[0]) if calibrated and cal is not None else None
-        clf = classifier_from_checkpoint(variant, ckpt, backbone, rt, path, speed_stats)
+        own_th: dict[str, float] = {}
+        if is_own(variant):
+            own_part, own_th, own_cuts = own_part_scores(ckpt, cal_feats, own, backbone.module)
+        b0 = test.buildings[0]
+        clf = classifier_from_checkpoint(variant, ckpt, backbone, rt, path, speed_stats,
+                                         (own[b0], own_th[b0]) if is_own(variant) else None)
         if cfg.eval.compile:
             clf.compile()
         speed = measure_classifier(clf, test.data.images, cfg.eval.speed_batch, cfg.eval.speed_seconds)
         common = {"hardware": rt.description, "timing_method": TIMING_METHOD, "profile": cfg.profile,
                   "image_size": cfg.model.image_size, **res.values}
-        scores = {k: score_set(ckpt, es, cal if calibrated else None) for k, es in sets.items()}
         rule: RuleChoice | None = None
-        if ckpt.kind == "unsup" and not calibrated:
+        if is_own(variant):
+            scores = {k: Scores(*own_predictions(ckpt, es.data.buildings, es.feats, own, own_th, backbone.module))
+                      for k, es in sets.items()}
+        else:
+            scores = {k: score_set(ckpt, es, cal if calibrated else None) for k, es in sets.items()}
+        if ckpt.kind == "unsup" and not calibrated and not is_own(variant):
             scores, rule = apply_threshold_rule(ckpt, scores, sets, cfg.eval.unsup_threshold)
         if ckpt.kind == "fc":
             row, extra_md = _fc_row(variant, ckpt, test.go, scores["test"], speed, backbone, common)
             fc_histories[variant] = ckpt.history
+        elif is_own(variant):
+            t = scores["test"]
+            row, extra_md = own_row(variant, ckpt, test.go, test.buildings, t.pred, t.score, t.thresholds, speed,
+                                    common, own)
         else:
             row, extra_md = _unsup_row(variant, ckpt, test, scores["test"], speed, common)
             if rule is not None:
@@ -285,7 +311,8 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         row["chance"] = chance_block(flags, {k: es.buildings for k, es in sets.items()})
         row["cut_run"] = [*cuts, *([c] if (c := fc_cut(ckpt)) else [])]
         row["distinct_views"] = views
-        part, pct_cuts = _part_scores(ckpt, calibrated, cal_feats, rule)
+        part, pct_cuts = ((own_part, own_cuts) if is_own(variant)
+                          else _part_scores(ckpt, calibrated, cal_feats, rule))
         row["per_building"] = {b: e for k, es in sets.items() for b, e in building_figures(
             k, es.data.buildings, es.go, scores[k].pred, scores[k].score, pct_cuts).items()}
         for flag in flags:

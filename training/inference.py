@@ -39,6 +39,7 @@ from training.classifier import GoNoGoClassifier
 from training.errors import CalibrationError, CheckpointError
 from training.features import FeatureStandardiser, GONetBackbone, GONetClassifier
 from training.model import FCHead
+from training.own_maps import OWN_SCALE, OwnMaps, own_scores_maps
 from training.runtime import Runtime, make_runtime
 
 
@@ -65,16 +66,20 @@ def fc_classifier(variant: str, backbone: GONetBackbone, head: FCHead, runtime: 
 
 
 def unsup_classifier(variant: str, backbone: GONetBackbone, subset: str, lam: float, threshold: float,
-                     scale: float, runtime: Runtime) -> GoNoGoClassifier:
+                     scale: float, runtime: Runtime, own: OwnMaps | None = None) -> GoNoGoClassifier:
     """The unsupervised pipeline: GO when A < a_th (eq. 6), as the score sigmoid((a_th - A) / scale); R alone
-    runs Gen^-1 and Gen only."""
+    runs Gen^-1 and Gen only. With ``own``, A is A_own against that building's GO views (:mod:`training.own_maps`)."""
     runtime.prepare(backbone)
     backbone.eval()
     scale = max(float(scale), 1e-6)
 
     def forward(x: Tensor) -> Tensor:
         fb = backbone(x, subset)
-        if subset == "R":
+        if own is not None:
+            w_img: Tensor = backbone.w_img  # type: ignore[assignment]
+            w_feat: Tensor = backbone.w_feat  # type: ignore[assignment]
+            a = own_scores_maps(fb.R, fb.D, own, subset, lam, w_img.cpu(), w_feat.cpu()).to(x.device)
+        elif subset == "R":
             assert fb.R_s is not None
             a = fb.R_s
         elif subset == "D":
@@ -110,16 +115,19 @@ def unsup_threshold(ckpt: Checkpoint, stats: BuildingStats | None) -> tuple[floa
 
 
 def classifier_from_checkpoint(variant: str, ckpt: Checkpoint, backbone: Backbone, runtime: Runtime,
-                               path: Path, stats: BuildingStats | None = None) -> GoNoGoClassifier:
+                               path: Path, stats: BuildingStats | None = None,
+                               own: tuple[OwnMaps, float] | None = None) -> GoNoGoClassifier:
     """Build the classifier of an ``fc`` or ``unsup`` checkpoint on a loaded backbone.
 
     Args:
         stats: the statistics of the building it will score (:mod:`training.calibration`); needed by a calibrated
             ``fc`` variant, used by a calibrated ``unsup`` one for its a_th, ignored by uncalibrated ones.
+        own: the building's own GO views (:mod:`training.own_maps`) and its own a_th on them, needed by an
+            ``-own`` unsupervised variant (its checkpoint extra ``maps`` is ``own``).
 
     Raises:
         CheckpointError: another kind, or trained on another backbone.
-        CalibrationError: a calibrated ``fc`` variant without ``stats``.
+        CalibrationError: a calibrated ``fc`` variant without ``stats``, or an ``-own`` variant without ``own``.
     """
     check_backbone_tokens(ckpt, backbone, path)
     if ckpt.kind == "fc":
@@ -135,7 +143,13 @@ def classifier_from_checkpoint(variant: str, ckpt: Checkpoint, backbone: Backbon
     elif ckpt.kind == "unsup":
         e = ckpt.extra
         threshold, scale = unsup_threshold(ckpt, stats)
-        clf = unsup_classifier(variant, backbone.module, str(e["subset"]), float(e["lam"]), threshold, scale, runtime)
+        if e.get("maps") == "own":
+            if own is None:
+                raise CalibrationError(path, "an -own variant scores against the GO views of the building it scores",
+                                       "pass that building's own maps (training.own_maps.own_maps)")
+            threshold, scale = own[1], OWN_SCALE
+        clf = unsup_classifier(variant, backbone.module, str(e["subset"]), float(e["lam"]), threshold, scale, runtime,
+                               own[0] if own is not None and e.get("maps") == "own" else None)
     else:
         raise CheckpointError(path, f"kind {ckpt.kind!r} is not a GONet variant", "use an fc-* or unsup-* variant")
     if is_calibrated(ckpt) and stats is not None:

@@ -12,7 +12,9 @@ label-free cut of :func:`training.per_building.label_free_cuts` computed from th
 calibration part. An unsupervised ensemble (``ens-unsup-RD``) scores -A averaged over the seeds, so its AUROC (the
 primary figure of an unsupervised variant) is that of the mean anomaly score; its cut is the mean of the seeds'
 a_th (each run's ``threshold`` in ``metrics.json``), and every label-free cut on the mean -A of the building's
-calibration part (:func:`training.per_building.unsup_cuts`' rules). A calibrated variant (a per-building a_th or
+calibration part (:func:`training.per_building.unsup_cuts`' rules). An ensemble of ``-own`` twins
+(:mod:`training.own_maps`) averages -A_own, and its own cut on each building is the a_th rule applied to the mean
+-A_own of that building's calibration auto-positives, as for one twin. A calibrated variant (a per-building a_th or
 standardised features) has no ensemble here. The chance check is the same (:func:`training.chance.check_building`,
 without the hold-out rule, since the ensemble has no early-stopping hold-out of its own). A variant enters the
 ensemble only where every seed's run has scored the same frames; otherwise the fold has no ensemble row for it, and
@@ -32,6 +34,7 @@ from schemas.layout import RunLayout
 from training.chance import check_building
 from training.fold_table import OWN_CUT, BuildingScore
 from training.metrics import auroc, binary_metrics
+from training.own_maps import is_own, own_a_th
 from training.per_building import MIN_CALIBRATION_FRAMES, label_free_cuts
 from training.predictions import read_predictions
 
@@ -66,7 +69,8 @@ def mean_logits(tables: Sequence[pa.Table]) -> tuple[pa.Table, npt.NDArray[np.fl
 
 
 def _unsup_cut(variant: str, runs: Sequence[tuple[int, RunLayout]]) -> float | None:
-    """The mean of the seeds' a_th as a cut on -A, or None where a run has none or is calibrated."""
+    """The mean of the seeds' a_th as a cut on -A (an ``-own`` twin: the percentile of its a_th rule, which each
+    building's own GO views turn into its cut), or None where a run has none or is calibrated."""
     ths = []
     for _, run in runs:
         try:
@@ -76,8 +80,8 @@ def _unsup_cut(variant: str, runs: Sequence[tuple[int, RunLayout]]) -> float | N
         calibrated = (m.get("calibration") or {}).get("mode", "none") != "none" if isinstance(m, dict) else True
         if not isinstance(m, dict) or "threshold" not in m or calibrated:
             return None
-        ths.append(float(m["threshold"]))
-    return -float(np.mean(ths))
+        ths.append(float(m.get("percentile", 95.0)) if is_own(variant) else -float(m["threshold"]))
+    return float(np.mean(ths))
 
 
 def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[int, RunLayout]]
@@ -113,10 +117,16 @@ def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[i
             a = auroc(go, lg)
             cal = (split == "calibration") & (building == b)
             if unsup_cut is not None:  # -A against the mean a_th, and the label-free cuts on -A
-                calls = {OWN_CUT: lg > unsup_cut}
-                if int((cal & auto).sum()) >= MIN_CALIBRATION_FRAMES:
-                    calls |= {rule: lg >= cut for rule, cut in label_free_cuts(
-                        logit[cal & auto], logit[cal], unsup_cut, probability=False).items()}
+                enough = int((cal & auto).sum()) >= MIN_CALIBRATION_FRAMES
+                cut = unsup_cut
+                if is_own(variant):  # the a_th rule on the building's own mean -A_own
+                    if not enough:
+                        continue
+                    cut = -own_a_th(-logit[cal & auto], unsup_cut)
+                calls = {OWN_CUT: lg > cut}
+                if enough:
+                    calls |= {rule: lg >= c for rule, c in label_free_cuts(
+                        logit[cal & auto], logit[cal], cut, probability=False).items()}
             else:
                 cuts = {OWN_CUT: OWN_PROB}
                 if int((cal & auto).sum()) >= MIN_CALIBRATION_FRAMES:

@@ -49,7 +49,8 @@ RESNET = "ResNet"
 TRIVIAL = "trivial"
 RECONSTRUCTOR = "trivial reconstructor"  # training.baselines.reconstructors: the unsupervised rows' baselines
 
-#: The paper's row order: AnoGAN R / D / R+D; ours unsupervised R / D / R+D (then the trivial reconstructors they
+#: The paper's row order: AnoGAN R / D / R+D; ours unsupervised R / D / R+D (then their twins scored against each
+#: building's own GO views, training.own_maps, and the trivial reconstructors they
 #: are read against, which the paper does not have); ResNet-50, ResNet-152;
 #: ours near-unsupervised R, D, F, R+D, D+F, R+F, R+D+F; then the trivial floor.
 CANONICAL_ROWS: tuple[VariantSpec, ...] = (
@@ -59,6 +60,9 @@ CANONICAL_ROWS: tuple[VariantSpec, ...] = (
     VariantSpec("unsup-R", UNSUPERVISED, "R"),
     VariantSpec("unsup-D", UNSUPERVISED, "D"),
     VariantSpec("unsup-RD", UNSUPERVISED, "R+D"),
+    VariantSpec("unsup-R-own", UNSUPERVISED, "R, against the building's own GO views"),
+    VariantSpec("unsup-D-own", UNSUPERVISED, "D, against the building's own GO views"),
+    VariantSpec("unsup-RD-own", UNSUPERVISED, "R+D, against the building's own GO views"),
     VariantSpec("recon-mean", RECONSTRUCTOR, "R_s, X' = mean GO image"),
     VariantSpec("recon-pca", RECONSTRUCTOR, "R_s, X' = PCA-k of the GO images"),
     VariantSpec("recon-nn", RECONSTRUCTOR, "R_s, X' = nearest train GO frame"),

@@ -82,6 +82,23 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
         at = sum((r["score"] >= e["cut_rules"]["p05"]["cut"]) == r["go"] for r in rows) / len(rows)
         assert at == pytest.approx(e["cut_rules"]["p05"]["accuracy"])
         assert e["cut_rules"]["p05-down"]["cut"] <= -um["threshold"] + 1e-12  # never more NO GO than a_th
+    # its twin against each building's own GO views: the building's own a_th is the 95th percentile of A_own over
+    # its calibration auto-positives, the same rule as p05, and the predictions reproduce its figures
+    om = json.loads((run / "unsup-RD-own" / "metrics.json").read_text())
+    opred = pq.read_table(run / "unsup-RD-own" / "predictions.parquet").to_pylist()
+    assert om["maps"] == "own" and "own GO views" in om["features"]
+    for b, e in om["per_building"].items():
+        cal = [-r["score"] for r in opred if r["building"] == b and r["split"] == "calibration" and r["auto_positive"]]
+        assert cal and float(np.mean(cal)) == pytest.approx(1.0, abs=0.1)  # a GO view of the building: about 1
+        if e["split"] == "test":
+            assert om["building_thresholds"][b] == pytest.approx(float(np.percentile(cal, 95)))
+        assert e["cut_rules"]["p05"]["cut"] == pytest.approx(-float(np.percentile(cal, 95)))
+        rows = [r for r in opred if r["building"] == b and r["split"] == e["split"]]
+        own_th = float(np.percentile(cal, 95))
+        assert sum((-r["score"] < own_th) == r["go"] for r in rows) / len(rows) == pytest.approx(e["accuracy"])
+    assert "unsup-RD-own" in (run / "unsup-RD-own" / "README.md").read_text()
+    ens_own = [r for r in table if r["variant"] == "ens-unsup-RD-own" and r["split"] == "test" and r["rule"] == "own"]
+    assert sorted(r["building"] for r in ens_own) == sorted(BUILDINGS)
     # the trivial baseline beside GONet in every fold and seed run, each test building on its own
     trivial = [r for r in table if r["variant"] == "trivial" and r["split"] == "test"]
     assert sorted((r["seed"], r["building"]) for r in trivial) == sorted((s, b) for s in (0, 1) for b in BUILDINGS)

@@ -141,7 +141,8 @@ def test_paper_table4_is_the_papers_table_in_full() -> None:
 def test_every_table4_row_has_one_variant_and_trivial_has_none() -> None:
     assert sorted(map(id, PAPER_ROW_OF.values())) == sorted(map(id, PAPER_TABLE4))
     assert set(PAPER_ROW_OF) | set(NO_PAPER_ROW) == set(CANONICAL_VARIANTS)
-    assert NO_PAPER_ROW == ("recon-mean", "recon-pca", "recon-nn", "trivial")  # ours: no Table IV counterpart
+    assert NO_PAPER_ROW == ("unsup-R-own", "unsup-D-own", "unsup-RD-own", "recon-mean", "recon-pca", "recon-nn",
+                            "trivial")  # ours: no Table IV counterpart
     assert PAPER_ROW_OF["fc-DF"].model == "D+F" and PAPER_ROW_OF["fc-RF"].model == "R+F"
     assert PAPER_ROW_OF["resnet50"].model == "ResNet 50" and PAPER_ROW_OF["anogan-R"].group == "AnoGAN"
     assert PAPER_ACCURACY["fc-RDF"] == 0.9425 and "trivial" not in PAPER_ACCURACY
@@ -162,7 +163,8 @@ def test_write_table4_lists_every_paper_row_beside_ours(tmp_path: Path) -> None:
     assert [c.strip() for c in rdf[11:15]] == ["89.69", "25.0", "359", "120"]
     unrun = next(line for line in body if "`fc-R`" in line).split("|")
     assert [c.strip() for c in unrun[3:5]] == ["0.8538", "–"]
-    assert "No Table IV row: `recon-mean`, `recon-pca`, `recon-nn`, `trivial`" in section
+    assert "No Table IV row: `unsup-R-own`, `unsup-D-own`, `unsup-RD-own`, `recon-mean`, `recon-pca`, `recon-nn`, " \
+        "`trivial`" in section
     table = read_parquet(TABLE4, run.table4_parquet).to_pylist()
     trivial = next(r for r in table if r["variant"] == "trivial")
     assert all(trivial[k] is None for k in ("paper_accuracy", "paper_recall", "paper_f1", "paper_row"))
