@@ -228,10 +228,12 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     own = {b: own_maps(b, f.part, f.positive) for b, f in cal_feats.items()}
     positive_ids = auto_positive_ids(ctx.dataset)
     if cfg.eval.reconstructors:
+        from training.baselines.recon_buildings import Part
         from training.baselines.reconstructor_rows import baseline_residuals, run_reconstructors
 
+        parts = {b: Part(f.images, f.positive) for b, f in cal_feats.items() if f.images is not None}
         recon_rows = run_reconstructors(ctx.run, ctx.dataset, cfg, backbone, test.data,
-                                        sets["val"].data if "val" in sets else None, log)
+                                        sets["val"].data if "val" in sets else None, log, parts)
         if recon is not None and recon_rows:
             recon = recon.with_baselines(baseline_residuals(recon_rows))
             log(f"evaluate: {recon.line()}")

@@ -65,19 +65,18 @@ class OwnMaps:
 
 
 def own_maps(building: str, part: ExtractedFeatures, positive: npt.NDArray[np.bool_]) -> OwnMaps:
-    """The mean R and D maps over the rows of ``part`` that are auto-positives.
+    """The mean R and D maps (those ``part`` holds: a trivial reconstructor has R alone) over the rows of
+    ``part`` that are auto-positives.
 
     Raises:
-        ValueError: no positive row, or the part has no R or D maps.
+        ValueError: no positive row, or the part has neither R nor D maps.
     """
     idx = torch.as_tensor(np.flatnonzero(np.asarray(positive, bool)), dtype=torch.long)
     if idx.numel() == 0:
         raise ValueError(f"{building}: no calibration auto-positive to read its own GO views from")
-    mean: dict[str, Tensor] = {}
-    for k in ("R", "D"):
-        if k not in part.feats:
-            raise ValueError(f"{building}: the calibration part has no {k} maps")
-        mean[k] = part.feats[k][idx].double().mean(0)
+    mean: dict[str, Tensor] = {k: part.feats[k][idx].double().mean(0) for k in ("R", "D") if k in part.feats}
+    if not mean:
+        raise ValueError(f"{building}: the calibration part has no R or D maps")
     return OwnMaps(building, mean, int(idx.numel()))
 
 

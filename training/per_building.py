@@ -109,6 +109,7 @@ class CalibrationFeatures:
     part: ExtractedFeatures
     frame_ids: tuple[str, ...]
     positive: npt.NDArray[np.bool_]
+    images: torch.Tensor | None = None  # the part's uint8 images (the trivial reconstructors' per-building rows)
 
 
 def calibration_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime, buildings: Sequence[str],
@@ -132,8 +133,8 @@ def calibration_features(layout: DatasetLayout, backbone: Backbone, rt: Runtime,
         images = load_images(layout, [str(p) for p in every.column("image_path").to_pylist()],
                              [False] * every.num_rows, image_size, f"label-free cuts of {b}")
         part = extract_features(backbone.module, images, rt, batch_size=100)
-        out[b] = CalibrationFeatures(part,
-                                     tuple(str(f) for f in every.column("frame_id").to_pylist()), positive)
+        out[b] = CalibrationFeatures(part, tuple(str(f) for f in every.column("frame_id").to_pylist()), positive,
+                                     images)
     return out, notes
 
 

@@ -99,6 +99,13 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
     assert "unsup-RD-own" in (run / "unsup-RD-own" / "README.md").read_text()
     ens_own = [r for r in table if r["variant"] == "ens-unsup-RD-own" and r["split"] == "test" and r["rule"] == "own"]
     assert sorted(r["building"] for r in ens_own) == sorted(BUILDINGS)
+    # the trivial reconstructors per building too, and their twins against the building's own GO views
+    for v in ("recon-pca", "recon-pca-own", "recon-mean-own"):
+        rows = [r for r in table if r["variant"] == v and r["split"] == "test" and r["seed"] == 0]
+        assert sorted(r["building"] for r in rows if r["rule"] == "own") == sorted(BUILDINGS), v
+        assert {r["rule"] for r in rows} >= {"own", "p05", "modes"}
+    rm = json.loads((run / "recon-pca-own" / "metrics.json").read_text())
+    assert rm["maps"] == "own" and set(rm["building_thresholds"]) == set(doc["folds"][0]["test"])
     # the trivial baseline beside GONet in every fold and seed run, each test building on its own
     trivial = [r for r in table if r["variant"] == "trivial" and r["split"] == "test"]
     assert sorted((r["seed"], r["building"]) for r in trivial) == sorted((s, b) for s in (0, 1) for b in BUILDINGS)

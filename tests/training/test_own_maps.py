@@ -14,7 +14,6 @@ S = 8  # an 8 x 8 image, 1 channel of R and of D, uniform saliency
 
 def _feats(r: torch.Tensor) -> ExtractedFeatures:
     """Features whose R and D maps are both ``r`` (N x 1 x S x S)."""
-    n = r.shape[0]
     return ExtractedFeatures(feats={"R": r, "D": r.clone()}, r_s=r.flatten(1).mean(1).double().numpy(),
                              d_s=r.flatten(1).mean(1).double().numpy())
 

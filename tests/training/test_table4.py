@@ -142,7 +142,7 @@ def test_every_table4_row_has_one_variant_and_trivial_has_none() -> None:
     assert sorted(map(id, PAPER_ROW_OF.values())) == sorted(map(id, PAPER_TABLE4))
     assert set(PAPER_ROW_OF) | set(NO_PAPER_ROW) == set(CANONICAL_VARIANTS)
     assert NO_PAPER_ROW == ("unsup-R-own", "unsup-D-own", "unsup-RD-own", "recon-mean", "recon-pca", "recon-nn",
-                            "trivial")  # ours: no Table IV counterpart
+                            "recon-mean-own", "recon-pca-own", "recon-nn-own", "trivial")  # ours: no Table IV row
     assert PAPER_ROW_OF["fc-DF"].model == "D+F" and PAPER_ROW_OF["fc-RF"].model == "R+F"
     assert PAPER_ROW_OF["resnet50"].model == "ResNet 50" and PAPER_ROW_OF["anogan-R"].group == "AnoGAN"
     assert PAPER_ACCURACY["fc-RDF"] == 0.9425 and "trivial" not in PAPER_ACCURACY
@@ -164,7 +164,7 @@ def test_write_table4_lists_every_paper_row_beside_ours(tmp_path: Path) -> None:
     unrun = next(line for line in body if "`fc-R`" in line).split("|")
     assert [c.strip() for c in unrun[3:5]] == ["0.8538", "–"]
     assert "No Table IV row: `unsup-R-own`, `unsup-D-own`, `unsup-RD-own`, `recon-mean`, `recon-pca`, `recon-nn`, " \
-        "`trivial`" in section
+        "`recon-mean-own`, `recon-pca-own`, `recon-nn-own`, `trivial`" in section
     table = read_parquet(TABLE4, run.table4_parquet).to_pylist()
     trivial = next(r for r in table if r["variant"] == "trivial")
     assert all(trivial[k] is None for k in ("paper_accuracy", "paper_recall", "paper_f1", "paper_row"))

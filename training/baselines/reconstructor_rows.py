@@ -4,12 +4,14 @@ Each reconstructor is fitted on the GAN's own training images (the GAN pool as t
 comes from the same train positives kept out of that pool as GONet's, by the same rule
 (:mod:`training.threshold_rule`), and it is scored on the test split (and the val split where there is one) with
 the same saliency-weighted R_s. PCA's k is chosen on the val split's AUROC (k = 10 and a note without one).
-Writes ``RUN_DIR/recon-<name>/metrics.json``; Table IV reads them as any other variant.
+Writes ``RUN_DIR/recon-<name>/metrics.json``; Table IV reads them as any other variant. Given each evaluated
+building's calibration part, each row also gets its figures per building and a twin ``recon-<name>-own`` read
+against the building's own GO views (:mod:`training.baselines.recon_buildings`), as GONet's unsupervised rows do.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,6 +21,7 @@ import torch
 from torch import Tensor
 
 from schemas.layout import RunLayout
+from training.baselines.recon_buildings import Part, building_rows, scored
 from training.baselines.reconstructors import PCA, PCA_KS, MeanImage, NearestFrame, Reconstructor, choose_k
 from training.checkpoint import Backbone
 from training.config import TrainConfig
@@ -50,13 +53,15 @@ def _block(split: str, data: LabeledSet, r_s: npt.NDArray[np.float64], th: float
 
 def evaluate_reconstructors(run: RunLayout, cfg: TrainConfig, pool_u8: Tensor, positives_u8: Tensor,
                             test: LabeledSet, val: LabeledSet | None,
-                            log: Callable[[str], None] = print) -> list[ReconstructorResult]:
+                            log: Callable[[str], None] = print,
+                            parts: Mapping[str, Part] | None = None) -> list[ReconstructorResult]:
     """Fit, threshold and score the three reconstructors; writes their metrics.json.
 
     Args:
         pool_u8: the GAN's training images (uint8 N x 3 x S x S), what the reconstructors model.
         positives_u8: the train positives kept out of the pool (a_th's images).
         test, val: the labeled sets scored (val also chooses PCA's k and, with rule ``val``, the a_th rule).
+        parts: each evaluated building's calibration part (per-building figures and the own-view twins).
 
     Raises:
         ValueError: fewer than 2 pool images or no positive.
@@ -99,6 +104,8 @@ def evaluate_reconstructors(run: RunLayout, cfg: TrainConfig, pool_u8: Tensor, p
                              if variant == "recon-pca" else {}))
         if r_val is not None and val is not None:
             row["val"] = _block("val", val, r_val, rule.threshold)
+        if parts:
+            _per_building(run, cfg, variant, model, row, test, val, parts, rule.threshold, log)
         write_metrics(run, variant, row)
         out.append(ReconstructorResult(variant, float(r_pos.mean()), row))
         val_line = (f"; val AUROC {row['val']['auroc']:.3f}, accuracy {row['val']['accuracy']:.3f}"
@@ -109,8 +116,39 @@ def evaluate_reconstructors(run: RunLayout, cfg: TrainConfig, pool_u8: Tensor, p
     return out
 
 
+def _per_building(run: RunLayout, cfg: TrainConfig, variant: str, model: Reconstructor, row: dict[str, Any],
+                  test: LabeledSet, val: LabeledSet | None, parts: Mapping[str, Part], a_th: float,
+                  log: Callable[[str], None]) -> None:
+    """Add a row's per-building block and write its own-view twin (nothing, with a line, where an evaluated
+    building has no calibration part)."""
+    fc, pct = cfg.features, cfg.eval.unsup_percentile
+    splits = [scored("test", test.buildings, test.go.numpy(), test.images, model, fc)]
+    if val is not None and len(val):
+        splits.append(scored("val", val.buildings, val.go.numpy(), val.images, model, fc))
+    br = building_rows(model, fc, splits, parts, a_th, pct)
+    if br is None:
+        log(f"evaluate: {variant}: no per-building figures (an evaluated building has no calibration part)")
+        return
+    row["per_building"] = br.per_building
+    twin = f"{variant}-own"
+    th = ", ".join(f"{b} {t:.4f}" for b, t in br.twin_thresholds.items())
+    notes = (f"{FEATURES[variant]}, each pixel's residual over the building's mean residual on its calibration "
+             f"auto-positives; a_th per building = {pct:g}th pct of that score on them ({th})")
+    trow = metrics_row(twin, METHOD, f"{FEATURES[variant]}, own GO views", test.go.numpy(), br.twin_pred,
+                       br.twin_score, None, notes, threshold=float(np.mean(list(br.twin_thresholds.values()))),
+                       percentile=pct, maps="own", building_thresholds=br.twin_thresholds, profile=cfg.profile,
+                       image_size=cfg.model.image_size)
+    if br.twin_val is not None:
+        trow["val"] = br.twin_val
+    trow["per_building"] = br.twin_per_building
+    write_metrics(run, twin, trow)
+    auc = "n/a" if trow["auroc"] is None else f"{trow['auroc']:.3f}"
+    log(f"evaluate: {twin}: AUROC {auc}, accuracy {trow['accuracy']:.3f} at each building's own a_th")
+
+
 def run_reconstructors(run: RunLayout, dataset: object, cfg: TrainConfig, backbone: Backbone, test: LabeledSet,
-                       val: LabeledSet | None, log: Callable[[str], None] = print) -> list[ReconstructorResult]:
+                       val: LabeledSet | None, log: Callable[[str], None] = print,
+                       parts: Mapping[str, Part] | None = None) -> list[ReconstructorResult]:
     """:func:`evaluate_reconstructors` on a run: the GAN pool as the run selected it and the train positives
     kept out of it; nothing (with a note) where the run records no such positives."""
     from training.train_fc import unseen_positives  # train_fc is heavier; only evaluation needs it here
@@ -124,7 +162,7 @@ def run_reconstructors(run: RunLayout, dataset: object, cfg: TrainConfig, backbo
         return []
     pool = gan_training_pool(dataset, size, cfg.gan, cfg.seed).pool.images  # type: ignore[arg-type]
     return evaluate_reconstructors(run, cfg, pool, train.images[torch.as_tensor(np.flatnonzero(pos))], test, val,
-                                   log)
+                                   log, parts)
 
 
 def baseline_residuals(results: list[ReconstructorResult]) -> dict[str, float]:
