@@ -342,7 +342,8 @@ EVAL_PREDICTIONS = TableSchema(
         Column("go", pa.bool_(), "the label (GO true); null in the calibration part", nullable=True),
         Column("auto_positive", pa.bool_(), "Algorithm 1 called the frame positive"),
         Column("score", pa.float64(), "higher means GO: the FC layer's logit, or -A for an unsupervised variant "
-               "((a_th - A) / scale with its building's own a_th where it is calibrated)"),
+               "((a_th - A) / scale with its building's own a_th where it is calibrated; -A_own, against the "
+               "building's own GO views, for an `unsup-*-own` twin)"),
         Column("pred", pa.bool_(), "the variant's call at its own cut (GO true); null in the calibration part",
                nullable=True),
     ),
