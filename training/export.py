@@ -57,6 +57,7 @@ from training.errors import CheckpointError
 from training.exported import ExportedModel, open_exported
 from training.inference import load_classifier, variant_calibration
 from training.model import to_model_input
+from training.own_maps import base_variant, is_own
 from training.run import code_version, read_run_info
 
 PARITY_TOL = 1e-4  # largest |p_exported - p_pytorch| accepted
@@ -212,6 +213,10 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
         require_extra("deploy", "--format onnx")
     t0 = time.perf_counter()
     run = RunLayout(Path(run_dir))
+    if is_own(variant):
+        raise ModelExportError(variant, "an own-view twin reads each pixel against the GO views of the building it "
+                               "scores, which an exported file does not hold",
+                               f"export its model `{base_variant(variant)}` (the same backbone, scored as eq. 5)")
     path = run.checkpoint(variant)
     if not path.exists():
         trained = sorted(d.name for d in run.root.iterdir() if d.name not in ("gan", "invgen")

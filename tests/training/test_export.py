@@ -110,6 +110,8 @@ def test_export_refuses_anogan_and_untrained_variants(run_copy: Path, tmp_path: 
     save_checkpoint(RunLayout(run_copy).checkpoint("anogan-RD"), new_checkpoint("anogan", resolve_config("cpu", [])))
     with pytest.raises(ModelExportError, match="AnoGAN scores each image by a gradient search"):
         export_variant(run_copy, "anogan-RD", "onnx", tmp_path / "a.onnx")
+    with pytest.raises(ModelExportError, match="export its model `unsup-RD`"):  # a twin has no file of its own
+        export_variant(run_copy, "unsup-RD-own", "onnx", tmp_path / "a.onnx")
     result = CliRunner().invoke(app, ["export", "--model", str(run_copy), "--variant", "resnet50", "--out",
                                       str(tmp_path / "r.onnx")])
     assert result.exit_code == 1 and "variant 'resnet50' not trained in this run" in result.stderr
