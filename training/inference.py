@@ -39,7 +39,7 @@ from training.classifier import GoNoGoClassifier
 from training.errors import CalibrationError, CheckpointError
 from training.features import FeatureStandardiser, GONetBackbone, GONetClassifier
 from training.model import FCHead
-from training.own_maps import OWN_SCALE, OwnMaps, own_scores_maps
+from training.own_maps import OWN_SCALE, OwnMaps, base_variant, is_own, own_scores_maps
 from training.runtime import Runtime, make_runtime
 
 
@@ -195,6 +195,10 @@ def load_classifier(run_dir: Path, variant: str = "fc-RDF", device: str | None =
     """
     run = RunLayout(Path(run_dir))
     path = run.checkpoint(variant)
+    if is_own(variant):
+        raise CheckpointError(path, "an own-view twin is scored by `gonogo-train evaluate` against the GO views of "
+                              "each building's calibration part; it has no model of its own to load",
+                              f"load its model `{base_variant(variant)}`")
     if not path.exists():
         trained = sorted(p.parent.name for p in run.root.glob("*/checkpoint.pt")
                          if p.parent.name not in ("gan", "invgen", STAGE))

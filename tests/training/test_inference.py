@@ -15,9 +15,11 @@ from tests.factories import FactoryDataset
 from training.checkpoint import build_module, load_backbone, load_checkpoint, save_checkpoint
 from training.data import load_labeled
 from training.errors import CheckpointError
+from training.features import ExtractedFeatures
 from training.inference import classifier_from_checkpoint, load_classifier, load_ensemble
 from training.metrics import binary_metrics
 from training.model import Discriminator
+from training.own_maps import own_maps, own_scores
 from training.runtime import make_runtime
 
 
@@ -73,6 +75,39 @@ def test_pipeline_matches_an_independent_computation_from_the_model_parts(
     expected_unsup = torch.sigmoid((e["threshold"] - a) / e["scale"])
     got_unsup = load_classifier(tiny_run, "unsup-RD", device="cpu", precision="fp32").predict_go(images)
     np.testing.assert_allclose(got_unsup, expected_unsup.double().numpy(), atol=1e-5)
+
+
+def test_an_own_view_twin_scores_each_pixel_against_the_building_s_mean_residual(
+        tiny_run: Path, gonet_dataset: FactoryDataset) -> None:
+    run = RunLayout(tiny_run)
+    with pytest.raises(CheckpointError, match="load its model `unsup-R`"):  # no model of its own to load
+        load_classifier(tiny_run, "unsup-R-own")
+    gan, inv = load_checkpoint(run.gan_checkpoint, "gan"), load_checkpoint(run.invgen_checkpoint, "invgen")
+    gen, invgen = build_module(gan, "generator"), build_module(inv, "invgen")
+    feat = gan.train_config.features
+    test = load_labeled(gonet_dataset.layout, "test", 32)
+    x = (test.images.float() - 128.0) / 128.0
+    with torch.no_grad():
+        r = (x - gen(invgen(x))).abs()  # the residual map, unweighted
+    views, rest = r[:10], r[10:]  # the first frames stand in for the building's own GO views
+    mean = views.mean(0, keepdim=True)
+    w = _bottom_weights(32, feat.saliency_fraction, feat.saliency_weight)
+    floor = 1e-3 * float((mean * w).mean())
+    ratio = (rest * w) / (mean * w + floor)  # the weights cancel in the ratio except where the floor acts
+    expected = (ratio * w).flatten(1).sum(1) / (w.sum() * 3 * 32)
+    maps = own_maps("b", ExtractedFeatures(feats={"R": views * w}, r_s=np.zeros(10), d_s=np.zeros(10)),
+                    np.ones(10, bool))
+    got = own_scores(ExtractedFeatures(feats={"R": rest * w}, r_s=np.zeros(len(rest)), d_s=np.zeros(len(rest))),
+                     maps, "R", 0.0, w.flatten(), w.flatten())
+    np.testing.assert_allclose(got, expected.double().numpy(), rtol=1e-4)
+    # the classifier of the twin (what evaluation times) gives GO iff A_own < the building's own a_th
+    ckpt = load_checkpoint(run.checkpoint("unsup-R"))
+    ckpt.extra = {**ckpt.extra, "maps": "own"}
+    a_th = float(np.median(got))
+    clf = classifier_from_checkpoint("unsup-R-own", ckpt, load_backbone(run, feat), make_runtime("cpu", "fp32"),
+                                     run.checkpoint("unsup-R"), None, (maps, a_th))
+    p = clf.predict_go(test.images[10:].permute(0, 2, 3, 1).numpy())
+    assert ((p > 0.5) == (got < a_th)).mean() >= 0.95
 
 
 def test_unsup_score_is_half_at_the_threshold(tiny_run: Path, gonet_dataset: FactoryDataset) -> None:
