@@ -69,19 +69,31 @@ def mean_logits(tables: Sequence[pa.Table]) -> tuple[pa.Table, npt.NDArray[np.fl
 
 
 def _unsup_cut(variant: str, runs: Sequence[tuple[int, RunLayout]]) -> float | None:
-    """The mean of the seeds' a_th as a cut on -A (an ``-own`` twin: the percentile of its a_th rule, which each
-    building's own GO views turn into its cut), or None where a run has none or is calibrated."""
-    ths = []
+    """The mean of the seeds' a_th as a cut on -A, or None where a run has none or is calibrated."""
+    ths = _seed_values(variant, runs, "threshold")
+    return None if ths is None else -float(np.mean(ths))
+
+
+def _own_percentile(variant: str, runs: Sequence[tuple[int, RunLayout]]) -> float | None:
+    """An ``-own`` twin's a_th percentile (the seeds' mean), which each building's own GO views turn into its cut;
+    None where a run has none."""
+    pcts = _seed_values(variant, runs, "percentile")
+    return None if pcts is None else float(np.mean(pcts))
+
+
+def _seed_values(variant: str, runs: Sequence[tuple[int, RunLayout]], key: str) -> list[float] | None:
+    """``key`` of each seed's ``metrics.json`` for ``variant``; None where a run lacks it or is calibrated."""
+    out = []
     for _, run in runs:
         try:
             m = json.loads(run.metrics(variant).read_text(encoding="utf-8"))
         except (OSError, json.JSONDecodeError):
             return None
         calibrated = (m.get("calibration") or {}).get("mode", "none") != "none" if isinstance(m, dict) else True
-        if not isinstance(m, dict) or "threshold" not in m or calibrated:
+        if not isinstance(m, dict) or key not in m or calibrated:
             return None
-        ths.append(float(m.get("percentile", 95.0)) if is_own(variant) else -float(m["threshold"]))
-    return float(np.mean(ths))
+        out.append(float(m[key]))
+    return out
 
 
 def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[int, RunLayout]]
@@ -94,7 +106,7 @@ def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[i
         return [], None
     unsup_cut = None
     if variant.startswith("unsup-"):
-        unsup_cut = _unsup_cut(variant, runs)
+        unsup_cut = _own_percentile(variant, runs) if is_own(variant) else _unsup_cut(variant, runs)
         if unsup_cut is None:
             return [], f"fold {fold}: no {name} (a run's a_th is missing or calibrated per building)"
     if len(tables) < len(runs):
@@ -122,7 +134,7 @@ def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[i
                 if is_own(variant):  # the a_th rule on the building's own mean -A_own
                     if not enough:
                         continue
-                    cut = -own_a_th(-logit[cal & auto], unsup_cut)
+                    cut = -own_a_th(-logit[cal & auto], unsup_cut)  # unsup_cut: the percentile here
                 calls = {OWN_CUT: lg > cut}
                 if enough:
                     calls |= {rule: lg >= c for rule, c in label_free_cuts(

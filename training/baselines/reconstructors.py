@@ -67,14 +67,13 @@ class Reconstructor:
     def residual_maps(self, images_u8: Tensor, cfg: FeatureConfig) -> Tensor:
         """The saliency-weighted residual map |X - X'| w of each image (N x 3 x S x S, float32), in chunks: the
         maps whose weighted mean is R_s (read against a building's own GO views by :mod:`training.own_maps`)."""
-        size = int(images_u8.shape[2]) if images_u8.ndim == 4 else 1
-        w = saliency_rows(size, cfg).view(1, 1, -1, 1)
         out = []
         with torch.no_grad():
             for start in range(0, int(images_u8.shape[0]), CHUNK):
                 chunk = images_u8[start:start + CHUNK]
                 x = to_model_input(chunk)
-                out.append(((x - self.reconstruct(chunk)).abs() * w.to(x.dtype)).float())
+                w = saliency_rows(x.shape[2], cfg).view(1, 1, -1, 1).to(x.dtype)
+                out.append(((x - self.reconstruct(chunk)).abs() * w).float())
         return torch.cat(out) if out else torch.empty(0)
 
 
