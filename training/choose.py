@@ -5,7 +5,9 @@ buildings. Two sweeps over the same folds and seeds, differing in a setting, are
 reads the **validation** buildings only, by a rule fixed before any figure is read:
 
 1. the primary variant's mean validation accuracy at the cut rule its own sweep chose on the same buildings
-   (:func:`training.fold_table.choose_rules`); every candidate within ``margin`` of the best one stays in;
+   (:func:`training.fold_table.choose_rules`), or with ``by="auroc"`` its mean validation AUROC (the primary
+   figure of an unsupervised variant, since a cut cannot mend a ranking); every candidate within ``margin`` of
+   the best one stays in;
 2. among those, the tie variant's mean validation AUROC (a cut cannot mend a ranking); again within ``margin``;
 3. among those, the first listed: list the current or simpler setting first.
 
@@ -25,6 +27,8 @@ from training.errors import RunError
 from training.fold_record import FoldSweepJson, read_record
 from training.fold_table import FLOOR, OWN_CUT, BuildingScore, choose_rules, read_scores
 
+BY = ("accuracy", "auroc")  # the primary figure: validation accuracy at the sweep's cut, or validation AUROC
+
 
 @dataclass(frozen=True)
 class ChoiceRule:
@@ -33,12 +37,19 @@ class ChoiceRule:
     variant: str = "fc-RDF"
     tie_variant: str | None = "unsup-RD"  # None: the primary figure alone, then the order given
     margin: float = 0.005
+    by: str = "accuracy"  # BY: the primary variant's validation accuracy at its sweep's cut, or its AUROC
+
+    @property
+    def figure(self) -> str:
+        return "validation AUROC" if self.by == "auroc" else "validation accuracy"
 
     def describe(self) -> str:
         tie = (f"; within {self.margin:g}, `{self.tie_variant}`'s mean validation AUROC" if self.tie_variant
                else "")
-        return (f"`{self.variant}`'s mean validation accuracy at the cut rule its sweep chose on validation"
-                f"{tie}; within {self.margin:g} on {'both' if self.tie_variant else 'it'}, the first listed")
+        first = (f"`{self.variant}`'s mean validation AUROC (its test accuracy at the cut rule its sweep chose on "
+                 "validation)" if self.by == "auroc" else
+                 f"`{self.variant}`'s mean validation accuracy at the cut rule its sweep chose on validation")
+        return f"{first}{tie}; within {self.margin:g} on {'both' if self.tie_variant else 'it'}, the first listed"
 
 
 @dataclass(frozen=True)
@@ -71,6 +82,7 @@ class Candidate:
     calibrations: tuple[str, ...]
     rule: str  # the primary variant's cut rule, chosen by its sweep on validation
     val_accuracy: float
+    val_auroc: float | None  # the primary variant's mean validation AUROC
     tie_val_auroc: float | None
     test: TestFigures | None  # the primary variant's test buildings at ``rule`` (after the choice)
     tie_test_auroc: float | None
@@ -78,6 +90,13 @@ class Candidate:
     @property
     def label(self) -> str:
         return self.sweep.name
+
+    def figure(self, rule: ChoiceRule) -> float:
+        """The figure the choice compares (``rule.by``)."""
+        if rule.by == "auroc":
+            assert self.val_auroc is not None  # _candidate refuses a sweep without one
+            return self.val_auroc
+        return self.val_accuracy
 
 
 @dataclass(frozen=True)
@@ -100,12 +119,13 @@ class Choice:
         lines = [f"# Setting chosen on the validation buildings ({len(self.candidates)} sweeps)", "",
                  f"Rule (fixed before the figures were read): {r.describe()}.", "",
                  f"| sweep | overrides | `{r.variant}` cut | `{r.variant}` validation accuracy | "
-                 + (f"`{tie}` validation AUROC | " if tie else "") + "chosen |",
-                 "|---|---|---|---:|" + ("---:|" if tie else "") + "---|"]
+                 f"`{r.variant}` validation AUROC | " + (f"`{tie}` validation AUROC | " if tie else "") + "chosen |",
+                 "|---|---|---|---:|---:|" + ("---:|" if tie else "") + "---|"]
         for i, c in enumerate(self.candidates):
             au = "–" if c.tie_val_auroc is None else f"{c.tie_val_auroc:.4f}"
+            own_au = "–" if c.val_auroc is None else f"{c.val_auroc:.4f}"
             lines.append(f"| `{c.label}` | {', '.join(f'`{o}`' for o in c.overrides) or 'none'} | {c.rule} | "
-                         f"{c.val_accuracy:.4f} | " + (f"{au} | " if tie else "")
+                         f"{c.val_accuracy:.4f} | {own_au} | " + (f"{au} | " if tie else "")
                          + ("**chosen**" if i == self.chosen else "") + " |")
         lines += ["", f"Chosen: **`{self.winner.label}`**. {self.reason}", "",
                   f"## Test buildings, read after the choice (`{r.variant}` at each sweep's chosen cut)", "",
@@ -155,6 +175,10 @@ def _candidate(sweep: Path, doc: FoldSweepJson, rule: ChoiceRule) -> Candidate:
         raise RunError(RunLayout(sweep).table4_parquet, f"no validation building scored for {rule.variant}",
                        "run the sweep with --val-per-fold 1 or more, and a variant it trains (--variant)")
     cut, means = choose_rules(mine)[rule.variant]
+    val_auroc = _mean([float(s.auroc) for s in mine if s.split == "val" and s.rule == OWN_CUT and s.auroc is not None])
+    if rule.by == "auroc" and val_auroc is None:
+        raise RunError(RunLayout(sweep).table4_parquet, f"no validation AUROC of {rule.variant} in the table",
+                       "choose --by accuracy, or a variant whose validation buildings have both classes")
     tie_val = tie_test = None
     if rule.tie_variant:
         tie = [s for s in scores if s.variant == rule.tie_variant and s.rule == OWN_CUT and s.auroc is not None]
@@ -165,20 +189,20 @@ def _candidate(sweep: Path, doc: FoldSweepJson, rule: ChoiceRule) -> Candidate:
         tie_test = _mean([float(s.auroc) for s in tie if s.split == "test" and s.auroc is not None])
     return Candidate(sweep=sweep, overrides=tuple(doc.get("overrides") or ()),
                      calibrations=tuple(doc.get("calibrations") or ()), rule=cut, val_accuracy=means[cut],
-                     tie_val_auroc=tie_val,
+                     val_auroc=val_auroc, tie_val_auroc=tie_val,
                      test=_test_figures([s for s in mine if s.split == "test" and s.rule == cut]),
                      tie_test_auroc=tie_test)
 
 
 def _pick(cands: Sequence[Candidate], rule: ChoiceRule) -> tuple[int, str]:
-    best = max(c.val_accuracy for c in cands)
-    keep = [i for i, c in enumerate(cands) if c.val_accuracy >= best - rule.margin - 1e-12]
-    top = max(keep, key=lambda i: (cands[i].val_accuracy, -i))
-    reason = (f"`{cands[top].label}` has the highest `{rule.variant}` validation accuracy "
-              f"({cands[top].val_accuracy:.4f}, cut {cands[top].rule}).")
+    best = max(c.figure(rule) for c in cands)
+    keep = [i for i, c in enumerate(cands) if c.figure(rule) >= best - rule.margin - 1e-12]
+    top = max(keep, key=lambda i: (cands[i].figure(rule), -i))
+    reason = (f"`{cands[top].label}` has the highest `{rule.variant}` {rule.figure} "
+              f"({cands[top].figure(rule):.4f}, cut {cands[top].rule}).")
     if len(keep) == 1:
         return keep[0], reason
-    others = ", ".join(f"`{cands[i].label}` ({cands[i].val_accuracy:.4f})" for i in keep if i != top)
+    others = ", ".join(f"`{cands[i].label}` ({cands[i].figure(rule):.4f})" for i in keep if i != top)
     reason += f" Within {rule.margin:g} of it: {others}."
     if rule.tie_variant:
         aurocs = {i: a for i in keep if (a := cands[i].tie_val_auroc) is not None}
@@ -208,6 +232,8 @@ def choose_setting(sweeps: Sequence[Path], rule: ChoiceRule | None = None) -> Ch
                        "give every candidate's sweep folder, the current setting first")
     if rule.margin < 0:
         raise RunError(Path(), f"margin {rule.margin} < 0", "use e.g. 0.005")
+    if rule.by not in BY:
+        raise RunError(Path(), f"--by {rule.by!r} is not a figure to choose by", f"use one of {', '.join(BY)}")
     resolved = [Path(s).resolve() for s in sweeps]
     for i, s in enumerate(resolved):
         if s in resolved[:i]:

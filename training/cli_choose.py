@@ -26,6 +26,9 @@ def register(app: typer.Typer) -> None:
         tie_variant: Annotated[str, typer.Option(
             "--tie-variant", help="Within --margin, the variant whose mean validation AUROC decides; none: the "
             "order given decides.")] = "unsup-RD",
+        by: Annotated[str, typer.Option(
+            "--by", help="The primary figure: accuracy (the variant's mean validation accuracy at its sweep's cut) "
+            "or auroc (its mean validation AUROC, the primary figure of an unsupervised variant).")] = "accuracy",
         margin: Annotated[float, typer.Option("--margin", help="Figures within this of the best one tie with it.",
                                               min=0.0)] = 0.005,
         report: Annotated[Path | None, typer.Option("--report", help="Also write the report (Markdown) to "
@@ -38,12 +41,13 @@ def register(app: typer.Typer) -> None:
         \b
         Example: gonogo-train choose --sweeps runs/cv,runs/cv-jitter
         Example: gonogo-train choose --sweeps runs/cv --sweeps runs/cv-2x --variant fc-RDF --tie-variant none
+        Example: gonogo-train choose --sweeps runs/cv,runs/cv-2x --variant ens-unsup-R-own --by auroc --tie-variant none
         """
         from schemas.io import atomic_write_text
         from training.choose import ChoiceRule, choose_setting
 
         rule = ChoiceRule(variant=variant, tie_variant=None if tie_variant == "none" else tie_variant,
-                          margin=margin)
+                          margin=margin, by=by)
         choice = choose_setting([Path(s) for s in split_list(sweeps)], rule)
         text = choice.render()
         if report is not None:

@@ -29,7 +29,7 @@ def _score(variant: str, rule: str, fold: int, building: str, split: str, acc: f
 
 def _sweep(root: Path, name: str, *, val: dict[str, float], unsup_val: float, test: float,
            overrides: tuple[str, ...] = (), folds: list[dict[str, object]] | None = None,
-           seeds: tuple[int, ...] = (0,)) -> Path:
+           seeds: tuple[int, ...] = (0,), val_auroc: float = 0.9) -> Path:
     """A fold sweep's record and table: fc-RDF's validation accuracy per cut rule, unsup-RD's validation AUROC
     and a test accuracy (building b1 of fold 0 scores 0.2 lower)."""
     out = root / name
@@ -37,7 +37,7 @@ def _sweep(root: Path, name: str, *, val: dict[str, float], unsup_val: float, te
     scores: list[BuildingScore] = []
     for fold, vb in ((0, "b2"), (1, "b0")):
         for rule, acc in val.items():
-            scores.append(_score("fc-RDF", rule, fold, vb, "val", acc, 0.9))
+            scores.append(_score("fc-RDF", rule, fold, vb, "val", acc, val_auroc))
         scores.append(_score("unsup-RD", "own", fold, vb, "val", 0.5, unsup_val))
         for b in ([] if fold else ["b0", "b1"]) + (["b2", "b3"] if fold else []):
             for rule in val:
@@ -100,6 +100,27 @@ def test_within_the_margin_on_both_figures_the_first_listed_stays(tmp_path: Path
     assert choice.winner.sweep == a
     assert "first listed" in choice.reason
     assert choose_setting([b, a, c]).winner.sweep == b  # c's higher AUROC never counts: its accuracy is out
+
+
+def test_by_auroc_the_variant_s_validation_auroc_decides_and_its_cut_still_gives_the_test_figures(
+        tmp_path: Path) -> None:
+    a = _sweep(tmp_path, "cv", val={"own": 0.86, "p01": 0.80}, unsup_val=0.7, test=0.9, val_auroc=0.78)
+    b = _sweep(tmp_path, "cv-2x", val={"own": 0.70, "p01": 0.75}, unsup_val=0.6, test=0.8, val_auroc=0.81)
+    by_acc = choose_setting([a, b], ChoiceRule(tie_variant=None))
+    assert by_acc.winner.sweep == a
+    choice = choose_setting([a, b], ChoiceRule(tie_variant=None, by="auroc"))
+    assert choice.winner.sweep == b
+    assert [c.val_auroc for c in choice.candidates] == [pytest.approx(0.78), pytest.approx(0.81)]
+    assert "validation AUROC (0.8100, cut p01)" in choice.reason
+    fig = choice.winner.test
+    assert fig is not None and fig.accuracy_mean == pytest.approx(0.75)  # b's test buildings at its cut p01
+    text = choice.render()
+    assert "mean validation AUROC (its test accuracy" in text and "| 0.7800 |" in text
+    # within the margin the first listed stays, as by accuracy
+    c = _sweep(tmp_path, "cv-4x", val={"own": 0.5}, unsup_val=0.6, test=0.8, val_auroc=0.812)
+    assert choose_setting([b, c], ChoiceRule(tie_variant=None, by="auroc")).winner.sweep == b
+    with pytest.raises(RunError, match="not a figure to choose by"):
+        choose_setting([a, b], ChoiceRule(by="f1"))
 
 
 def test_sweeps_over_other_folds_or_seeds_or_not_fold_sweeps_are_refused(tmp_path: Path) -> None:
