@@ -164,6 +164,14 @@ def test_the_command_prints_the_choice_writes_it_and_gives_json(tmp_path: Path) 
     assert result.exit_code == 0, result.output
     doc = json.loads(result.output)
     assert doc["chosen"] == 1 and doc["rule"]["tie_variant"] is None
+    # by AUROC both sweeps' fc-RDF validation AUROC is 0.9: a tie, so the first listed stays
+    result = runner.invoke(app, ["choose", "--sweeps", f"{a},{b}", "--by", "auroc", "--tie-variant", "none",
+                                 "--json"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.output)
+    assert doc["chosen"] == 0 and doc["rule"]["by"] == "auroc"
+    result = runner.invoke(app, ["choose", "--sweeps", f"{a},{b}", "--by", "f1"])
+    assert result.exit_code == 1 and "not a figure to choose by" in result.output
     result = runner.invoke(app, ["choose", "--sweeps", str(a)])
     assert result.exit_code == 1
     assert "two sweeps" in result.output
