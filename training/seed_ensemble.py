@@ -104,10 +104,14 @@ def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[i
     name = ENSEMBLE_PREFIX + variant
     if len(runs) < 2:
         return [], None
-    unsup_cut = None
-    if variant.startswith("unsup-"):
-        unsup_cut = _own_percentile(variant, runs) if is_own(variant) else _unsup_cut(variant, runs)
-        if unsup_cut is None:
+    unsup = variant.startswith("unsup-")
+    unsup_cut = own_pct = None  # eq. 5: the seeds' mean a_th on -A; a twin: the percentile of its a_th rule
+    if unsup:
+        if is_own(variant):
+            own_pct = _own_percentile(variant, runs)
+        else:
+            unsup_cut = _unsup_cut(variant, runs)
+        if unsup_cut is None and own_pct is None:
             return [], f"fold {fold}: no {name} (a run's a_th is missing or calibrated per building)"
     if len(tables) < len(runs):
         return [], (f"fold {fold}: no {name} ({len(runs) - len(tables)} of {len(runs)} runs have no "
@@ -128,13 +132,15 @@ def ensemble_scores(fold: int, variant: str, method: str, runs: Sequence[tuple[i
             lg = logit[m]
             a = auroc(go, lg)
             cal = (split == "calibration") & (building == b)
-            if unsup_cut is not None:  # -A against the mean a_th, and the label-free cuts on -A
+            if unsup:  # -A against the mean a_th, and the label-free cuts on -A
                 enough = int((cal & auto).sum()) >= MIN_CALIBRATION_FRAMES
-                cut = unsup_cut
-                if is_own(variant):  # the a_th rule on the building's own mean -A_own
+                if own_pct is not None:  # the a_th rule on the building's own mean -A_own
                     if not enough:
                         continue
-                    cut = -own_a_th(-logit[cal & auto], unsup_cut)  # unsup_cut: the percentile here
+                    cut = -own_a_th(-logit[cal & auto], own_pct)
+                else:
+                    assert unsup_cut is not None
+                    cut = unsup_cut
                 calls = {OWN_CUT: lg > cut}
                 if enough:
                     calls |= {rule: lg >= c for rule, c in label_free_cuts(
