@@ -249,6 +249,9 @@ def sweep_cmd(
         "--calibrations", help="--folds: more feature calibrations (shift, map, features, none), comma-separated: "
         "each fold's FC layers are refitted with each on the same GAN and Gen^-1, and the calibration and cut are "
         "chosen together on the validation buildings.")] = None,
+    calibration_recordings: Annotated[int | None, typer.Option(
+        "--calibration-recordings", min=1, help="--folds: whole recordings a held-out building with several gives to "
+        "its calibration part (as `gonogo-data split`; default one in four).", show_default=False)] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", help="--folds: fold and seed runs trained at once, each in a "
                                       "process of its own; each gets threads = cores / N unless --set threads=... "
                                       "is given.", min=1)] = 1,
@@ -279,6 +282,9 @@ def sweep_cmd(
         raise typer.BadParameter(f"{err.problem}; {err.hint}", param_hint="--seeds") from err
     if jobs > 1 and not folds:
         raise typer.BadParameter("--jobs needs --folds", param_hint="--jobs")
+    if calibration_recordings is not None and not folds:
+        raise typer.BadParameter("--calibration-recordings needs --folds (without it, split the dataset with "
+                                 "`gonogo-data split --calibration-recordings`)", param_hint="--calibration-recordings")
     if calibrations and not folds:
         raise typer.BadParameter("--calibrations needs --folds (the choice is made on each fold's validation "
                                  "buildings)", param_hint="--calibrations")
@@ -292,7 +298,7 @@ def sweep_cmd(
             val_per_fold=val_per_fold, labels=labels, split_seed=split_seed, positives=positives,
             negatives=negatives, restart=restart, jobs=jobs,
             baselines=tuple(b for b in split_list(baselines or ["trivial"]) if b != "none"),
-            calibrations=tuple(split_list(calibrations))))
+            calibrations=tuple(split_list(calibrations)), calibration_recordings=calibration_recordings))
         if as_json:
             echo_json(fold_report)
             return

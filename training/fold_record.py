@@ -11,7 +11,7 @@ import fcntl
 import json
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import TypedDict, cast
+from typing import NotRequired, TypedDict, cast
 
 from schemas.io import atomic_write_json
 from schemas.layout import RunLayout
@@ -56,6 +56,7 @@ class FoldSweepJson(TypedDict):
     val_per_fold: int
     labels: str | None  # the truth label file that labelled the queues, if any
     calibrations: list[str]  # the calibrations refitted on each fold's backbones beside the config's own
+    calibration_recordings: NotRequired[int]  # whole recordings a held-out building gave to calibration, if asked
     folds: list[FoldJson]
     runs: dict[str, FoldRunJson]  # "fold-I/seed-K" -> its run
 

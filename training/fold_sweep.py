@@ -73,6 +73,7 @@ class FoldSweepOptions:
     calibrations: tuple[str, ...] = ()  # more calibrations refitted on each fold's backbones (CALIBRATIONS)
     jobs: int = 1  # fold and seed runs trained at once, each in a process of its own
     baselines: tuple[str, ...] = FOLD_BASELINES  # baselines trained into every fold and seed run (FOLD_BASELINES)
+    calibration_recordings: int | None = None  # whole recordings a held-out building gives to calibration
 
 
 @dataclass(frozen=True)
@@ -306,12 +307,15 @@ def run_fold_sweep(options: FoldSweepOptions, log: Log = default_log) -> FoldSwe
                            labels=str(options.labels) if options.labels else None,
                            calibrations=list(options.calibrations), folds=[fold_json(f) for f in folds],
                            runs={})  # write_record keeps every run already recorded
+    if options.calibration_recordings is not None:
+        record["calibration_recordings"] = options.calibration_recordings
     write_record(layout, record)
     prepared: list[FoldData] = []
     for fold in folds:
         log(f"sweep: {fold.describe()}")
         data = prepare_fold(source, fold, layout.root / f"fold-{fold.index}" / "dataset", labels=options.labels,
-                            split_seed=options.split_seed, positives=options.positives, negatives=options.negatives)
+                            split_seed=options.split_seed, positives=options.positives, negatives=options.negatives,
+                            calibration_recordings=options.calibration_recordings)
         for note in data.notes:
             log(f"sweep: fold {fold.index}: {note}")
         if options.jobs == 1:

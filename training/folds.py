@@ -132,12 +132,13 @@ class FoldData:
 
 
 def prepare_fold(source: DatasetLayout, fold: Fold, dst: Path, *, labels: Path | None, split_seed: int,
-                 positives: int, negatives: int) -> FoldData:
-    """Make the fold's dataset, split it with the fold's buildings, label its queues from ``labels`` (when given)
-    and materialise its sets (each step idempotent)."""
+                 positives: int, negatives: int, calibration_recordings: int | None = None) -> FoldData:
+    """Make the fold's dataset, split it with the fold's buildings (``calibration_recordings``: whole recordings
+    a held-out building gives to its calibration part, as `gonogo-data split --calibration-recordings`), label its
+    queues from ``labels`` (when given) and materialise its sets (each step idempotent)."""
     layout = fold_dataset(source, dst)
     make_split(layout, list(fold.test), val_buildings=list(fold.val), seed=split_seed, positives=positives,
-               negatives=negatives)
+               negatives=negatives, calibration_recordings=calibration_recordings)
     notes: list[str] = []
     if labels is not None:
         for split in ("train", "val", "test") if fold.val else ("train", "test"):

@@ -59,6 +59,10 @@ def split_cmd(
         "--calibration/--no-calibration", help="Set aside a calibration part of every validation and test building "
         "(whole recordings, one in four, where it has two or more; else the first 25% of each), which no queue or "
         "set draws from. Default: on with --val-buildings, off without.", show_default=False)] = None,
+    calibration_recordings: Annotated[int | None, typer.Option(
+        "--calibration-recordings", min=1, help="Whole recordings a held-out building with several gives to its "
+        "calibration part, all but one at most (default: one in four, at least one). More recordings cover more of "
+        "the building's GO views for the label-free cut.", show_default=False)] = None,
     calibration_guard_s: Annotated[float, typer.Option(
         "--calibration-guard-s", help="Seconds of frames dropped either side of a calibration boundary inside a "
         "recording (at least 30).")] = 30.0,
@@ -74,7 +78,8 @@ def split_cmd(
 
     report = make_split(open_dataset(dataset, write=True), split_list(test_buildings),
                         val_buildings=split_list(val_buildings), seed=seed, positives=positives, negatives=negatives,
-                        calibration=calibration, guard_s=calibration_guard_s)
+                        calibration=calibration, guard_s=calibration_guard_s,
+                        calibration_recordings=calibration_recordings)
     _warn(list(report.warnings))
     echo_json(report) if as_json else _print(report.render())
 

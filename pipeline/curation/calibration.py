@@ -4,8 +4,9 @@ A robot in a new building produces GO examples on its own (Algorithm 1's auto-po
 the building from them. To keep that honest, `gonogo-data split` sets aside, per validation and test building, a
 *calibration part* that no evaluation set draws from:
 
-- a building with two or more recordings gives whole recordings: one in ``RECORDING_SHARE`` (at least one), chosen
-  in the seeded order ``sha256(seed, "calibration", recording_id)``;
+- a building with two or more recordings gives whole recordings: one in ``RECORDING_SHARE`` (at least one), or
+  the number the split asks for (``gonogo-data split --calibration-recordings N``: N of them, but never the last
+  one, which stays for evaluation), chosen in the seeded order ``sha256(seed, "calibration", recording_id)``;
 - a building with one recording gives the first ``HEAD_FRACTION`` of it (by the time of its sampled frames), and
   the frames within ``guard_s`` (at least ``MIN_GUARD_S``) on either side of that boundary are dropped: they are in
   neither part.
@@ -22,7 +23,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TypedDict
+from typing import NotRequired, TypedDict
 
 import pyarrow as pa
 
@@ -56,6 +57,7 @@ class CalibrationJson(TypedDict):
     guard_s: float
     head_fraction: float
     recording_share: int
+    calibration_recordings: NotRequired[int]  # written only where the split asked for a count of recordings
     buildings: dict[str, BuildingCalibrationJson]
 
 
@@ -110,6 +112,11 @@ class CalibrationPlan:
     head_fraction: float
     recording_share: int
     buildings: tuple[BuildingCalibration, ...]
+    recordings: int | None = None  # whole recordings a building gives (all but one at most); None: the share
+
+    def __post_init__(self) -> None:
+        if self.recordings is not None and self.recordings < 1:
+            raise ValueError(f"calibration recordings {self.recordings} < 1")
 
     def building(self, name: str) -> BuildingCalibration | None:
         """The calibration part of ``name`` (None for a train building)."""
@@ -117,10 +124,13 @@ class CalibrationPlan:
 
     def to_json(self) -> CalibrationJson:
         """The plan as stored in ``split.json`` (and fingerprinted), buildings in name order."""
-        return CalibrationJson(guard_s=float(self.guard_s), head_fraction=float(self.head_fraction),
-                               recording_share=int(self.recording_share),
-                               buildings={b.building: b.to_json() for b in sorted(self.buildings,
-                                                                                  key=lambda b: b.building)})
+        doc = CalibrationJson(guard_s=float(self.guard_s), head_fraction=float(self.head_fraction),
+                              recording_share=int(self.recording_share),
+                              buildings={b.building: b.to_json() for b in sorted(self.buildings,
+                                                                                 key=lambda b: b.building)})
+        if self.recordings is not None:  # absent otherwise: a split made before the option keeps its fingerprint
+            doc["calibration_recordings"] = int(self.recordings)
+        return doc
 
     @classmethod
     def from_json(cls, doc: CalibrationJson) -> CalibrationPlan:
@@ -140,7 +150,9 @@ class CalibrationPlan:
             if any(p.role == "head" and (p.calibration_end_ns is None or p.evaluation_start_ns is None) for p in parts):
                 raise ValueError(f"calibration of {name}: a head part without its boundaries")
             out.append(BuildingCalibration(str(name), str(b["split"]), str(b["mode"]), parts))
-        return cls(float(doc["guard_s"]), float(doc["head_fraction"]), int(doc["recording_share"]), tuple(out))
+        count = doc.get("calibration_recordings")
+        return cls(float(doc["guard_s"]), float(doc["head_fraction"]), int(doc["recording_share"]), tuple(out),
+                   None if count is None else int(count))
 
     def roles(self, recording_ids: Sequence[str], stamps_ns: Sequence[int]) -> list[str]:
         """The role of each frame (``calibration``, ``guard`` or ``evaluation``); frames of recordings outside the
@@ -163,7 +175,8 @@ def recording_order_key(seed: int, recording_id: str) -> str:
 
 
 def plan_calibration(frames: pa.Table, split_of: Mapping[str, str], *, seed: int, guard_s: float = MIN_GUARD_S,
-                     head_fraction: float = HEAD_FRACTION, recording_share: int = RECORDING_SHARE) -> CalibrationPlan:
+                     head_fraction: float = HEAD_FRACTION, recording_share: int = RECORDING_SHARE,
+                     recordings: int | None = None) -> CalibrationPlan:
     """Draw the calibration part of every building in ``split_of`` (building -> ``val`` or ``test``).
 
     Args:
@@ -173,7 +186,14 @@ def plan_calibration(frames: pa.Table, split_of: Mapping[str, str], *, seed: int
         guard_s: seconds of frames dropped on either side of a head boundary.
         head_fraction: share of a lone recording's time that goes to calibration.
         recording_share: one recording in this many goes to calibration (at least one).
+        recordings: instead of the share, this many whole recordings go to calibration, all but one at most (a
+            building's evaluation part always keeps a recording).
+
+    Raises:
+        ValueError: ``recordings`` below 1.
     """
+    if recordings is not None and recordings < 1:
+        raise ValueError(f"calibration recordings {recordings} < 1")
     stamps: dict[str, dict[str, list[int]]] = {}
     for rec, building, stamp in zip(frames.column("recording_id").to_pylist(), frames.column("building").to_pylist(),
                                     frames.column("stamp_ns").to_pylist(), strict=True):
@@ -185,7 +205,8 @@ def plan_calibration(frames: pa.Table, split_of: Mapping[str, str], *, seed: int
         recs = stamps.get(building, {})
         if len(recs) >= 2:
             order = sorted(recs, key=lambda r: (recording_order_key(seed, r), r))
-            chosen = set(order[: max(1, len(recs) // recording_share)])
+            n = max(1, len(recs) // recording_share) if recordings is None else min(recordings, len(recs) - 1)
+            chosen = set(order[:n])
             parts = tuple(RecordingPart(r, "calibration" if r in chosen else "evaluation") for r in sorted(recs))
             out.append(BuildingCalibration(building, split_of[building], "recordings", parts))
             continue
@@ -195,4 +216,4 @@ def plan_calibration(frames: pa.Table, split_of: Mapping[str, str], *, seed: int
             boundary = first + round(head_fraction * (last - first))
             heads.append(RecordingPart(rec, "head", boundary - guard_ns, boundary + guard_ns))
         out.append(BuildingCalibration(building, split_of[building], "head", tuple(heads)))
-    return CalibrationPlan(float(guard_s), float(head_fraction), int(recording_share), tuple(out))
+    return CalibrationPlan(float(guard_s), float(head_fraction), int(recording_share), tuple(out), recordings)

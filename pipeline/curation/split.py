@@ -118,7 +118,7 @@ def _check_buildings(names: Sequence[str], known: Sequence[str]) -> list[str]:
 
 def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buildings: Sequence[str] = (),
                seed: int = 0, positives: int = 400, negatives: int = 400, calibration: bool | None = None,
-               guard_s: float = MIN_GUARD_S) -> SplitReport:
+               guard_s: float = MIN_GUARD_S, calibration_recordings: int | None = None) -> SplitReport:
     """Split the dataset by building and write ``split.json`` and the per-split queues.
 
     Args:
@@ -132,6 +132,8 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
             there are validation buildings).
         guard_s: seconds of frames dropped either side of a calibration boundary inside a recording (at least
             30).
+        calibration_recordings: whole recordings a held-out building with several gives to its calibration part
+            (all but one at most); default one in four, at least one.
 
     Raises:
         SplitError: no frames, unknown or no test buildings, a building in both test and val, no train building
@@ -141,8 +143,9 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
     frames = unflipped_frames(layout)
     test, val, train = _choose_buildings(layout, frames, test_buildings, val_buildings)
     use_calibration = bool(val) if calibration is None else calibration
+    _check_calibration_recordings(calibration_recordings, use_calibration)
     plan = plan_calibration(frames, dict.fromkeys(test, "test") | dict.fromkeys(val, "val"), seed=seed,
-                            guard_s=guard_s) if use_calibration else None
+                            guard_s=guard_s, recordings=calibration_recordings) if use_calibration else None
     info = SplitInfo(tuple(test), tuple(train), seed, positives, negatives,
                      split_fingerprint(frames, test, train, seed, positives, negatives, val, plan), tuple(val), plan)
     warnings: list[str] = []
@@ -172,6 +175,17 @@ def make_split(layout: DatasetLayout, test_buildings: Sequence[str], *, val_buil
                             f"in no queue or set (first: {', '.join(in_cal[:3])})")
     return SplitReport(info, tuple(counts), tuple(warnings), tuple(changes),
                        previous.fingerprint if previous else None)
+
+
+def _check_calibration_recordings(count: int | None, use_calibration: bool) -> None:
+    """Step 1 of :func:`make_split`, continued: a count of calibration recordings needs calibration parts."""
+    if count is None:
+        return
+    if count < 1:
+        raise SplitError("--calibration-recordings", f"{count} recordings", "pass 1 or more (default: one in four)")
+    if not use_calibration:
+        raise SplitError("--calibration-recordings", "this split sets aside no calibration part",
+                         "pass --val-buildings or --calibration, or leave --calibration-recordings out")
 
 
 def _check_targets(positives: int, negatives: int, guard_s: float) -> None:

@@ -136,7 +136,7 @@ def check_split_current(layout: DatasetLayout, info: SplitInfo, frames: pa.Table
     if plan is not None:  # redrawn from today's frames: a new or changed recording of a held-out building shows
         plan = plan_calibration(frames, {b.building: b.split for b in plan.buildings}, seed=info.seed,
                                 guard_s=plan.guard_s, head_fraction=plan.head_fraction,
-                                recording_share=plan.recording_share)
+                                recording_share=plan.recording_share, recordings=plan.recordings)
     fp = split_fingerprint(frames, info.test_buildings, info.train_buildings, info.seed, info.target_positives,
                            info.target_negatives, info.val_buildings, plan)
     if fp != info.fingerprint:

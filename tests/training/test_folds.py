@@ -5,9 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
 
 from pipeline.curation.split import load_split
-from tests.factories import FactoryDataset
+from tests.factories import FactoryDataset, make_dataset
+from training.cli import app
 from training.errors import ConfigError
 from training.folds import fold_dataset, plan_folds, prepare_fold
 
@@ -50,3 +52,26 @@ def test_a_fold_has_its_own_dataset_split_and_labels(gonet_dataset: FactoryDatas
     assert dst_img.stat().st_ino == src_img.stat().st_ino  # images are hard links, not copies
     again = fold_dataset(gonet_dataset.layout, tmp_path / "fold-0" / "dataset")  # kept as it is
     assert load_split(again).fingerprint == info.fingerprint
+
+
+def test_a_fold_split_gives_the_asked_count_of_calibration_recordings(tmp_path: Path) -> None:
+    source = make_dataset(tmp_path / "ds", buildings=("alpha", "beta", "gamma", "delta"), recordings_per_building=3,
+                          frames_per_recording=30)
+    (fold, *_rest) = plan_folds(list(source.buildings), 2, val_per_fold=1)
+    data = prepare_fold(source.layout, fold, tmp_path / "fold-0" / "dataset", labels=None, split_seed=0,
+                        positives=3, negatives=2, calibration_recordings=2)
+    plan = load_split(data.layout).calibration
+    assert plan is not None and plan.recordings == 2
+    held = (*fold.test, *fold.val)
+    assert {b.building: len(b.calibration_recordings) for b in plan.buildings} == dict.fromkeys(held, 2)
+    default = prepare_fold(source.layout, fold, tmp_path / "fold-0b" / "dataset", labels=None, split_seed=0,
+                           positives=3, negatives=2)
+    plan = load_split(default.layout).calibration
+    assert plan is not None and plan.recordings is None
+    assert {len(b.calibration_recordings) for b in plan.buildings} == {1}  # one in four, at least one
+
+
+def test_sweep_calibration_recordings_needs_folds(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["sweep", "--dataset", str(tmp_path / "ds"), "--out", str(tmp_path / "s"),
+                                   "--seeds", "0", "--calibration-recordings", "2"])
+    assert res.exit_code == 2 and "--calibration-recordings needs --folds" in res.output

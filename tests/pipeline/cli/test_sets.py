@@ -95,6 +95,22 @@ def test_cli_split_refuses_a_building_in_test_and_val(held: FactoryDataset) -> N
     assert res.exit_code == 1 and "below the protocol's 30 s; pass 30 or more" in res.stderr
 
 
+def test_cli_split_calibration_recordings_keeps_one_recording_for_evaluation(held: FactoryDataset) -> None:
+    d = held.layout.root
+    res = _run("split", "--dataset", d, "--test-buildings", "delta", "--val-buildings", "gamma",
+               "--calibration-recordings", "3", "--positives", "5", "--negatives", "3")
+    assert res.exit_code == 0, res.output
+    # two recordings a building: one goes to calibration (60 frames), the other stays for evaluation
+    assert res.stdout.count("calibration part 60 frames (12 auto-positive), 0 guard frames dropped") == 2
+    doc = json.loads(held.layout.split_json.read_text())
+    assert doc["calibration"]["calibration_recordings"] == 3
+    res = _run("split", "--dataset", d, "--test-buildings", "delta", "--calibration-recordings", "2")
+    assert res.exit_code == 1 and "sets aside no calibration part" in res.stderr
+    res = _run("split", "--dataset", d, "--test-buildings", "delta", "--val-buildings", "gamma",
+               "--calibration-recordings", "0")
+    assert res.exit_code == 2
+
+
 def test_cli_labels_export_import_round_trip(ds: FactoryDataset, tmp_path: Path) -> None:
     d = ds.layout.root
     store = LabelStore(ds.layout.labels_db)

@@ -63,6 +63,50 @@ def test_plan_calibration_takes_one_recording_in_four_at_least_one() -> None:
     assert len(picks) > 1
 
 
+def test_plan_calibration_takes_the_asked_count_of_recordings_and_leaves_one_for_evaluation() -> None:
+    recs = {f"{b}{i}": (b, 5) for b, n in (("two", 2), ("four", 4), ("eight", 8)) for i in range(n)}
+    recs["lone"] = ("solo", 201)
+    split_of = {"two": "val", "four": "test", "eight": "test", "solo": "test"}
+    default = plan_calibration(_frames(recs), split_of, seed=3)
+    plan = plan_calibration(_frames(recs), split_of, seed=3, recordings=3)
+    counts = {b.building: len(b.calibration_recordings) for b in plan.buildings}
+    assert counts == {"two": 1, "four": 3, "eight": 3, "solo": 1}  # two keeps one recording for evaluation
+    assert plan.building("solo") == default.building("solo")  # a lone recording still gives its head
+    for b in plan.buildings:  # the same seeded order: the asked count extends the default's choice
+        assert set(default.building(b.building).calibration_recordings) <= set(b.calibration_recordings)
+        assert any(r.role == "evaluation" for r in b.recordings) or b.mode == "head"
+    every = plan_calibration(_frames(recs), split_of, seed=3, recordings=100)
+    assert {b.building: len(b.calibration_recordings) for b in every.buildings} == \
+        {"two": 1, "four": 3, "eight": 7, "solo": 1}
+    doc = plan.to_json()
+    assert doc["calibration_recordings"] == 3 and CalibrationPlan.from_json(doc) == plan
+    # a plan without the count writes no key, so a split made before the option keeps its fingerprint
+    assert "calibration_recordings" not in default.to_json() and CalibrationPlan.from_json(default.to_json()) == default
+    with pytest.raises(ValueError, match="< 1"):
+        plan_calibration(_frames(recs), split_of, seed=3, recordings=0)
+
+
+def test_split_calibration_recordings_through_the_split_and_its_check(tmp_path: Path) -> None:
+    ds = make_dataset(tmp_path / "ds", buildings=("alpha", "beta", "gamma", "delta"), recordings_per_building=3,
+                      frames_per_recording=30)
+    report = make_split(ds.layout, ["delta"], val_buildings=["gamma"], seed=0, positives=3, negatives=2,
+                        calibration_recordings=2)
+    info = report.info
+    assert info.calibration is not None and info.calibration.recordings == 2
+    assert {b.building: len(b.calibration_recordings) for b in info.calibration.buildings} == {"gamma": 2,
+                                                                                              "delta": 2}
+    assert json.loads(ds.layout.split_json.read_text())["calibration"]["calibration_recordings"] == 2
+    roles = _roles(ds)
+    assert sum(r == "calibration" for r in roles.values()) == 2 * 2 * 30
+    assert all(roles[f] == "evaluation" for f in _queues(ds))
+    check_split_current(ds.layout, load_split(ds.layout))  # the plan is redrawn with the same count: current
+    assert calibration_frames(ds.layout, "delta").num_rows == 2 * 5  # 5 auto-positives in 30 frames
+    with pytest.raises(SplitError, match="no calibration part"):
+        make_split(ds.layout, ["delta"], seed=0, calibration_recordings=2)
+    with pytest.raises(SplitError, match="pass 1 or more"):
+        make_split(ds.layout, ["delta"], val_buildings=["gamma"], seed=0, calibration_recordings=0)
+
+
 def test_plan_calibration_lone_recording_gives_its_first_quarter_with_a_guard() -> None:
     plan = plan_calibration(_frames({"r": ("solo", 201)}), {"solo": "test"}, seed=0)
     (part,) = plan.buildings
