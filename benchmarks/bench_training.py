@@ -9,6 +9,8 @@ Times
 - the **R+D+F feed-forward pipeline** (Gen^-1, Gen, Dis, FC layer; uint8 RGB in, probability out) at batch 1 and
   batched, in every mode of ``--modes``: float32 / bf16 autocast, contiguous / channels_last (``cl``), eager /
   ``torch.compile`` (``compile``);
+- with ``--rewrites``, the two **3-channel layers against exact rewrites** of them
+  (:mod:`benchmarks.three_channel`: space-to-depth for Dis.conv.0, sub-pixel for Gen's last deconvolution);
 - with ``--layers``, every **convolution of Gen and Dis alone** (forward and both gradients, at the step's batch,
   channels_last): its GFLOP/s and share of the roof, and the time-weighted share of them all, which is the
   ceiling a step made of these kernels can reach;
@@ -22,7 +24,7 @@ Prints images/s and the ratio against the float32 eager baseline measured in the
 
     python -m benchmarks.bench_training [--steps 3] [--seconds 2] [--sizes 128,64] [--threads 0]
         [--modes fp32,fp32+cl,fp32+compile,bf16,bf16+cl,bf16+cl+compile] [--no-gan] [--no-pipeline]
-        [--rounds 5] [--gan-steps 2] [--compile] [--layers]
+        [--rounds 5] [--gan-steps 2] [--compile] [--layers] [--rewrites]
 
 On a machine busy with other work, two threads wait on each other and every figure drops many times over
 (`os.getloadavg()` shows it); compare ratios within one run only.
@@ -40,6 +42,7 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from benchmarks.gan_speed import layer_report, run_gan_benchmark
+from benchmarks.three_channel import rewrite_report
 from training.classifier import GoNoGoClassifier
 from training.config import FeatureConfig, ModelConfig
 from training.features import GONetBackbone
@@ -134,6 +137,8 @@ def main() -> None:
     ap.add_argument("--compile", action="store_true", help="also time the torch.compile'd fast step")
     ap.add_argument("--layers", action="store_true",
                     help="also time every convolution of Gen and Dis alone: the ceiling its kernels set on the step")
+    ap.add_argument("--rewrites", action="store_true",
+                    help="also time the two 3-channel layers against their exact rewrites (space-to-depth, sub-pixel)")
     args = ap.parse_args()
     make_runtime("cpu", "fp32", args.threads)  # sets the thread count
     modes = [Mode.parse(m) for m in args.modes.split(",")]
@@ -150,6 +155,10 @@ def main() -> None:
     if args.layers:
         for cfg in sizes.values():
             for line in layer_report(cfg, 100):
+                print(line, flush=True)
+    if args.rewrites:
+        for cfg in sizes.values():
+            for line in rewrite_report(cfg.width, cfg.image_size, 100):
                 print(line, flush=True)
     if args.no_pipeline:
         return

@@ -136,15 +136,37 @@ def step_flops(make: Callable[[], Step]) -> float:
     return float(counter.get_total_flops())
 
 
-def gemm_cpu_gflops(seconds: float, n: int = 1024) -> float:
-    """GFLOP/s of a float32 n x n matrix product per CPU-second of this process (the roof, timed as the steps)."""
-    a, b = torch.randn(n, n), torch.randn(n, n)
-    torch.mm(a, b)
+def _cpu_gflops(fn: Callable[[], object], flops: float, seconds: float) -> float:
+    """GFLOP/s of ``fn`` (``flops`` a call) per CPU-second of this process, over about ``seconds`` of calls."""
+    fn()
     calls, w0, c0 = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - w0 < seconds or calls < 3:
-        torch.mm(a, b)
+        fn()
         calls += 1
-    return 2 * n**3 * calls / max(time.process_time() - c0, 1e-9) / 1e9
+    return flops * calls / max(time.process_time() - c0, 1e-9) / 1e9
+
+
+def gemm_cpu_gflops(seconds: float, n: int = 1024) -> float:
+    """GFLOP/s of a float32 n x n matrix product (the BLAS's, MKL in the CPU wheel) per CPU-second."""
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    return _cpu_gflops(lambda: torch.mm(a, b), 2.0 * n**3, seconds)
+
+
+def conv_cpu_gflops(seconds: float, channels: int = 256, side: int = 32, batch: int = 8) -> float:
+    """GFLOP/s of a float32 3x3 convolution, ``channels`` to ``channels`` at ``side`` px, channels_last (oneDNN's
+    kernel, the one the steps' convolutions run), per CPU-second."""
+    x = torch.randn(batch, channels, side, side).contiguous(memory_format=torch.channels_last)
+    w = torch.randn(channels, channels, 3, 3).contiguous(memory_format=torch.channels_last)
+    return _cpu_gflops(lambda: torch.nn.functional.conv2d(x, w, padding=1),
+                       2.0 * batch * side * side * channels * channels * 9, seconds)
+
+
+def roof_cpu_gflops(seconds: float) -> float:
+    """The float32 roof per thread: the faster of the BLAS's matrix product and oneDNN's wide convolution, half of
+    ``seconds`` each. On Intel cores the two agree within a few percent; on AMD cores with AVX-512 MKL's matrix
+    product runs a narrower path (72-77 GFLOP/s a thread on these EPYC cores, where oneDNN's convolution reaches
+    about 190), and a roof from it alone put steps at 110-130 % of the "roof"."""
+    return max(gemm_cpu_gflops(seconds / 2), conv_cpu_gflops(seconds / 2))
 
 
 @dataclass(frozen=True)
@@ -164,7 +186,7 @@ class Timing:
 def interleaved(variants: dict[str, Step], batch: int, steps: int, rounds: int,
                 roof_seconds: float = 0.5) -> tuple[dict[str, Timing], list[float]]:
     """Warm every variant up (two steps: a compiled one compiles here), then ``rounds`` rounds of ``steps`` steps
-    per variant, in turn, each round ending with the float32 roof timed again (:func:`gemm_cpu_gflops`): the
+    per variant, in turn, each round ending with the float32 roof timed again (:func:`roof_cpu_gflops`): the
     roofs, one per round, come back beside the timings. A core's speed moves between runs (its clock, a
     neighbour's load; by a quarter on these machines), so each round's share is taken against that round's roof."""
     for step in variants.values():
@@ -181,7 +203,7 @@ def interleaved(variants: dict[str, Step], batch: int, steps: int, rounds: int,
             n = steps * batch
             wall[k].append(n / (time.perf_counter() - w0))
             cpu[k].append(n / max(time.process_time() - c0, 1e-9))
-        roofs.append(gemm_cpu_gflops(roof_seconds))
+        roofs.append(roof_cpu_gflops(roof_seconds))
     return {k: Timing(k, wall[k], cpu[k]) for k in variants}, roofs
 
 
@@ -216,8 +238,9 @@ def run_gan_benchmark(sizes: dict[int, ModelConfig], *, batch: int, steps: int, 
                       seconds: float, compile: bool) -> Iterator[str]:
     """Every size: the DCGAN and the Gen^-1 step, today's against the fast variants; the lines to print, as each
     measurement ends."""
-    roof = gemm_cpu_gflops(seconds)
-    yield from [f"fp32 roof (1024x1024 matrix product, per CPU-second = per thread): {roof:.1f} GFLOP/s with "
+    roof = roof_cpu_gflops(seconds)
+    yield from [f"fp32 roof (the faster of a 1024x1024 matrix product and a 256-channel 3x3 convolution, per "
+             f"CPU-second = per thread): {roof:.1f} GFLOP/s with "
              f"{threads} thread(s) at the start; timed again after every round, and each round's share is taken "
              f"against its own"]
     fast = {"fast (fused Adam)": StepOptions(channels_last=False),
@@ -299,7 +322,7 @@ def layer_rates(cfg: ModelConfig, batch: int, reps: int = 3, roof_seconds: float
         for _ in range(reps):
             once()
         rate = flops * reps / max(time.process_time() - c0, 1e-9) / 1e9
-        out.append(LayerRate(label, shape, flops / batch / 1e6, rate, gemm_cpu_gflops(roof_seconds)))
+        out.append(LayerRate(label, shape, flops / batch / 1e6, rate, roof_cpu_gflops(roof_seconds)))
     return out
 
 
