@@ -2,8 +2,11 @@
 
 A robot that moves steadily forward (Algorithm 1's auto-positives: speed above ``v_th`` over the frames
 ``[i - past, i + future]``) is driving through space it could enter; a model that calls most of those frames NO GO,
-or calls every frame one class, is no better than chance on this building (where every frame is NO GO and the robot
-never drove steadily forward, its motion does not contradict the model, and the line says that instead).
+or calls every frame NO GO while the robot drove forward on some, is no better than chance on this building. Where
+every frame is NO GO and the robot never drove steadily forward, or every frame is GO, the robot's motion does not
+contradict the model (Algorithm 1 can confirm GO, never NO GO): the line says that, and asks for a check where the
+robot meets an obstacle, rather than calling the model chance (the demo's test recording starts with 30 frames of
+open floor, every one of them truly GO).
 :class:`ChanceWatch` looks at the first
 ``n`` classified frames once and gives one ``WARNING`` line when either holds (:data:`MOSTLY`: more than half of
 the positives NO GO). A stream shorter than ``n`` frames is judged at its end on what it had (at least
@@ -72,6 +75,12 @@ class ChanceWatch:
                 return (f"the model called every one of its first {n} frames NO GO, and the robot never drove "
                         "steadily forward over them (a start at an obstacle, or a model that calls everything NO "
                         "GO): check it on a stretch the robot drives before trusting its costmap")
-            return (f"the model called every one of its first {n} frames {cls}: it is no better than chance on this "
-                    "building; do not drive on its costmap without checking it")
+            if cls == "GO":  # motion can confirm GO but never contradict it: a right call and a broken model agree
+                return (f"the model called every one of its first {n} frames GO ({n_pos} of them driving steadily "
+                        "forward): the robot's motion can confirm a GO call but never contradict one, so this is "
+                        "open space ahead or a model that calls everything GO (no better than chance); check its "
+                        "calls where the robot meets an obstacle before trusting its costmap")
+            return (f"the model called every one of its first {n} frames NO GO, while the robot drove steadily "
+                    f"forward over {n_pos} of them: it is no better than chance on this building; do not drive on "
+                    "its costmap without checking it")
         return None

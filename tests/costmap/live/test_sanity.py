@@ -29,7 +29,21 @@ def test_driving_forward_while_called_no_go_warns_once_at_the_nth_frame() -> Non
 def test_a_model_that_calls_every_frame_one_class_warns_even_with_the_robot_still() -> None:
     w = _watch()
     lines = [w.add(i, 0.0, go=True) for i in range(20)]
-    assert lines[-1] is not None and "called every one of its first 20 frames GO" in lines[-1]
+    assert lines[-1] is not None and "called every one of its first 20 frames GO (0 of them driving" in lines[-1]
+    # motion cannot contradict a GO call: the line asks for a check rather than calling a right model chance
+    assert "open space ahead or a model that calls everything GO" in lines[-1]
+    assert "where the robot meets an obstacle" in lines[-1]
+    w2 = _watch()
+    lines = [w2.add(i, 0.0 if i < 10 else 0.5, go=i != 3) for i in range(20)]  # both classes: nothing to say
+    assert lines[-1] is None
+
+
+def test_every_frame_no_go_while_the_robot_drives_forward_on_a_few_is_chance() -> None:
+    w = _watch()
+    speeds = [0.5 if 5 <= i < 9 else 0.0 for i in range(20)]  # one positive: under the positive rule's minimum
+    lines = [w.add(i, s, go=False) for i, s in enumerate(speeds)]
+    assert lines[-1] is not None and "every one of its first 20 frames NO GO, while the robot drove" in lines[-1]
+    assert "no better than chance" in lines[-1]
 
 
 def test_every_frame_no_go_while_the_robot_never_drives_forward_says_so_not_chance() -> None:
