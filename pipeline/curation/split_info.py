@@ -239,8 +239,12 @@ class SplitReport:
                          + (f"; {c.near_duplicates} near-duplicate frames collapsed into the view they repeat"
                             if c.near_duplicates else ""))
             if self.info.calibration is not None and c.split != "train":
+                whole = [b for b in self.info.calibration.buildings if b.split == c.split and b.mode == "recordings"]
+                given = sum(len(b.calibration_recordings) for b in whole)
+                held = sum(len(b.recordings) for b in whole)
                 lines.append(f"        calibration part {c.calibration_frames} frames ({c.calibration_auto_positive} "
-                             f"auto-positive), {c.guard_frames} guard frames dropped; queues from the rest")
+                             f"auto-positive), {c.guard_frames} guard frames dropped; queues from the rest"
+                             + (f" ({given} of {held} recordings given whole)" if whole else ""))
         if self.previous_fingerprint is None:
             lines.append("  first split of this dataset")
         elif not self.changes:

@@ -102,6 +102,7 @@ def test_cli_split_calibration_recordings_keeps_one_recording_for_evaluation(hel
     assert res.exit_code == 0, res.output
     # two recordings a building: one goes to calibration (60 frames), the other stays for evaluation
     assert res.stdout.count("calibration part 60 frames (12 auto-positive), 0 guard frames dropped") == 2
+    assert res.stdout.count("queues from the rest (1 of 2 recordings given whole)") == 2
     doc = json.loads(held.layout.split_json.read_text())
     assert doc["calibration"]["calibration_recordings"] == 3
     res = _run("split", "--dataset", d, "--test-buildings", "delta", "--calibration-recordings", "2")

@@ -96,6 +96,7 @@ def test_split_calibration_recordings_through_the_split_and_its_check(tmp_path: 
     assert {b.building: len(b.calibration_recordings) for b in info.calibration.buildings} == {"gamma": 2,
                                                                                               "delta": 2}
     assert json.loads(ds.layout.split_json.read_text())["calibration"]["calibration_recordings"] == 2
+    assert report.render().count("(2 of 3 recordings given whole)") == 2  # val and test, one building each
     roles = _roles(ds)
     assert sum(r == "calibration" for r in roles.values()) == 2 * 2 * 30
     assert all(roles[f] == "evaluation" for f in _queues(ds))
