@@ -130,8 +130,11 @@ class FCConfig:
     min_epochs: int = 20  # the budget never stops a subset before this many epochs
     flips: bool = True  # add each training frame's mirrored twin (it inherits the label)
     budget_s: float = 0.0  # wall-clock budget for all subsets together; 0 = none
+    go_resample: str = "none"  # view: GO fit examples redrawn to NO GO's upper/lower luminance (training.view_balance)
 
     def __post_init__(self) -> None:
+        if self.go_resample not in ("none", "view"):
+            raise ConfigError("fc.go_resample", f"{self.go_resample!r} unknown", "use none or view")
         for s in self.subsets:
             if s not in FEATURE_SUBSETS:
                 raise ConfigError("fc.subsets", f"{s!r} is not a subset of R, D, F", f"use {FEATURE_SUBSETS}")

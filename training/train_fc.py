@@ -50,6 +50,7 @@ from training.metrics import auroc, percentile_threshold
 from training.model import FCHead, feature_shapes
 from training.run import RunContext
 from training.runtime import Runtime, make_runtime, seed_everything
+from training.view_balance import resample_go, upper_lower_ratio
 
 
 @dataclass(frozen=True)
@@ -183,6 +184,15 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
             images = degrade(images, cfg.augment.fc_blur, cfg.augment.fc_noise, aug_gen)
             fit = _cat(fit, calibrated(_features(backbone, images, rt), fit_buildings))
             y_fit = torch.cat([y_fit, y_orig])
+    if cfg.fc.go_resample == "view":
+        r_fit = np.tile(upper_lower_ratio(train.images[torch.as_tensor(fit_idx)]), y_fit.shape[0] // len(fit_idx))
+        go_fit = y_fit.numpy() > 0.5
+        keep = resample_go(r_fit, go_fit, cfg.seed + 23)
+        log(f"fc: GO fit examples redrawn to the NO GO examples' views (fc.go_resample=view): median r of GO "
+            f"{np.median(r_fit[go_fit]):.2f} -> {np.median(r_fit[keep[int((~go_fit).sum()):]]):.2f}, of NO GO "
+            f"{np.median(r_fit[~go_fit]):.2f}")
+        fit = _take(fit, keep)
+        y_fit = y_fit[torch.as_tensor(keep)]
     val = calibrated(_take(feats, val_idx), [train.buildings[i] for i in val_idx])
     y_val = train.go[torch.as_tensor(val_idx)]
     base_extra: dict[str, object] = {"gan_token": backbone.gan.token, "invgen_token": backbone.invgen.token,
