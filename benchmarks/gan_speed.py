@@ -163,8 +163,8 @@ def conv_cpu_gflops(seconds: float, channels: int = 256, side: int = 32, batch: 
 
 def roof_cpu_gflops(seconds: float) -> float:
     """The float32 roof per thread: the faster of the BLAS's matrix product and oneDNN's wide convolution, half of
-    ``seconds`` each. On Intel cores the two agree within a few percent; on AMD cores with AVX-512 MKL's matrix
-    product runs a narrower path (72-77 GFLOP/s a thread on these EPYC cores, where oneDNN's convolution reaches
+    ``seconds`` each. On Intel cores MKL's matrix product is the fast path; on AMD cores with AVX-512 it runs a
+    narrower one (72-77 GFLOP/s a thread on these EPYC cores, where oneDNN's convolution reaches
     about 190), and a roof from it alone put steps at 110-130 % of the "roof"."""
     return max(gemm_cpu_gflops(seconds / 2), conv_cpu_gflops(seconds / 2))
 
