@@ -33,7 +33,7 @@ from schemas.layout import DatasetLayout, RunLayout
 from training.data import load_images
 from training.inference import load_classifier
 from training.metrics import auroc, binary_metrics
-from training.per_building import CUT_PERCENTILES, DOWN_SUFFIX, rule_name
+from training.per_building import CUT_PERCENTILES, DOWN_SUFFIX, TWO_MODE_RULE, label_free_cuts, rule_name
 
 SETS = ("a", "b")
 BELOW = 0.75
@@ -79,14 +79,15 @@ def building_rows(sweep: Path, extra: DatasetLayout, variant: str, seed: int) ->
                 med = float(np.median(logits))
                 row[f"n_{name}"], row[f"median_{name}"] = len(logits), med
                 row[f"gap_{name}"] = bool(abs(med - go_med) > 0.5 * abs(go_med - no_go_med))
-                positive_prob = _sigmoid(logits)
-                for pct in CUT_PERCENTILES:
-                    cut = float(np.percentile(positive_prob, pct))
-                    for rule, c in ((rule_name(pct), cut), (rule_name(pct) + DOWN_SUFFIX, min(own, cut))):
-                        m = binary_metrics(go, prob >= c)
-                        row[f"{name}:{rule}"] = m.accuracy
-                        row[f"{name}:{rule}:recall_go"] = m.recall_go
-                        row[f"{name}:{rule}:recall_no_go"] = m.recall_no_go
+                # the sweep's own rules (the part's auto-positives stand in for its frames: `modes` is not read)
+                cuts = label_free_cuts(_sigmoid(logits), logits, own)
+                for rule, c in cuts.items():
+                    if rule == TWO_MODE_RULE:
+                        continue
+                    m = binary_metrics(go, prob >= c)
+                    row[f"{name}:{rule}"] = m.accuracy
+                    row[f"{name}:{rule}:recall_go"] = m.recall_go
+                    row[f"{name}:{rule}:recall_no_go"] = m.recall_no_go
             rows.append(row)
             print(f"{row['run']} {b} ({row['split']}): AUROC {row['auroc']:.3f}, own {row['own']:.3f}, "
                   f"calibration median (a) {row['median_a']:.1f} / (b) {row['median_b']:.1f}, "

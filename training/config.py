@@ -24,6 +24,7 @@ CALIBRATIONS = ("none", "shift", "map", "features")
 FEATURES = ("R", "D", "F")
 # every non-empty subset of {R, D, F}, in the paper's order
 FEATURE_SUBSETS = ("R", "D", "F", "RD", "RF", "DF", "RDF")
+GO_RESAMPLE = ("none", "view")  # fc.go_resample (training.view_balance)
 UNSUP_SUBSETS = ("R", "D", "RD")
 # a_th rules of the unsupervised variants (training.threshold_rule): ours, the paper's fixed 0.17, chosen on val
 UNSUP_THRESHOLD_RULES = ("percentile", "paper", "val")
@@ -133,8 +134,8 @@ class FCConfig:
     go_resample: str = "none"  # view: GO fit examples redrawn to NO GO's upper/lower luminance (training.view_balance)
 
     def __post_init__(self) -> None:
-        if self.go_resample not in ("none", "view"):
-            raise ConfigError("fc.go_resample", f"{self.go_resample!r} unknown", "use none or view")
+        if self.go_resample not in GO_RESAMPLE:
+            raise ConfigError("fc.go_resample", f"{self.go_resample!r} unknown", f"use one of {', '.join(GO_RESAMPLE)}")
         for s in self.subsets:
             if s not in FEATURE_SUBSETS:
                 raise ConfigError("fc.subsets", f"{s!r} is not a subset of R, D, F", f"use {FEATURE_SUBSETS}")

@@ -185,7 +185,9 @@ def train_fc(ctx: RunContext, *, log: Log = default_log) -> tuple[list[FCResult]
             fit = _cat(fit, calibrated(_features(backbone, images, rt), fit_buildings))
             y_fit = torch.cat([y_fit, y_orig])
     if cfg.fc.go_resample == "view":
-        r_fit = np.tile(upper_lower_ratio(train.images[torch.as_tensor(fit_idx)]), y_fit.shape[0] // len(fit_idx))
+        copies, rest = divmod(y_fit.shape[0], len(fit_idx))  # the fit frames, their twins and copies, in order
+        assert rest == 0
+        r_fit = np.tile(upper_lower_ratio(train.images[torch.as_tensor(fit_idx)]), copies)
         go_fit = y_fit.numpy() > 0.5
         keep = resample_go(r_fit, go_fit, cfg.seed + 23)
         log(f"fc: GO fit examples redrawn to the NO GO examples' views (fc.go_resample=view): median r of GO "

@@ -15,7 +15,6 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
-GO_RESAMPLE = ("none", "view")
 BINS = 10
 CLIP = 5.0
 

@@ -192,8 +192,6 @@ def plan_calibration(frames: pa.Table, split_of: Mapping[str, str], *, seed: int
     Raises:
         ValueError: ``recordings`` below 1.
     """
-    if recordings is not None and recordings < 1:
-        raise ValueError(f"calibration recordings {recordings} < 1")
     stamps: dict[str, dict[str, list[int]]] = {}
     for rec, building, stamp in zip(frames.column("recording_id").to_pylist(), frames.column("building").to_pylist(),
                                     frames.column("stamp_ns").to_pylist(), strict=True):
