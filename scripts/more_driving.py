@@ -1,0 +1,168 @@
+"""A held-out building's figure from more of its driving: how much of a per-building accuracy is two encounters?
+
+    python scripts/more_driving.py SWEEP_DIR --extra DATASET --world SIM_DIR --rule RULE \
+        [--variant fc-RDF] [--seed 0] [--json OUT]
+
+A fold sweep (``gonogo-train sweep --folds K``) scores each held-out building on one evaluated recording: about
+80 frames, in which a robot meets a median of two obstacles. This script scores the same fold models on ``--extra``,
+a dataset of other recordings of the same buildings that no model trained on (the simulator's ``--recordings-per-
+building`` beyond those in the sweep's dataset), and gives each validation and test building's accuracy on:
+
+- **sweep**: the sweep's own evaluated frames (read from the variant's ``predictions.parquet``: the sweep's figure);
+- **extra**: the other recordings' frames, chosen as a split's sets choose them: the distinct views (one per
+  near-duplicate group, unflipped) that are auto-positives (GO) or, among the rest, truly NO GO by the simulator's
+  truth (``--world``); the unlabelled frames that are truly GO are left out, as the sets leave them out;
+- **pooled**: both together.
+
+Every cut is the one the sweep used: ``RULE`` (``own``, ``pNN`` or ``pNN-down``, :mod:`training.per_building`)
+fitted on the building's calibration part, so no frame of ``--extra`` sets a cut and no label is read but to score.
+It also counts the obstacle **encounters** behind each figure: runs of consecutive truly NO GO frames of a
+recording that hold an evaluated frame. docs/crossval.md gives the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+import pyarrow.parquet as pq
+
+from pipeline.dataset.manifest import read_frames, read_recordings
+from schemas.layout import DatasetLayout, RunLayout, SimLayout
+from training.data import load_images
+from training.inference import load_classifier
+from training.metrics import auroc, binary_metrics
+from training.per_building import CUT_PERCENTILES, DOWN_SUFFIX, label_free_cuts, rule_name
+
+BELOW = 0.75
+PARTS = ("sweep", "extra", "pooled")
+
+
+def _sigmoid(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    out: npt.NDArray[np.float64] = 1.0 / (1.0 + np.exp(-x))
+    return out
+
+
+def truth_events(world: SimLayout, recordings: pd.DataFrame) -> dict[tuple[str, int], tuple[bool, int]]:
+    """``(recording_id, stamp_ns) -> (traversable, encounter)``: an encounter is a run of consecutive truly NO GO
+    frames of one recording (numbered within the recording)."""
+    out: dict[tuple[str, int], tuple[bool, int]] = {}
+    for rid, building, name in zip(recordings.recording_id, recordings.building, recordings.name, strict=True):
+        t = pq.read_table(world.truth(str(building), Path(str(name)).stem),
+                          columns=["stamp_ns", "traversable"]).to_pandas().sort_values("stamp_ns")
+        run = (t.traversable != t.traversable.shift()).cumsum()
+        for s, tr, e in zip(t.stamp_ns, t.traversable, run, strict=True):
+            out[(str(rid), int(s))] = (bool(tr), int(e))
+    return out
+
+
+def _key(frame_id: str) -> tuple[str, int]:
+    rid, stamp = frame_id.split(":")[:2]
+    return rid, int(stamp)
+
+
+def extra_frames(extra: DatasetLayout, truth: dict[tuple[str, int], tuple[bool, int]]) -> pd.DataFrame:
+    """The extra dataset's evaluable frames, as a split's sets would hold them, with their truth."""
+    fx = read_frames(extra, columns=["frame_id", "building", "image_path", "flipped", "auto_label", "sample_index",
+                                     "view_group"]).to_pandas()
+    fx = fx[~fx.flipped & (fx.view_group.isna() | (fx.view_group == fx.sample_index))].copy()
+    fx["go"] = [truth[_key(f)][0] for f in fx.frame_id]
+    keep = (fx.auto_label == "positive") & fx.go | (fx.auto_label != "positive") & ~fx.go
+    out: pd.DataFrame = fx[keep]
+    return out
+
+
+def encounters(frame_ids: list[str], go: npt.NDArray[np.bool_],
+               truth: dict[tuple[str, int], tuple[bool, int]]) -> int:
+    """How many NO GO encounters the NO GO frames among ``frame_ids`` come from."""
+    return len({(_key(f)[0], truth[_key(f)][1]) for f, g in zip(frame_ids, go, strict=True) if not g})
+
+
+def building_rows(sweep: Path, extra: DatasetLayout, world: SimLayout, rule: str, variant: str,
+                  seed: int) -> list[dict[str, Any]]:
+    """One row per (fold run, held-out building): accuracy, AUROC and encounters of each part."""
+    truth = truth_events(world, read_recordings(extra).to_pandas())
+    fx = extra_frames(extra, truth)
+    rows: list[dict[str, Any]] = []
+    for run_dir in sorted(sweep.glob(f"fold-*/seed-{seed}")):
+        source = DatasetLayout(run_dir.parent / "dataset")
+        truth.update(truth_events(world, read_recordings(source).to_pandas()))  # the same recordings every fold
+        preds = pq.read_table(RunLayout(run_dir).predictions(variant)).to_pandas()
+        clf = load_classifier(run_dir, variant, device="cpu")
+        own = float(clf.threshold)
+        for b in sorted(set(preds.loc[preds.split != "calibration", "building"])):
+            ev = preds[(preds.building == b) & (preds.split != "calibration")]
+            cal = preds[(preds.building == b) & (preds.split == "calibration") & preds.auto_positive.astype(bool)
+                        & ~preds.frame_id.str.endswith(":flip")]
+            logits = cal.score.to_numpy(np.float64)
+            cuts = label_free_cuts(_sigmoid(logits), logits, own)
+            cut = own if rule == "own" else cuts[rule]  # main() refused `modes`
+            xb = fx[fx.building == b]
+            imgs = load_images(extra, list(xb.image_path), [False] * len(xb), clf.image_size, f"{b}: other recordings")
+            sweep_part = (list(ev.frame_id), ev.go.to_numpy(bool), _sigmoid(ev.score.to_numpy(np.float64)))
+            extra_part = (list(xb.frame_id), xb.go.to_numpy(bool), clf.prob_from_tensor(imgs).double().numpy())
+            pooled = (sweep_part[0] + extra_part[0], np.concatenate([sweep_part[1], extra_part[1]]),
+                      np.concatenate([sweep_part[2], extra_part[2]]))
+            row: dict[str, Any] = {"run": str(run_dir.relative_to(sweep)), "building": b,
+                                   "split": str(ev.split.iloc[0])}
+            for name, (ids, go, prob) in zip(PARTS, (sweep_part, extra_part, pooled), strict=True):
+                row[f"{name}_n"] = len(ids)
+                row[f"{name}_accuracy"] = binary_metrics(go, prob >= cut).accuracy if ids else float("nan")
+                row[f"{name}_auroc"] = auroc(go, prob) if go.any() and (~go).any() else float("nan")
+                row[f"{name}_encounters"] = encounters(ids, go, truth)
+            rows.append(row)
+            print(f"{row['run']} {b} ({row['split']}): " + ", ".join(
+                f"{p} {row[p + '_accuracy']:.3f} ({row[p + '_n']} frames, {row[p + '_encounters']} encounters)"
+                for p in PARTS), flush=True)
+    return rows
+
+
+def summary(rows: list[dict[str, Any]]) -> list[str]:
+    """Per split and part: accuracy mean, sample sd, min and buildings below 0.75; AUROC mean and min; the median
+    count of encounters a building."""
+    lines: list[str] = []
+    for split in ("val", "test"):
+        rs = [r for r in rows if r["split"] == split]
+        if not rs:
+            continue
+        lines.append(f"{split}: {len(rs)} buildings")
+        for p in PARTS:
+            acc = np.array([r[f"{p}_accuracy"] for r in rs], np.float64)
+            roc = np.array([r[f"{p}_auroc"] for r in rs], np.float64)
+            enc = np.array([r[f"{p}_encounters"] for r in rs], np.float64)
+            sd = float(acc.std(ddof=1)) if len(acc) > 1 else float("nan")
+            lines.append(f"  {p:7s} accuracy {np.nanmean(acc):.3f} ± {sd:.3f} [min {np.nanmin(acc):.3f}], "
+                         f"{int((acc < BELOW).sum())} below {BELOW}; AUROC {np.nanmean(roc):.3f} "
+                         f"[min {np.nanmin(roc):.3f}]; NO GO encounters a building: median {np.median(enc):.0f} "
+                         f"[{enc.min():.0f}-{enc.max():.0f}]")
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None)
+    ap.add_argument("sweep", type=Path, help="a finished fold sweep (gonogo-train sweep --folds K)")
+    ap.add_argument("--extra", type=Path, required=True, help="a dataset of other recordings of the same buildings")
+    ap.add_argument("--world", type=Path, required=True, help="the simulator output both datasets came from")
+    ap.add_argument("--rule", required=True, help="the cut rule the sweep chose (own, pNN, pNN-down)")
+    ap.add_argument("--variant", default="fc-RDF")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", type=Path, help="write every building's row here")
+    args = ap.parse_args()
+    rules = ["own"] + [rule_name(p) + d for p in CUT_PERCENTILES for d in ("", DOWN_SUFFIX)]
+    if args.rule not in rules:  # not `modes`: it reads every frame of the part, which the sweep alone has
+        ap.error(f"--rule {args.rule}: use one of {', '.join(rules)} (the sweep's table names its chosen rule)")
+    rows = building_rows(args.sweep, DatasetLayout(args.extra), SimLayout(args.world), args.rule, args.variant,
+                         args.seed)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1))
+    for line in summary(rows):
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
