@@ -84,8 +84,9 @@ def encounters(frame_ids: list[str], go: npt.NDArray[np.bool_],
 
 
 def building_rows(sweep: Path, extra: DatasetLayout, world: SimLayout, rule: str, variant: str,
-                  seed: int) -> list[dict[str, Any]]:
-    """One row per (fold run, held-out building): accuracy, AUROC and encounters of each part."""
+                  seed: int, frames: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+    """One row per (fold run, held-out building): accuracy, AUROC and encounters of each part; each scored frame
+    of the sweep and extra parts is appended to ``frames`` when given."""
     truth = truth_events(world, read_recordings(extra).to_pandas())
     fx = extra_frames(extra, truth)
     rows: list[dict[str, Any]] = []
@@ -110,9 +111,17 @@ def building_rows(sweep: Path, extra: DatasetLayout, world: SimLayout, rule: str
                       np.concatenate([sweep_part[2], extra_part[2]]))
             row: dict[str, Any] = {"run": str(run_dir.relative_to(sweep)), "building": b,
                                    "split": str(ev.split.iloc[0])}
+            if frames is not None:
+                for name, (ids, go, prob) in (("sweep", sweep_part), ("extra", extra_part)):
+                    frames.extend({"run": row["run"], "building": b, "split": row["split"], "part": name,
+                                   "frame_id": f, "go": bool(g), "p_go": float(q), "cut": float(cut)}
+                                  for f, g, q in zip(ids, go, prob, strict=True))
             for name, (ids, go, prob) in zip(PARTS, (sweep_part, extra_part, pooled), strict=True):
-                row[f"{name}_n"] = len(ids)
-                row[f"{name}_accuracy"] = binary_metrics(go, prob >= cut).accuracy if ids else float("nan")
+                m = binary_metrics(go, prob >= cut)
+                row[f"{name}_n"], row[f"{name}_go_share"] = len(ids), float(go.mean()) if ids else float("nan")
+                row[f"{name}_accuracy"] = m.accuracy if ids else float("nan")
+                row[f"{name}_balanced"] = 0.5 * (m.recall_go + m.recall_no_go) if go.any() and (~go).any() \
+                    else float("nan")
                 row[f"{name}_auroc"] = auroc(go, prob) if go.any() and (~go).any() else float("nan")
                 row[f"{name}_encounters"] = encounters(ids, go, truth)
             rows.append(row)
@@ -133,11 +142,14 @@ def summary(rows: list[dict[str, Any]]) -> list[str]:
         lines.append(f"{split}: {len(rs)} buildings")
         for p in PARTS:
             acc = np.array([r[f"{p}_accuracy"] for r in rs], np.float64)
+            bal = np.array([r[f"{p}_balanced"] for r in rs], np.float64)
+            share = np.array([r[f"{p}_go_share"] for r in rs], np.float64)
             roc = np.array([r[f"{p}_auroc"] for r in rs], np.float64)
             enc = np.array([r[f"{p}_encounters"] for r in rs], np.float64)
             sd = float(acc.std(ddof=1)) if len(acc) > 1 else float("nan")
             lines.append(f"  {p:7s} accuracy {np.nanmean(acc):.3f} ± {sd:.3f} [min {np.nanmin(acc):.3f}], "
-                         f"{int((acc < BELOW).sum())} below {BELOW}; AUROC {np.nanmean(roc):.3f} "
+                         f"{int((acc < BELOW).sum())} below {BELOW}; balanced {np.nanmean(bal):.3f} "
+                         f"[min {np.nanmin(bal):.3f}]; GO share {np.nanmean(share):.2f}; AUROC {np.nanmean(roc):.3f} "
                          f"[min {np.nanmin(roc):.3f}]; NO GO encounters a building: median {np.median(enc):.0f} "
                          f"[{enc.min():.0f}-{enc.max():.0f}]")
     return lines
@@ -152,12 +164,16 @@ def main() -> None:
     ap.add_argument("--variant", default="fc-RDF")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, help="write every building's row here")
+    ap.add_argument("--frames", type=Path, help="write every scored frame here (Parquet)")
     args = ap.parse_args()
     rules = ["own"] + [rule_name(p) + d for p in CUT_PERCENTILES for d in ("", DOWN_SUFFIX)]
     if args.rule not in rules:  # not `modes`: it reads every frame of the part, which the sweep alone has
         ap.error(f"--rule {args.rule}: use one of {', '.join(rules)} (the sweep's table names its chosen rule)")
+    frames: list[dict[str, Any]] = []
     rows = building_rows(args.sweep, DatasetLayout(args.extra), SimLayout(args.world), args.rule, args.variant,
-                         args.seed)
+                         args.seed, frames)
+    if args.frames:
+        pd.DataFrame(frames).to_parquet(args.frames, index=False)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     for line in summary(rows):
