@@ -444,7 +444,7 @@ LIVE_FRAMES = TableSchema(
 
 TABLE4_BUILDINGS = TableSchema(
     name="table4_buildings",
-    version=2,
+    version=3,
     path="RUN_DIR/table4.parquet of a building-level cross-validation (gonogo-train sweep --folds K; the folds' own "
     "runs are RUN_DIR/fold-I/seed-K/)",
     description="Every held-out building's figures for each variant, cut rule, fold and seed: the rows the fold "
@@ -470,6 +470,9 @@ TABLE4_BUILDINGS = TableSchema(
         Column("recall_no_go", pa.float64(), "recall of NO GO on the building"),
         Column("auroc", pa.float64(), "AUROC on the building; null with one class", nullable=True),
         Column("chance_flagged", pa.bool_(), "the chance check flagged the building for the variant at its own cut"),
+        Column("no_go_encounters", pa.int64(), "how many NO GO encounters the building's NO GO frames come from (runs "
+               "of one recording with no auto-positive between them, pipeline.dataset.encounters); null where not "
+               "counted (a version-2 table, the trivial baseline)", nullable=True),
     ),
 )
 

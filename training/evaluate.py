@@ -48,7 +48,15 @@ from training.loop import Log, default_log
 from training.metrics import write_metrics
 from training.own_eval import own_part_scores, own_predictions, own_row, own_twin
 from training.own_maps import base_variant, is_own, own_maps, own_variant
-from training.per_building import building_figures, calibration_features, views_block, views_line
+from training.per_building import (
+    building_encounters,
+    building_figures,
+    calibration_features,
+    encounter_frames,
+    encounters_line,
+    views_block,
+    views_line,
+)
 from training.predictions import auto_positive_ids, predictions_table, write_predictions
 from training.run import RunContext
 from training.runtime import busy_warning, make_runtime
@@ -90,6 +98,10 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     log(f"evaluate: {res.line()}")
     recon = run_reconstruction_check(ctx, backbone, rt, log)
     views = views_block(ctx.dataset, {k: es.data.frame_ids for k, es in sets.items()})
+    enc_frames = encounter_frames(ctx.dataset)
+    encounters = {k: building_encounters(enc_frames, es.data.frame_ids, es.data.buildings, es.go)
+                  for k, es in sets.items()}
+    log(f"evaluate: {encounters_line(encounters)}")
     log(f"evaluate: {views_line(views)}")
     cal_feats, cut_notes = calibration_features(ctx.dataset, backbone, rt,
                                                 sorted({b for es in sets.values() for b in es.buildings}),
@@ -187,7 +199,7 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         part, pct_cuts = ((own_part, own_cuts) if is_own(variant)
                           else part_scores(ckpt, calibrated, cal_feats, rule))
         row["per_building"] = {b: e for k, es in sets.items() for b, e in building_figures(
-            k, es.data.buildings, es.go, scores[k].pred, scores[k].score, pct_cuts).items()}
+            k, es.data.buildings, es.go, scores[k].pred, scores[k].score, pct_cuts, encounters[k]).items()}
         for flag in flags:
             log(flag.line())
         write_metrics(ctx.run, variant, row)
@@ -197,7 +209,9 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
         write_model_card(ctx.run, variant, row, summary=gonet_summary(ckpt),
                          stages=stages + gonet_variant_stage(ckpt),
                          extra_metrics=extra_md + f"\n\nMean residuals on the test split: {res.line()}."
-                         + chance_section(row["chance"]) + f"\n\n{views_line(views)}.", alerts=alerts)
+                         + chance_section(row["chance"]) + f"\n\n{views_line(views)}."
+                         + f"\n\n{encounters_line(encounters)}.",
+                         alerts=alerts)
         rows.append(row)
         val_line = ""
         if "val" in row:

@@ -52,6 +52,7 @@ class BuildingScore:
     recall_no_go: float
     auroc: float | None
     chance_flagged: bool  # the chance check flagged this building for this variant (at its own cut)
+    no_go_encounters: int | None = None  # the NO GO encounters of its NO GO frames (None: not counted)
 
     @property
     def balanced_accuracy(self) -> float | None:
@@ -86,7 +87,8 @@ def collect(runs: Sequence[tuple[int, int, RunLayout]]) -> tuple[list[BuildingSc
                 common = {"variant": variant, "method": str(raw.get("method", "")), "fold": fold, "seed": seed,
                           "building": building, "split": str(e["split"]), "n": int(e["n"]),
                           "n_go": int(e.get("n_go", 0)), "n_no_go": int(e.get("n_no_go", 0)),
-                          "chance_flagged": building in flagged}
+                          "chance_flagged": building in flagged,
+                          "no_go_encounters": e.get("no_go_encounters")}
                 out.append(BuildingScore(rule=OWN_CUT, accuracy=float(e["accuracy"]),
                                          recall_go=float(e["recall_go"]), recall_no_go=float(e["recall_no_go"]),
                                          auroc=e.get("auroc"), **common))
@@ -173,7 +175,8 @@ def _building_rows(scores: Sequence[BuildingScore], chosen: dict[str, tuple[str,
             own = [s for s in test if s.building == b and s.rule == OWN_CUT]
             alt = [s for s in test if s.building == b and s.rule == rule]
             flags = sum(s.chance_flagged for s in own)
-            rows.append(f"| `{variant}` | {b} | {own[0].fold if own else '–'} | "
+            enc = sorted({s.no_go_encounters for s in own if s.no_go_encounters is not None})
+            rows.append(f"| `{variant}` | {b} | {own[0].fold if own else '–'} | {'/'.join(map(str, enc)) or '–'} | "
                         f"{_cell(_spread(own, 'accuracy'))} | {_cell(_spread(own, 'auroc'))} | "
                         f"{_cell(_spread(own, 'recall_go'))} | {_cell(_spread(own, 'recall_no_go'))} | "
                         f"{_cell(_spread(alt, 'accuracy')) if rule != OWN_CUT else '–'} | "
@@ -212,8 +215,12 @@ def render_markdown(scores: Sequence[BuildingScore], *, folds: Sequence[str], se
         lines.append(f"| `{variant}` | {rule} | "
                      f"{', '.join(f'{r} {m:.3f}' for r, m in means.items()) or 'no validation building'} |")
     lines += ["", "## Per building (test)", "",
-              "| Variant | building | fold | accuracy | AUROC | recall GO | recall NO GO | accuracy at the chosen "
-              "rule | chance check |", "|---|---|---:|---:|---:|---:|---:|---:|---|", *_building_rows(scores, chosen),
+              "`NO GO encounters`: the runs of the building's NO GO frames with no auto-positive between them "
+              "(pipeline.dataset.encounters). A building whose figure rests on one or two of them turns on each: "
+              "read its accuracy as that many pieces of evidence, not as many frames.", "",
+              "| Variant | building | fold | NO GO encounters | accuracy | AUROC | recall GO | recall NO GO | accuracy "
+              "at the chosen rule | chance check |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---|",
+              *_building_rows(scores, chosen),
               ""]
     return "\n".join(lines)
 
@@ -231,4 +238,4 @@ def read_scores(layout: RunLayout) -> list[BuildingScore]:
     """
     table = read_parquet(TABLE4_BUILDINGS, layout.table4_parquet)
     fields = list(BuildingScore.__dataclass_fields__)
-    return [BuildingScore(**{k: row[k] for k in fields}) for row in table.to_pylist()]
+    return [BuildingScore(**{k: row.get(k) for k in fields}) for row in table.to_pylist()]  # version 2: no counts

@@ -36,6 +36,7 @@ import pyarrow.compute as pc
 import torch
 
 from pipeline.curation.sets import calibration_frames
+from pipeline.dataset.encounters import FRAME_COLUMNS, no_go_encounters
 from pipeline.dataset.manifest import read_frames
 from pipeline.dataset.near_duplicates import distinct_views
 from schemas.errors import GoNoGoError
@@ -83,10 +84,11 @@ def _rates(go: npt.NDArray[np.bool_], pred: npt.NDArray[np.bool_]) -> dict[str, 
 
 
 def building_figures(split: str, buildings: Sequence[str], go: npt.NDArray[np.bool_], pred: npt.NDArray[np.bool_],
-                     score: npt.NDArray[np.float64],
-                     cuts: dict[str, dict[str, float]] | None = None) -> dict[str, dict[str, Any]]:
+                     score: npt.NDArray[np.float64], cuts: dict[str, dict[str, float]] | None = None,
+                     encounters: Mapping[str, int] | None = None) -> dict[str, dict[str, Any]]:
     """Per building of one split: n, both class counts, accuracy, both recalls and AUROC at the variant's own cut;
-    and, where ``cuts`` gives a building's percentile cuts (on the score, p(GO)), the same rates at each."""
+    where ``cuts`` gives a building's percentile cuts (on the score, p(GO)), the same rates at each; and where
+    ``encounters`` gives it (:func:`building_encounters`), how many NO GO encounters its NO GO frames come from."""
     names = np.asarray(buildings, dtype=object)
     out: dict[str, dict[str, Any]] = {}
     for b in sorted(set(buildings)):
@@ -94,6 +96,8 @@ def building_figures(split: str, buildings: Sequence[str], go: npt.NDArray[np.bo
         g, p, s = go[m], pred[m], score[m]
         entry: dict[str, Any] = {"split": split, "n": int(m.sum()), "n_go": int(g.sum()), "n_no_go": int((~g).sum()),
                                  **_rates(g, p), "auroc": auroc(g, s)}
+        if encounters is not None and b in encounters:
+            entry["no_go_encounters"] = int(encounters[b])
         if cuts is not None and b in cuts:
             entry["cut_rules"] = {rule: {"cut": cut, **_rates(g, s >= cut)} for rule, cut in cuts[b].items()}
         out[b] = entry
@@ -203,6 +207,30 @@ def unsup_cuts(a_th: float, feats: Mapping[str, CalibrationFeatures],
     above -a_th, i.e. never calls more frames NO GO than a_th does)."""
     return {b: label_free_cuts(scores[b][f.positive], scores[b], -a_th, probability=False)
             for b, f in feats.items()}
+
+
+def building_encounters(frames: pa.Table, frame_ids: Sequence[str], buildings: Sequence[str],
+                        go: npt.NDArray[np.bool_]) -> dict[str, int]:
+    """Per building of one evaluated split: the NO GO encounters its NO GO frames come from
+    (:func:`pipeline.dataset.encounters.no_go_encounters`; ``frames``: the dataset's frames, with its
+    ``FRAME_COLUMNS``)."""
+    names = np.asarray(buildings, dtype=object)
+    ids = np.asarray(frame_ids, dtype=object)
+    return {str(b): no_go_encounters(frames, [str(f) for f in ids[(names == b) & ~go]]) for b in sorted(set(buildings))}
+
+
+def encounter_frames(layout: DatasetLayout) -> pa.Table:
+    """The frames columns :func:`building_encounters` reads."""
+    return read_frames(layout, columns=list(FRAME_COLUMNS))
+
+
+def encounters_line(encounters: Mapping[str, Mapping[str, int]]) -> str:
+    """``NO GO encounters a building (...): test median 2 [1-6] of 9 buildings; ...``: how few meetings with an
+    obstacle a building's figure can rest on."""
+    parts = [f"{k} median {float(np.median(list(v.values()))):g} [{min(v.values())}-{max(v.values())}] of "
+             f"{len(v)} buildings" for k, v in encounters.items() if v]
+    return ("NO GO encounters a building (runs of NO GO frames with no auto-positive between them; a building's "
+            "figure from few encounters turns on each of them): " + ("; ".join(parts) or "none"))
 
 
 def views_block(layout: DatasetLayout, frame_ids: Mapping[str, Sequence[str]]) -> dict[str, dict[str, int]]:

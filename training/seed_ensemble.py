@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 import numpy.typing as npt
@@ -170,10 +171,12 @@ def fold_ensembles(fold: int, runs: Sequence[tuple[int, RunLayout]], scores: Seq
     notes: list[str] = []
     methods = {s.variant: s.method for s in scores
                if s.fold == fold and s.variant.startswith(("fc-", "unsup-")) and s.seed != ENSEMBLE_SEED}
+    encounters = {(s.building, s.split): s.no_go_encounters for s in scores
+                  if s.fold == fold and s.no_go_encounters is not None}  # the same frames for every seed
     for variant, method in methods.items():
         rows, note = ensemble_scores(fold, variant, f"seed ensemble of {method}" if method else "seed ensemble",
                                      runs)
-        out += rows
+        out += [replace(r, no_go_encounters=encounters.get((r.building, r.split))) for r in rows]
         if note:
             notes.append(note)
     return out, notes

@@ -50,6 +50,12 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
             fold = doc["folds"][r["fold"]]
             assert r["building"] in fold["test"] and r["building"] not in fold["train"]
     assert {r["rule"] for r in table if r["variant"] == "fc-RDF"} >= {"own", "p05", "p05-down", "modes"}
+    # every GONet row counts the NO GO encounters its figure rests on; the ensemble's are its seeds'
+    gonet = [r for r in table if r["variant"] in ("fc-RDF", "unsup-RD", "ens-fc-RDF")]
+    assert all(1 <= r["no_go_encounters"] <= r["n_no_go"] for r in gonet if r["n_no_go"])
+    single = {(r["fold"], r["building"], r["split"]): r["no_go_encounters"] for r in gonet if r["seed"] == 0}
+    assert all(single[(r["fold"], r["building"], r["split"])] == r["no_go_encounters"]
+               for r in gonet if r["seed"] != 0)
     for r in table:  # both classes counted; the balanced accuracy is the mean of the two recalls
         assert r["n_go"] + r["n_no_go"] == r["n"]
         both = r["n_go"] > 0 and r["n_no_go"] > 0
@@ -117,6 +123,7 @@ def test_a_fold_sweep_scores_each_building_once_and_writes_the_spread_over_build
     assert md.startswith("# Table IV over held-out buildings (2 folds, seeds 0, 1)")
     assert "| Accuracy | Balanced accuracy | AUROC |" in md
     assert "| `fc-RDF` | own | 8 |" in md and "| `ens-fc-RDF` | own | 4 |" in md and "## Per building (test)" in md
+    assert "| NO GO encounters |" in md
     assert "fc-RDF" in result.output and "2 folds, over held-out test buildings" in result.output
     figure = out / "figures" / "buildings.png"  # the picture of every held-out building
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"wrote {figure}" in result.output

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pyarrow as pa
 import pytest
 
 from training.checkpoint import Checkpoint
@@ -10,7 +11,9 @@ from training.features import ExtractedFeatures
 from training.per_building import (
     CUT_PERCENTILES,
     CalibrationFeatures,
+    building_encounters,
     building_figures,
+    encounters_line,
     label_free_cuts,
     rule_name,
     two_mode_cut,
@@ -31,6 +34,21 @@ def test_each_building_gets_its_own_figures_and_the_rates_at_each_percentile_cut
     assert a["accuracy"] == 0.75 and a["auroc"] == 0.75
     assert a["cut_rules"]["p05"] == {"cut": 0.15, "accuracy": 0.75, "recall_go": 1.0, "recall_no_go": 0.5}
     assert "cut_rules" not in b and b["auroc"] == 0.0  # ranked backwards
+
+
+def test_each_building_counts_the_no_go_encounters_of_its_own_no_go_frames() -> None:
+    # recording r of building a: NO GO at 1-2, a drive on at 3, NO GO at 4; recording q of building b: NO GO at 0
+    frames = pa.Table.from_pylist([
+        {"frame_id": f"{r}:{i}", "recording_id": r, "sample_index": i, "auto_label": lab}
+        for r, labels in (("r", "uuupu"), ("q", "upu")) for i, lab in enumerate(
+            {"u": "unlabeled", "p": "positive"}[c] for c in labels)])
+    ids = ["r:1", "r:2", "r:3", "r:4", "q:0", "q:2"]
+    go = np.array([False, False, True, False, False, True])
+    enc = building_encounters(frames, ids, ["a", "a", "a", "a", "b", "b"], go)
+    assert enc == {"a": 2, "b": 1}
+    out = building_figures("test", ["a", "a", "a", "a", "b", "b"], go, ~go, np.zeros(6), encounters=enc)
+    assert out["a"]["no_go_encounters"] == 2 and out["b"]["no_go_encounters"] == 1
+    assert "test median 1.5 [1-2] of 2 buildings" in encounters_line({"test": enc})
 
 
 def test_rule_names() -> None:
