@@ -355,8 +355,11 @@ SETTING_CHOICES: tuple[SettingChoice, ...] = (
                   "On the 36-building world (simulate seed 79, 24 train buildings a fold, seed 0) twice the steps "
                   "(2,400 GAN + 2,200 Gen^-1) won on its 12 validation buildings: fc-RDF 0.869 against 0.858 with "
                   "flips only, 0.899 with the jitter (chosen there; test 0.864 against 0.850), reconstruction ratio "
-                  "0.53-0.61 against 0.67-0.83 (docs/crossval.md). With many train buildings, compare with "
-                  "`gonogo-train choose`"),
+                  "0.53-0.61 against 0.67-0.83 (docs/crossval.md). Four times the steps (4,800 + 4,400, with the "
+                  "jitter) then won there over 2x on the validation buildings of seeds 0 and 1 (fc-RDF 0.879 "
+                  "against 0.856; unsup-R-own AUROC 0.899 against 0.827), about 25 min a fold on one core. With many "
+                  "train "
+                  "buildings, compare with `gonogo-train choose`"),
     SettingChoice("cpu", "invgen.steps", "1100",
                   "not measured on a validation building as the default: set with gan.steps (its entry gives the "
                   "36-building world's trial of 2,200 steps)"),
