@@ -36,7 +36,7 @@ import pyarrow.compute as pc
 import torch
 
 from pipeline.curation.sets import calibration_frames
-from pipeline.dataset.encounters import FRAME_COLUMNS, no_go_encounters
+from pipeline.dataset.encounters import FRAME_COLUMNS, encounters_by_group
 from pipeline.dataset.manifest import read_frames
 from pipeline.dataset.near_duplicates import distinct_views
 from schemas.errors import GoNoGoError
@@ -213,10 +213,11 @@ def building_encounters(frames: pa.Table, frame_ids: Sequence[str], buildings: S
                         go: npt.NDArray[np.bool_]) -> dict[str, int]:
     """Per building of one evaluated split: the NO GO encounters its NO GO frames come from
     (:func:`pipeline.dataset.encounters.no_go_encounters`; ``frames``: the dataset's frames, with its
-    ``FRAME_COLUMNS``)."""
+    ``FRAME_COLUMNS``, read once for all the buildings)."""
     names = np.asarray(buildings, dtype=object)
     ids = np.asarray(frame_ids, dtype=object)
-    return {str(b): no_go_encounters(frames, [str(f) for f in ids[(names == b) & ~go]]) for b in sorted(set(buildings))}
+    return encounters_by_group(frames, {str(b): [str(f) for f in ids[(names == b) & ~go]]
+                                        for b in sorted(set(buildings))})
 
 
 def encounter_frames(layout: DatasetLayout) -> pa.Table:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import bisect
 import itertools
 from collections import defaultdict
-from collections.abc import Collection
+from collections.abc import Collection, Mapping
 
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -42,13 +42,22 @@ def no_go_encounters(frames: pa.Table, no_go_ids: Collection[str]) -> int:
     Raises:
         DatasetError: an id that is not a row of ``frames``.
     """
-    if not no_go_ids:
-        return 0
+    return encounters_by_group(frames, {"": no_go_ids})[""]
+
+
+def encounters_by_group(frames: pa.Table, groups: Mapping[str, Collection[str]]) -> dict[str, int]:
+    """:func:`no_go_encounters` of each group of NO GO ids (a building's, say), reading ``frames`` once.
+
+    Raises:
+        DatasetError: an id that is not a row of ``frames``.
+    """
+    if not any(groups.values()):
+        return dict.fromkeys(groups, 0)
     ids = frames.column("frame_id").to_pylist()
     recs = frames.column("recording_id").to_pylist()
     slots = frames.column("sample_index").to_pylist()
-    where = {f: (r, int(s)) for f, r, s in zip(ids, recs, slots, strict=True)}
-    missing = [f for f in no_go_ids if f not in where]
+    where = {f: (str(r), int(s)) for f, r, s in zip(ids, recs, slots, strict=True)}
+    missing = [f for g in groups.values() for f in g if f not in where]
     if missing:
         raise DatasetError(missing[0], f"{len(missing)} NO GO frame id(s) are not in the frames table",
                            "pass the frames of every recording the set's frames come from")
@@ -57,17 +66,22 @@ def no_go_encounters(frames: pa.Table, no_go_ids: Collection[str]) -> int:
     for r, s in zip(positive.column("recording_id").to_pylist(), positive.column("sample_index").to_pylist(),
                     strict=True):
         drives[str(r)].append(int(s))
+    free = {r: sorted(v) for r, v in drives.items()}
+    return {name: _count(group, where, free) for name, group in groups.items()}
+
+
+def _count(no_go_ids: Collection[str], where: Mapping[str, tuple[str, int]],
+           free: Mapping[str, list[int]]) -> int:
     no_go: dict[str, set[int]] = defaultdict(set)
     for f in no_go_ids:
         r, s = where[f]
-        no_go[str(r)].add(s)
+        no_go[r].add(s)
     count = 0
     for r, marks in no_go.items():
-        free = sorted(drives.get(r, []))
-        ordered = sorted(marks)
+        drive = free.get(r, [])
         count += 1
-        for a, b in itertools.pairwise(ordered):
+        for a, b in itertools.pairwise(sorted(marks)):
             # a new encounter where an auto-positive lies strictly between a and b
-            if bisect.bisect_right(free, a) < bisect.bisect_left(free, b):
+            if bisect.bisect_right(drive, a) < bisect.bisect_left(drive, b):
                 count += 1
     return count
