@@ -62,7 +62,9 @@ else:
 @app.command("costmap")
 @handle_errors
 def costmap_cmd(
-    model: Annotated[Path, typer.Option("--model", help="Training run folder (RUN_DIR).")],
+    model: Annotated[list[Path], typer.Option("--model", help="Training run folder (RUN_DIR); repeat it with each "
+                                              "seed's run for their seed ensemble (ens-VARIANT, the mean logit of "
+                                              "the runs' models).")],
     dataset: Annotated[Path, typer.Option("--dataset", "-d", help="Dataset directory.")],
     recording: Annotated[str, typer.Option("--recording", help="recording_id or source file name.")],
     out: Annotated[Path, typer.Option("--out", help="Costmap folder to write (MAP_DIR).")],
@@ -114,6 +116,7 @@ def costmap_cmd(
 
     \b
     Example: gonogo-map costmap --model runs/demo --dataset data/ds --recording rec_000.bag --out maps/rec0 --replay
+             gonogo-map costmap --model runs/s0 --model runs/s1 --dataset data/ds --recording rec_000.bag --out maps/ens
     """
     from costmap.make import Hooks, make_costmap
 
@@ -132,7 +135,7 @@ def costmap_cmd(
         def advance(name: str, k: int) -> None:
             progress.advance(tasks[name], k)  # type: ignore[arg-type]
 
-        run = make_costmap(dataset, recording, out, model_run=model, variant=variant, params=params,
+        run = make_costmap(dataset, recording, out, model_run=tuple(model), variant=variant, params=params,
                            planner=PlannerParams(algorithm=algorithm, allow_unknown=plan_unknown,
                                                  unknown_clearance_m=unknown_clearance), goal=goal_xy,
                            with_replay=replay_,

@@ -23,8 +23,9 @@ def register(app: typer.Typer) -> None:
     def live(
         source: Annotated[Path, typer.Argument(help="A .bag, ROS2 bag folder, .db3 or .mcap (an .mcap may still "
                                                "be being written: --follow).")],
-        model: Annotated[Path, typer.Option("--model", help="An exported model (.onnx, .pt2: `gonogo-train "
-                                            "export`) or a training run folder (RUN_DIR).")],
+        model: Annotated[list[Path], typer.Option("--model", help="An exported model (.onnx, .pt2: `gonogo-train "
+                                                  "export`) or a training run folder (RUN_DIR); repeat it with "
+                                                  "each seed's run folder for their seed ensemble.")],
         out: Annotated[Path, typer.Option("--out", help="Output folder: costmap (map_server), live.parquet, "
                                           "live.mcap, live.json.")],
         variant: Annotated[str, typer.Option(help="Variant of a run folder.")] = "fc-RDF",
@@ -64,12 +65,14 @@ def register(app: typer.Typer) -> None:
         \b
         Example: gonogo-map live sim/hall/rec_000.bag --model fc-RDF.onnx --out live/rec0
                  gonogo-map live /data/recording.mcap --model runs/demo --out live/now --follow
+                 gonogo-map live sim/hall/rec_000.bag --model runs/s0 --model runs/s1 --out live/ens
         """
         from costmap.live.folder import LiveRequest, live_to_folder
         from costmap.live.messages import LivePrediction
         from costmap.live.runner import LiveOptions, describe_summary
 
-        req = LiveRequest(source=source, model=model, out=out, variant=variant, dataset=dataset, follow=follow,
+        req = LiveRequest(source=source, model=model[0], ensemble=tuple(model[1:]), out=out, variant=variant,
+                          dataset=dataset, follow=follow,
                           idle_s=idle_timeout, camera_topic=camera_topic, odom_topic=odom_topic,
                           calibration_frames=calibration_frames, threads=threads, foxglove=foxglove, force=force,
                           options=LiveOptions(threshold=threshold, resolution=resolution, map_every_s=map_every,

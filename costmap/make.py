@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -21,7 +21,7 @@ from costmap.build import Costmap, CostmapParams, Trajectory, build_costmap, geo
 from costmap.errors import CostmapError, MapFormatError
 from costmap.planner import Plan, PlannerParams, plan_path, plan_with_fallback
 from costmap.poses import DEFAULT_MAX_POSE_STD_M, ODOM, ODOMETRY_POSES, PoseChoice, load_posed_frames
-from costmap.predict import GoClassifier, load_model, predict_trajectory
+from costmap.predict import GoClassifier, load_model, model_runs, predict_trajectory
 from costmap.render import render_costmap
 from costmap.replay import ReplayResult, replay
 from costmap.store import MapSource, load_map, read_meta, save_map
@@ -146,7 +146,7 @@ def write_plan(layout: MapLayout, plan: Plan) -> None:
         "cost": plan.cell_costs.astype(np.int32)}), layout.path_csv)
 
 
-def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | None = None,
+def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | Sequence[Path] | None = None,
                  variant: str = "fc-RDF", classifier: GoClassifier | None = None,
                  params: CostmapParams | None = None, planner: PlannerParams | None = None,
                  goal: tuple[float, float] | None = None, with_replay: bool = False,
@@ -159,7 +159,8 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
         dataset: the dataset directory.
         recording: a recording_id or source file name.
         out: ``MAP_DIR``.
-        model_run: the training run (``RUN_DIR``); or pass ``classifier`` directly.
+        model_run: the training run (``RUN_DIR``), or two or more runs for their seed ensemble (the mean logit of
+            each run's ``variant``; recorded as ``ens-<variant>``); or pass ``classifier`` directly.
         variant: which trained variant.
         classifier: an already loaded model (then ``model_run`` is only recorded).
         params: costmap parameters.
@@ -185,11 +186,15 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
     hooks = hooks or Hooks()
     layout = open_dataset(dataset)
     ref = resolve_recording(layout, recording)
-    if classifier is None and model_run is None:
+    runs = model_runs(model_run) if model_run is not None else ()
+    if classifier is None and not runs:
         raise CostmapError("model", "no model given", "pass --model RUN_DIR")
+    resolved = [str(r.resolve()) for r in runs]
+    stamps = [_checkpoint_stamp(r, variant) for r in runs]
+    one = len(runs) == 1  # one run keeps the fingerprint it always had
     inputs = {"recording_id": ref.recording_id, "variant": variant, "params": params.to_dict(),
-              "model": str(model_run.resolve()) if model_run else None,
-              "checkpoint": _checkpoint_stamp(model_run, variant) if model_run else None,
+              "model": (resolved[0] if one else resolved) if runs else None,
+              "checkpoint": (stamps[0] if one else stamps) if runs else None,
               "goal": goal, "planner": asdict(planner), "replay": with_replay, "replay_every": replay_every,
               "poses": poses, "max_pose_std": max_pose_std}
     fingerprint = _fingerprint(inputs)
@@ -209,8 +214,8 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
             return CostmapRun(map_layout, stored.costmap, stored.trajectory, stored.p_go, stored.source, None,
                               None, None, skipped=True, poses=stored_choice(stored.source))
     trajectory, choice = load_posed_trajectory(layout, ref.recording_id, poses, max_pose_std)
-    model = classifier if classifier is not None else load_model(
-        model_run, variant, device, building=ref.building)  # type: ignore[arg-type]
+    model = classifier if classifier is not None else load_model(runs, variant, device, building=ref.building)
+    shown = f"ens-{variant}" if len(runs) > 1 else variant
     if hooks.stage:
         hooks.stage("predict", len(trajectory))
     p_go = predict_trajectory(layout, trajectory, model, chunk_size=chunk_size, batch_size=batch_size,
@@ -218,10 +223,11 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
     geometry = geometry_for(trajectory, params)
     costmap = build_costmap(trajectory, p_go, params, geometry)
     source = MapSource(recording_id=ref.recording_id, recording_name=ref.name, building=ref.building,
-                       dataset=str(Path(dataset).resolve()), model_run=str(model_run.resolve()) if model_run else None,
-                       variant=variant, inputs_fingerprint=fingerprint,
+                       dataset=str(Path(dataset).resolve()), model_run=resolved[0] if runs else None,
+                       variant=shown, inputs_fingerprint=fingerprint,
                        created_at=datetime.now(UTC).isoformat(timespec="seconds"), tool_version=__version__,
-                       pose_frame=choice.frame, pose_source=choice.source, pose_topic=choice.topic)
+                       pose_frame=choice.frame, pose_source=choice.source, pose_topic=choice.topic,
+                       ensemble_runs=tuple(resolved) if len(runs) > 1 else None)
     start = (float(trajectory.x[0]), float(trajectory.y[0]))
     goal = goal or (float(trajectory.x[-1]), float(trajectory.y[-1]))
     plan, plan_note, plan_error = plan_with_fallback(costmap.costs, geometry, start, goal, planner)
@@ -238,7 +244,7 @@ def make_costmap(dataset: Path, recording: str, out: Path, *, model_run: Path | 
                       "length_m": plan.length_m if plan else None, "cost": plan.cost if plan else None},
              "replay": {"replans": result_replay.replans, "found": result_replay.found} if result_replay else None}
     save_map(out, costmap, trajectory, p_go, source, extra)
-    title = f"{ref.name} ({ref.building}) {variant}"
+    title = f"{ref.name} ({ref.building}) {shown}"
     render_map_png(map_layout.costmap_png, costmap, trajectory, p_go, title=title)
     if plan is None:  # no stale plan from an earlier build
         map_layout.path_csv.unlink(missing_ok=True)

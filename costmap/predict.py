@@ -2,14 +2,15 @@
 
 Memory stays at one chunk of 128x128 images (``chunk_size`` x 48 KiB) whatever the length of the log. The
 classifier is anything with ``predict_go(images uint8 [N, H, W, 3] RGB, batch_size) -> [N] probability of GO``;
-:func:`load_model` loads a trained variant of a training run (``training.inference.load_classifier``), imported
+:func:`load_model` loads a trained variant of a training run (``training.inference.load_classifier``), or of
+several runs as a seed ensemble (``training.inference.load_ensemble``: the mean logit of each run's model), imported
 only when needed so the rest of the costmap package works without torch.
 """
 
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Protocol, cast
 
@@ -28,23 +29,35 @@ class GoClassifier(Protocol):
     def predict_go(self, images: npt.NDArray[np.uint8], batch_size: int = 64) -> npt.NDArray[np.float64]: ...
 
 
-def load_model(run_dir: Path, variant: str = "fc-RDF", device: str | None = None,
+def model_runs(model_run: Path | Sequence[Path]) -> tuple[Path, ...]:
+    """The run folders of ``--model``: one run, or two or more for a seed ensemble."""
+    return (Path(model_run),) if isinstance(model_run, (str, Path)) else tuple(Path(p) for p in model_run)
+
+
+def load_model(model_run: Path | Sequence[Path], variant: str = "fc-RDF", device: str | None = None,
                building: str | None = None) -> GoClassifier:
     """Load a trained variant of a training run, served for ``building`` (the building the recording was made in:
     a variant trained with a per-building calibration then uses that building's statistics; others ignore it).
+    Two or more runs give their seed ensemble (``ens-<variant>``, an uncalibrated fc-* variant only).
 
     Raises:
-        CostmapError: the training package is not installed.
+        CostmapError: a run folder is missing, or the training package is not installed.
         GoNoGoError: the run or variant is missing or broken (the training package's own error).
     """
-    if not Path(run_dir).is_dir():
-        raise CostmapError(run_dir, "training run folder not found", "pass the --out folder of `gonogo-train all`")
+    runs = model_runs(model_run)
+    if not runs:
+        raise CostmapError("model", "no model given", "pass --model RUN_DIR")
+    for run in runs:
+        if not run.is_dir():
+            raise CostmapError(run, "training run folder not found", "pass the --out folder of `gonogo-train all`")
     try:
         inference: Any = importlib.import_module("training.inference")
     except ImportError as err:
         raise CostmapError("training.inference", f"cannot import the model loader ({err})",
                            "install gonogo-data with its training dependencies (torch)") from err
-    return cast(GoClassifier, inference.load_classifier(Path(run_dir), variant=variant, device=device,
+    if len(runs) > 1:
+        return cast(GoClassifier, inference.load_ensemble(list(runs), variant=variant, device=device))
+    return cast(GoClassifier, inference.load_classifier(runs[0], variant=variant, device=device,
                                                         building=building))
 
 

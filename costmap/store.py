@@ -56,6 +56,7 @@ class MapSource:
     pose_frame: str | None = None  # map or odom (None: written before map-frame poses, so odom)
     pose_source: str | None = None  # tf, amcl, trajectory, odometry (costmap.poses)
     pose_topic: str | None = None
+    ensemble_runs: tuple[str, ...] | None = None  # a seed ensemble's run folders (model_run is the first)
 
 
 @dataclass(frozen=True)
@@ -188,7 +189,10 @@ def load_map(root: Path) -> StoredMap:
     try:
         geometry = GridGeometry.from_dict(meta["geometry"])
         params = CostmapParams.from_dict(meta["params"])
-        source = MapSource(**meta.get("source", {}))
+        fields = dict(meta.get("source", {}))
+        if isinstance(fields.get("ensemble_runs"), list):  # JSON has no tuple
+            fields["ensemble_runs"] = tuple(fields["ensemble_runs"])
+        source = MapSource(**fields)
     except (KeyError, TypeError) as err:
         raise MapFormatError(layout.meta_json, f"incomplete ({err})", "re-create the costmap") from err
     costs = _load_npy(layout.costmap_npy, geometry.shape, np.uint8)

@@ -30,6 +30,7 @@ class LiveRequest:
     source: Path
     model: Path
     out: Path
+    ensemble: tuple[Path, ...] = ()  # more run folders: the seed ensemble of ``model`` and these
     variant: str = "fc-RDF"
     dataset: Path | None = None
     follow: bool = False
@@ -70,12 +71,15 @@ def live_to_folder(req: LiveRequest, on_prediction: Callable[[LivePrediction], N
                               odom_topic=req.odom_topic, speed_source=req.speed_source)
     _check_out(req.out, source.name, req.force)
     model = load_live_model(req.model, req.variant, dataset=req.dataset, threads=req.threads,
-                            calibration_frames=req.calibration_frames, building=f"live:{source.name}")
+                            calibration_frames=req.calibration_frames, building=f"live:{source.name}",
+                            ensemble=req.ensemble)
     layout = LiveLayout(Path(req.out))
     c = model.contract
     map_source = MapSource(recording_name=source.name, model_run=str(Path(req.model).resolve()),
                            variant=model.name, created_at=datetime.now(UTC).isoformat(timespec="seconds"),
-                           tool_version=__version__)
+                           tool_version=__version__,
+                           ensemble_runs=tuple(str(Path(p).resolve()) for p in (req.model, *req.ensemble))
+                           if req.ensemble else None)
     sinks: list[LiveSink] = [MapFolderSink(layout.root, map_source, Algorithm1(c.v_th, c.past, c.future),
                                            title=f"{source.name} live {model.name}")]
     if req.foxglove:

@@ -2,7 +2,9 @@
 
 Both give :class:`LiveModel`: ``predict`` (uint8 N x 3 x S x S RGB -> probabilities of GO), the contract, the
 threshold, and ``offer_positive`` for online calibration (a run folder's calibrated variant only; an exported
-calibrated variant holds fixed statistics, which the manifest names).
+calibrated variant holds fixed statistics, which the manifest names). Two or more run folders give their seed
+ensemble (``ens-<variant>``, the mean logit of each run's model: ``training.inference.load_ensemble``), for runs
+whose input contracts agree.
 
 :func:`resolve_source_crop` checks a source against the contract on its first camera frame: the crop the model's
 profile gives for that frame size must be one the model was trained on (by its full key, not only its name).
@@ -10,6 +12,7 @@ profile gives for that frame size must be one the model was trained on (by its f
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +20,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from costmap.errors import CostmapError
 from pipeline.errors import IngestError
 from pipeline.ingest.crop import THETA_SIZES, CropSpec, resolve_crop
 from schemas.model_contract import ContractError, InputContract
@@ -32,6 +36,7 @@ class LiveModel:
     calibration_mode: str = "none"
     _exported: Any = None  # training.exported.ExportedModel
     _online: Any = None  # training.online.OnlineCalibration
+    _ensemble: Any = None  # training.classifier.GoNoGoClassifier (a seed ensemble of run folders)
     notes: list[str] = field(default_factory=list)
 
     def predict(self, images_u8: npt.NDArray[np.uint8]) -> npt.NDArray[np.float64]:
@@ -40,7 +45,7 @@ class LiveModel:
             return np.asarray(self._exported.predict(images_u8), np.float64)
         import torch
 
-        clf = self._online.classifier
+        clf = self._ensemble if self._ensemble is not None else self._online.classifier
         return np.asarray(clf.prob_from_tensor(torch.from_numpy(images_u8)).double().numpy(), np.float64)
 
     @property
@@ -64,14 +69,20 @@ class LiveModel:
 
 
 def load_live_model(model: Path, variant: str = "fc-RDF", *, dataset: Path | None = None, threads: int = 0,
-                    calibration_frames: int = 30, building: str = "live") -> LiveModel:
-    """Load ``model``: an exported ``.onnx`` / ``.pt2`` file, or a training run folder (then ``variant``).
+                    calibration_frames: int = 30, building: str = "live",
+                    ensemble: Sequence[Path] = ()) -> LiveModel:
+    """Load ``model``: an exported ``.onnx`` / ``.pt2`` file, or a training run folder (then ``variant``); with
+    ``ensemble`` (more run folders), the seed ensemble of ``model`` and those runs.
 
     Raises:
-        ContractError: an exported file without a manifest, or a run whose dataset (its contract) is gone.
+        CostmapError: an ensemble given a file, not run folders.
+        ContractError: an exported file without a manifest, a run whose dataset (its contract) is gone, or
+            ensembled runs whose input contracts differ.
         GoNoGoError: the run or variant is missing or broken.
     """
     model = Path(model)
+    if ensemble:
+        return _load_live_ensemble((model, *(Path(p) for p in ensemble)), variant, dataset, threads)
     if model.is_dir():
         from training.contract import run_contract
         from training.online import OnlineCalibration
@@ -95,6 +106,28 @@ def load_live_model(model: Path, variant: str = "fc-RDF", *, dataset: Path | Non
         live.notes.append(f"{model.name} is a calibrated variant exported with {m.calibration.get('statistics')}; "
                           "to calibrate online on this building, run live with the run folder")
     return live
+
+
+def _load_live_ensemble(runs: Sequence[Path], variant: str, dataset: Path | None, threads: int) -> LiveModel:
+    for run in runs:
+        if not run.is_dir():
+            raise CostmapError(run, "a seed ensemble is made of training run folders, not exported files",
+                               "pass each seed's RUN_DIR with --model (or one exported model alone)")
+    import torch
+
+    from training.contract import run_contract
+    from training.inference import load_ensemble
+
+    if threads:
+        torch.set_num_threads(threads)
+    clf = load_ensemble(list(runs), variant, device="cpu")
+    contracts = [run_contract(run, clf.image_size, dataset) for run in runs]
+    for run, contract in zip(runs[1:], contracts[1:], strict=True):
+        if contract != contracts[0]:
+            raise ContractError(run, f"its input contract differs from {runs[0].name}'s (another camera, crop or "
+                                "image size)", "ensemble runs trained on the same dataset")
+    return LiveModel(f"{runs[0].name}+{len(runs) - 1}/{clf.variant}", contracts[0], float(clf.threshold),
+                     _ensemble=clf)
 
 
 def resolve_source_crop(contract: InputContract, frame: npt.NDArray[np.uint8], where: object) -> CropSpec:

@@ -16,7 +16,7 @@ from costmap.store import load_map
 from pipeline.dataset.images import load_frame_image
 from pipeline.dataset.manifest import read_recordings
 from tests.factories import FactoryDataset
-from tests.training.gonet_fixtures import TEST_BUILDING, TINY, make_sets_dataset
+from tests.training.gonet_fixtures import TEST_BUILDING, TINY, make_sets_dataset, second_seed_run
 
 pytestmark = pytest.mark.slow
 runner = CliRunner()
@@ -82,6 +82,31 @@ def test_costmap_from_a_trained_run_writes_every_output(trained: tuple[FactoryDa
                                   "--goal", f"{fx[goal]},{fy[goal]}", "--allow-unknown"])
     assert planned.exit_code == 0, planned.output
     assert "path length" in planned.output and (out / "plan.png").exists()
+
+
+def test_two_runs_give_the_costmap_of_their_seed_ensemble(trained: tuple[FactoryDataset, Path],
+                                                          tmp_path: Path) -> None:
+    from training.inference import load_ensemble
+
+    ds, run = trained
+    second = second_seed_run(run, tmp_path / "run-s1")
+    rec = next(r for r in read_recordings(ds.layout).to_pylist() if r["building"] == TEST_BUILDING)
+    out = tmp_path / "map"
+    args = ["costmap", "--model", str(run), "--model", str(second), "--dataset", str(ds.layout.root),
+            "--recording", rec["recording_id"], "--out", str(out), "--device", "cpu"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    stored = load_map(out)
+    assert stored.source.variant == "ens-fc-RDF" and stored.source.model_run == str(run.resolve())
+    assert stored.source.ensemble_runs == (str(run.resolve()), str(second.resolve()))
+    images = np.stack([load_frame_image(ds.layout, p) for p in stored_paths(ds, rec["recording_id"])])
+    want = load_ensemble([run, second], "fc-RDF", device="cpu").predict_go(images, batch_size=48)
+    assert np.allclose(want, stored.p_go, atol=1e-5)
+    assert runner.invoke(app, args).output.count("up to date") == 1  # the same runs: nothing to redo
+    one = runner.invoke(app, args[:3] + args[5:])  # one run of the two: another model, rebuilt
+    assert one.exit_code == 0 and "up to date" not in one.output and load_map(out).source.ensemble_runs is None
+    unsup = runner.invoke(app, [*args, "--variant", "unsup-RD"])
+    assert unsup.exit_code == 1 and "only uncalibrated fc-* variants are ensembled" in unsup.stderr
 
 
 def stored_paths(ds: FactoryDataset, recording_id: str) -> list[str]:

@@ -33,3 +33,21 @@ def make_sets_dataset(root: Path, *, frames_per_recording: int = 72, positives: 
         [(fid, "go" if trav else "no_go") for fid, trav in sorted(ds.truth.items())], "truth")
     materialise_sets(ds.layout)
     return ds
+
+
+def second_seed_run(run: Path, dst: Path) -> Path:
+    """A copy of ``run`` whose fc-RDF head has its weights doubled: a second model, so that the ensemble's mean logit
+    differs from either run's."""
+    import shutil
+
+    import torch
+
+    from schemas.layout import RunLayout
+    from training.checkpoint import load_checkpoint, save_checkpoint
+
+    shutil.copytree(run, dst)
+    path = RunLayout(dst).checkpoint("fc-RDF")
+    ckpt = load_checkpoint(path)
+    ckpt.modules["head"] = {k: 2 * v if torch.is_floating_point(v) else v for k, v in ckpt.modules["head"].items()}
+    save_checkpoint(path, ckpt)
+    return dst

@@ -30,7 +30,7 @@ from schemas.layout import DatasetLayout, LiveLayout
 from schemas.model_contract import ContractError
 from tests.factories import make_dataset
 from tests.logfixtures import FixtureTruth, truncate, write_log
-from tests.training.gonet_fixtures import TINY, make_sets_dataset
+from tests.training.gonet_fixtures import TINY, make_sets_dataset, second_seed_run
 
 pytestmark = pytest.mark.slow
 runner = CliRunner()
@@ -206,6 +206,35 @@ def test_a_camera_the_model_was_not_trained_on_is_refused(model: tuple[Path, Pat
     assert not [p.name for p in (tmp_path / "live").iterdir()]  # nothing half-written stays behind
     with pytest.raises(ContractError, match="do not match the model's input contract"):
         live_to_folder(LiveRequest(source=truth.path, model=run, out=tmp_path / "live-run"))
+
+
+def test_two_run_folders_run_live_as_their_seed_ensemble(model: tuple[Path, Path], tmp_path: Path) -> None:
+    from training.inference import load_classifier, load_ensemble
+
+    run, onnx = model
+    second = second_seed_run(run, tmp_path / "run-s1")
+    truth = _log(tmp_path / "rec.mcap", "mcap", n_frames=60)
+    result = CliRunner().invoke(app, ["live", str(truth.path), "--model", str(run), "--model", str(second),
+                                      "--out", str(tmp_path / "live"), "--no-mcap"])
+    assert result.exit_code == 0, result.stdout + result.stderr
+    live = pq.read_table(tmp_path / "live" / "live.parquet").to_pandas()
+    stored = load_map(tmp_path / "live")
+    assert stored.source.variant == f"{run.name}+1/ens-fc-RDF"
+    assert stored.source.ensemble_runs == (str(run.resolve()), str(second.resolve()))
+    # the live crops, scored again by the ensemble and by each run: the ensemble is the mean logit, not one run
+    from costmap.live.model import load_live_model
+
+    one = load_live_model(run)
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 256, (6, 3, one.contract.image_size, one.contract.image_size), dtype=np.uint8)
+    ens = load_live_model(run, ensemble=[second]).predict(images)
+    ref = load_ensemble([run, second], "fc-RDF", device="cpu").predict_go(images.transpose(0, 2, 3, 1))
+    assert np.allclose(ens, ref, atol=1e-5)
+    p1 = load_classifier(run, "fc-RDF", device="cpu").predict_go(images.transpose(0, 2, 3, 1))
+    assert not np.allclose(ens, p1, atol=1e-4) and len(live) == 13
+    refused = CliRunner().invoke(app, ["live", str(truth.path), "--model", str(onnx), "--model", str(second),
+                                       "--out", str(tmp_path / "live2")])
+    assert refused.exit_code == 1 and "a seed ensemble is made of training run folders" in refused.stderr
 
 
 def test_a_calibrated_variant_calibrates_online_from_the_auto_positives_it_sees(tmp_path: Path) -> None:
