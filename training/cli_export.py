@@ -22,7 +22,9 @@ def register(app: typer.Typer) -> None:
     @app.command("export")
     @handle_errors
     def export(
-        model: Annotated[Path, typer.Option("--model", help="Training run folder (RUN_DIR).")],
+        model: Annotated[list[Path], typer.Option("--model", help="Training run folder (RUN_DIR); repeat it with "
+                                                  "each seed's run to export their seed ensemble as one graph "
+                                                  "(ens-VARIANT, the mean logit).")],
         out: Annotated[Path, typer.Option("--out", help="File to write (.onnx or .pt2); FILE.json is written "
                                           "beside it.")],
         variant: Annotated[str, typer.Option("--variant", help="Trained variant to export.")] = "fc-RDF",
@@ -38,14 +40,21 @@ def register(app: typer.Typer) -> None:
 
         \b
         Example: gonogo-train export --model runs/demo --variant fc-RDF --format onnx --out fc-RDF.onnx
+                 gonogo-train export --model runs/s0 --model runs/s1 --out ens-fc-RDF.onnx
         """
-        from training.export import PARITY_TOL, export_variant
+        from training.export import PARITY_TOL, export_ensemble, export_variant
 
-        result = export_variant(model, variant, fmt, out, dataset=dataset, building=building)
+        if len(model) > 1:
+            if building is not None:
+                raise typer.BadParameter("a seed ensemble is of uncalibrated variants: it has no building's "
+                                         "statistics to bake", param_hint="--building")
+            result = export_ensemble(model, variant, fmt, out, dataset=dataset)
+        else:
+            result = export_variant(model[0], variant, fmt, out, dataset=dataset, building=building)
         m = result.manifest
         c = m.contract
         crops = "; ".join(crop.describe() for crop in c.crops)
-        typer.echo(f"{variant} -> {result.path} ({fmt}, {result.bytes / 1e6:.1f} MB, {result.seconds:.1f} s)")
+        typer.echo(f"{m.variant} -> {result.path} ({fmt}, {result.bytes / 1e6:.1f} MB, {result.seconds:.1f} s)")
         typer.echo(f"input: uint8 RGB N x 3 x {c.image_size} x {c.image_size} (N dynamic); output: p_go, GO when "
                    f">= {m.threshold:g}; sampled at {c.sample_rate_hz:g} Hz; crop {crops}")
         if m.calibration.get("mode", "none") != "none":

@@ -11,6 +11,10 @@ AnoGAN, whose score is a gradient search per image, not a feed-forward graph. A 
 the statistics it would score with: those of ``building`` if given, else the train buildings' pooled ones (the
 manifest says which; the live runner calibrates a new building online only from the run folder).
 
+A seed ensemble (:func:`export_ensemble`: the runs of one config with other seeds, an uncalibrated fc-* variant)
+exports as one graph too: every run's networks, ``p_go`` the sigmoid of the mean of their logits
+(``training.inference.load_ensemble``), the manifest's variant ``ens-<variant>`` and its source every run.
+
 After writing, the file is loaded under its own runtime and checked against the PyTorch classifier on real frames
 (:func:`parity`): the largest difference of the probability must stay below :data:`PARITY_TOL`.
 """
@@ -23,6 +27,7 @@ import json
 import logging
 import time
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -44,6 +49,7 @@ from schemas.model_contract import (
     METADATA_KEY,
     OUTPUT_NAME,
     PT2_EXTRA_FILE,
+    ContractError,
     ExportManifest,
     InputContract,
 )
@@ -55,7 +61,7 @@ from training.contract import run_contract
 from training.data import images_to_tensor
 from training.errors import CheckpointError
 from training.exported import ExportedModel, open_exported
-from training.inference import load_classifier, variant_calibration
+from training.inference import load_classifier, load_ensemble, variant_calibration
 from training.model import to_model_input
 from training.own_maps import base_variant, is_own
 from training.run import code_version, read_run_info
@@ -237,12 +243,47 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
         calibration.update(statistics=clf.calibration if building else
                            "the train buildings' pooled statistics, inside the graph", building=building)
     contract: InputContract = run_contract(run.root, clf.image_size, dataset)
+    manifest = _manifest(clf, fmt, contract, _scalar_metrics(run, variant), calibration,
+                         {"run": str(run.root.resolve()), "checkpoint_token": ckpt.token, "kind": ckpt.kind})
+    return _write_checked(clf, fmt, manifest, Path(out), run.root, dataset, t0)
+
+
+def export_ensemble(run_dirs: Sequence[Path], variant: str, fmt: str, out: Path, *,
+                    dataset: Path | None = None) -> ExportResult:
+    """Export the seed ensemble of ``variant`` over ``run_dirs`` (two or more runs of one config with other seeds)
+    to ``out`` as one graph, write ``out.json`` beside it, and check it against the PyTorch ensemble.
+
+    Raises:
+        CheckpointError: fewer than two runs, a run without the variant, an unsupervised or calibrated variant, or
+            runs of different input sizes (:func:`training.inference.load_ensemble`).
+        ContractError: a run's dataset is gone, or the runs' input contracts differ.
+        ModelExportError: an exporter failure, or the exported file disagrees with PyTorch.
+        MissingExtraError: ``onnx`` without the deploy extra.
+    """
+    if fmt == "onnx":
+        require_extra("deploy", "--format onnx")
+    t0 = time.perf_counter()
+    runs = [RunLayout(Path(d)) for d in run_dirs]
+    clf = load_ensemble([r.root for r in runs], variant, device="cpu", precision="fp32")
+    contracts = [run_contract(r.root, clf.image_size, dataset) for r in runs]
+    for r, c in zip(runs[1:], contracts[1:], strict=True):
+        if c != contracts[0]:
+            raise ContractError(r.root, f"its input contract differs from {runs[0].root.name}'s (another camera, "
+                                "crop or image size)", "ensemble runs trained on the same dataset")
+    tokens = [load_checkpoint(r.checkpoint(variant)).token for r in runs]
+    manifest = _manifest(clf, fmt, contracts[0], {"seeds": len(runs)}, {"mode": "none"},
+                         {"runs": [str(r.root.resolve()) for r in runs], "checkpoint_tokens": tokens,
+                          "kind": "fc", "ensemble": f"the mean logit of {variant} over the runs"})
+    return _write_checked(clf, fmt, manifest, Path(out), runs[0].root, dataset, t0)
+
+
+def _manifest(clf: GoNoGoClassifier, fmt: str, contract: InputContract, metrics: dict[str, Any],
+              calibration: dict[str, Any], source: dict[str, Any]) -> ExportManifest:
     s = clf.image_size
-    manifest = ExportManifest(
-        variant=variant, format=fmt, threshold=float(clf.threshold), contract=contract,
-        metrics=_scalar_metrics(run, variant), calibration=calibration,
-        source={"run": str(run.root.resolve()), "checkpoint_token": ckpt.token, "kind": ckpt.kind,
-                "code_version": code_version(), "torch": torch.__version__,
+    return ExportManifest(
+        variant=clf.variant, format=fmt, threshold=float(clf.threshold), contract=contract,
+        metrics=metrics, calibration=calibration,
+        source={**source, "code_version": code_version(), "torch": torch.__version__,
                 "exported_at": datetime.now(UTC).isoformat(timespec="seconds")},
         input={"name": INPUT_NAME, "dtype": "uint8", "layout": "NCHW", "shape": ["batch", 3, s, s],
                "color_order": contract.color_order, "range": [0, 255],
@@ -250,12 +291,18 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
         output={"name": OUTPUT_NAME, "dtype": "float32", "shape": ["batch"], "meaning": "probability of GO",
                 "go_when": f"p_go >= {clf.threshold}"},
     )
+
+
+def _write_checked(clf: GoNoGoClassifier, fmt: str, manifest: ExportManifest, out: Path, run_dir: Path,
+                   dataset: Path | None, t0: float) -> ExportResult:
+    """Write the file and its manifest, then check the file against ``clf`` on the run's frames (both removed
+    where they disagree)."""
+    s = clf.image_size
     content = export_bytes(clf, fmt, manifest)
-    out = Path(out)
     atomic_write_bytes(out, content)
     side = export_manifest_path(out)
     atomic_write_text(side, manifest.to_json() + "\n")
-    images, source = check_frames(run.root, s, dataset)
+    images, source = check_frames(run_dir, s, dataset)
     check = parity(open_exported(out), clf, images, source)
     if check.max_abs_diff >= PARITY_TOL or check.decision_mismatches:
         out.unlink(missing_ok=True)

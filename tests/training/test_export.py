@@ -18,6 +18,7 @@ from schemas.io import read_parquet
 from schemas.layout import DatasetLayout, RunLayout, export_manifest_path
 from schemas.model_contract import METADATA_KEY, PT2_EXTRA_FILE, ContractError, ExportManifest
 from schemas.tables import LABELED
+from tests.training.gonet_fixtures import second_seed_run
 from training.checkpoint import new_checkpoint, save_checkpoint
 from training.cli import app
 from training.config import resolve_config
@@ -25,7 +26,7 @@ from training.contract import crop_contract, image_crop_key
 from training.data import images_to_tensor
 from training.export import PARITY_TOL, ModelExportError, export_variant
 from training.exported import open_exported
-from training.inference import load_classifier
+from training.inference import load_classifier, load_ensemble
 
 pytestmark = pytest.mark.slow
 
@@ -104,6 +105,32 @@ def test_export_cli_prints_the_contract_and_the_check(tiny_run: Path, tmp_path: 
     assert "checked under its runtime against PyTorch (float32) on 35 frames of the test split" in result.stdout
     bad = CliRunner().invoke(app, ["export", "--model", str(tiny_run), "--out", str(out), "--format", "tflite"])
     assert bad.exit_code == 2 and "'tflite' is not one of 'onnx', 'pt2'" in bad.output
+
+
+def test_a_seed_ensemble_exports_as_one_graph_of_its_runs(tiny_run: Path, tmp_path: Path) -> None:
+    second = second_seed_run(tiny_run, tmp_path / "run-s1")
+    out = tmp_path / "ens.onnx"
+    result = CliRunner().invoke(app, ["export", "--model", str(tiny_run), "--model", str(second), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert f"ens-fc-RDF -> {out} (onnx, " in result.stdout and "0 decisions differ" in result.stdout
+    model = open_exported(out)
+    m = model.manifest
+    assert m.variant == "ens-fc-RDF" and m.calibration == {"mode": "none"} and m.metrics == {"seeds": 2}
+    assert m.source["runs"] == [str(tiny_run.resolve()), str(second.resolve())]
+    assert len(m.source["checkpoint_tokens"]) == 2
+    ens = load_ensemble([tiny_run, second], "fc-RDF", device="cpu", precision="fp32")
+    images = _test_frames(tiny_run, ens.image_size)
+    p_ref = ens.prob_from_tensor(torch.from_numpy(images)).double().numpy()
+    _agree(model.predict(images).astype(np.float64), p_ref, ens.threshold)
+    one = load_classifier(tiny_run, "fc-RDF", device="cpu", precision="fp32")
+    assert not np.allclose(p_ref, one.prob_from_tensor(torch.from_numpy(images)).double().numpy(), atol=1e-3)
+    baked = CliRunner().invoke(app, ["export", "--model", str(tiny_run), "--model", str(second), "--out",
+                                     str(tmp_path / "b.onnx"), "--building", "beta"])
+    assert baked.exit_code == 2 and "has no building's statistics to bake" in baked.output
+    unsup = CliRunner().invoke(app, ["export", "--model", str(tiny_run), "--model", str(second), "--variant",
+                                     "unsup-RD", "--out", str(tmp_path / "u.onnx")])
+    assert unsup.exit_code == 1 and "only uncalibrated fc-* variants are ensembled" in unsup.stderr
+    assert not (tmp_path / "b.onnx").exists() and not (tmp_path / "u.onnx").exists()
 
 
 def test_export_refuses_anogan_and_untrained_variants(run_copy: Path, tmp_path: Path) -> None:
