@@ -24,7 +24,7 @@ Prints images/s and the ratio against the float32 eager baseline measured in the
 
     python -m benchmarks.bench_training [--steps 3] [--seconds 2] [--sizes 128,64] [--threads 0]
         [--modes fp32,fp32+cl,fp32+compile,bf16,bf16+cl,bf16+cl+compile] [--no-gan] [--no-pipeline]
-        [--rounds 5] [--gan-steps 2] [--compile] [--layers] [--rewrites]
+        [--rounds 5] [--gan-steps 2] [--gan-batch 100] [--compile] [--layers] [--rewrites]
 
 On a machine busy with other work, two threads wait on each other and every figure drops many times over
 (`os.getloadavg()` shows it); compare ratios within one run only.
@@ -134,6 +134,8 @@ def main() -> None:
     ap.add_argument("--no-pipeline", action="store_true", help="skip the feed-forward pipeline timings")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the training-step timings")
     ap.add_argument("--gan-steps", type=int, default=2, help="steps per variant and round")
+    ap.add_argument("--gan-batch", type=int, default=100,
+                    help="batch of the training-step timings (the cpu profile trains the GAN at 40, Gen^-1 at 32)")
     ap.add_argument("--compile", action="store_true", help="also time the torch.compile'd fast step")
     ap.add_argument("--layers", action="store_true",
                     help="also time every convolution of Gen and Dis alone: the ceiling its kernels set on the step")
@@ -148,8 +150,9 @@ def main() -> None:
     print(f"threads {torch.get_num_threads()}, torch {torch.__version__}, load {_loadavg()}")
     sizes = {s: SIZES[s] for s in (int(v) for v in args.sizes.split(","))}
     if not args.no_gan:
-        for line in run_gan_benchmark(sizes, batch=100, steps=args.gan_steps, rounds=args.rounds,
-                                      threads=torch.get_num_threads(), seconds=args.seconds, compile=args.compile):
+        for line in run_gan_benchmark(sizes, batch=args.gan_batch, steps=args.gan_steps, rounds=args.rounds,
+                                      threads=torch.get_num_threads(), seconds=args.seconds, compile=args.compile,
+                                      bf16=cpu_bf16_supported()):
             print(line, flush=True)
         print(f"load after the training steps: {_loadavg()}")
     if args.layers:

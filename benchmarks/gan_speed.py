@@ -9,6 +9,12 @@ time, per thread, against a matrix product timed the same way with the same thre
 
 "Today's code" is the step as ``training.train_gan`` / ``training.train_invgen`` wrote it before the fast path:
 Adam's per-parameter loop, built inside the stage.
+
+On a CPU with native bf16 (AVX-512-BF16 or AMX) the stages train under bf16 autocast with channels_last (the
+runtime's ``precision=auto``), so the fast step runs that way too ("fast + channels_last + bf16", the step as
+trained there). Its operations are the same, so its share of the float32 roof says how much faster than float32
+the cores run it; its share of the bf16 roof (the faster of a bf16 matrix product and a bf16 wide convolution,
+timed at the start) is printed beside it.
 """
 
 from __future__ import annotations
@@ -67,11 +73,11 @@ def today_gan_step(cfg: ModelConfig, batch: int) -> Step:
     return step
 
 
-def fast_gan_step(cfg: ModelConfig, batch: int, options: StepOptions) -> Step:
-    """:class:`training.gan_step.DcganStep` as ``training.train_gan`` runs it."""
+def fast_gan_step(cfg: ModelConfig, batch: int, options: StepOptions, bf16: bool = False) -> Step:
+    """:class:`training.gan_step.DcganStep` as ``training.train_gan`` runs it (under bf16 autocast with ``bf16``)."""
     torch.manual_seed(0)
     gen, dis = Generator(cfg), Discriminator(cfg)
-    rt = Runtime(CPU, bf16=False, channels_last=options.channels_last)
+    rt = Runtime(CPU, bf16=bf16, channels_last=options.channels_last)
     step = DcganStep(gen, dis, make_adam(gen.parameters(), 2e-4, 0.5, CPU, options.fused),
                      make_adam(dis.parameters(), 2e-4, 0.5, CPU, options.fused), rt, real_label=0.9, options=options)
     u8 = _batch(cfg, batch)
@@ -113,10 +119,10 @@ def today_invgen_step(cfg: ModelConfig, batch: int) -> Step:
     return step
 
 
-def fast_invgen_step(cfg: ModelConfig, batch: int, options: StepOptions) -> Step:
+def fast_invgen_step(cfg: ModelConfig, batch: int, options: StepOptions, bf16: bool = False) -> Step:
     gen, dis = _frozen(cfg)
     inv = InverseGenerator(cfg)
-    rt = Runtime(CPU, bf16=False, channels_last=options.channels_last)
+    rt = Runtime(CPU, bf16=bf16, channels_last=options.channels_last)
     step = InvGenStep(inv, gen, dis, make_adam(inv.parameters(), 2e-4, 0.5, CPU, options.fused), rt, lam=0.1,
                       options=options)
     u8 = _batch(cfg, batch)
@@ -152,11 +158,12 @@ def gemm_cpu_gflops(seconds: float, n: int = 1024) -> float:
     return _cpu_gflops(lambda: torch.mm(a, b), 2.0 * n**3, seconds)
 
 
-def conv_cpu_gflops(seconds: float, channels: int = 256, side: int = 32, batch: int = 8) -> float:
-    """GFLOP/s of a float32 3x3 convolution, ``channels`` to ``channels`` at ``side`` px, channels_last (oneDNN's
-    kernel, the one the steps' convolutions run), per CPU-second."""
-    x = torch.randn(batch, channels, side, side).contiguous(memory_format=torch.channels_last)
-    w = torch.randn(channels, channels, 3, 3).contiguous(memory_format=torch.channels_last)
+def conv_cpu_gflops(seconds: float, channels: int = 256, side: int = 32, batch: int = 8,
+                    dtype: torch.dtype = torch.float32) -> float:
+    """GFLOP/s of a 3x3 convolution in ``dtype``, ``channels`` to ``channels`` at ``side`` px, channels_last
+    (oneDNN's kernel, the one the steps' convolutions run), per CPU-second."""
+    x = torch.randn(batch, channels, side, side, dtype=dtype).contiguous(memory_format=torch.channels_last)
+    w = torch.randn(channels, channels, 3, 3, dtype=dtype).contiguous(memory_format=torch.channels_last)
     return _cpu_gflops(lambda: torch.nn.functional.conv2d(x, w, padding=1),
                        2.0 * batch * side * side * channels * channels * 9, seconds)
 
@@ -167,6 +174,13 @@ def roof_cpu_gflops(seconds: float) -> float:
     narrower one (72-77 GFLOP/s a thread on these EPYC cores, where oneDNN's convolution reaches
     about 190), and a roof from it alone put steps at 110-130 % of the "roof"."""
     return max(gemm_cpu_gflops(seconds / 2), conv_cpu_gflops(seconds / 2))
+
+
+def bf16_roof_cpu_gflops(seconds: float, n: int = 1024) -> float:
+    """The bf16 roof per thread: the faster of a bf16 n x n matrix product and oneDNN's bf16 wide convolution."""
+    a, b = torch.randn(n, n, dtype=torch.bfloat16), torch.randn(n, n, dtype=torch.bfloat16)
+    return max(_cpu_gflops(lambda: torch.mm(a, b), 2.0 * n**3, seconds / 2),
+               conv_cpu_gflops(seconds / 2, dtype=torch.bfloat16))
 
 
 @dataclass(frozen=True)
@@ -212,7 +226,8 @@ def roof_shares(t: Timing, flops_per_image: float, roofs: Sequence[float]) -> li
     return [rate * flops_per_image / 1e9 / roof for rate, roof in zip(t.cpu, roofs, strict=True)]
 
 
-def report(title: str, measured: tuple[dict[str, Timing], list[float]], flops: dict[str, float]) -> list[str]:
+def report(title: str, measured: tuple[dict[str, Timing], list[float]], flops: dict[str, float],
+           bf16_roof: float | None = None) -> list[str]:
     """Lines: per variant images/s (wall, per CPU-second), GFLOP/s per thread and the share of the roof (on the
     variant's own operations per image; the median of the rounds' shares against each round's own roof, with their
     range), ratios against the first variant (today's)."""
@@ -230,40 +245,52 @@ def report(title: str, measured: tuple[dict[str, Timing], list[float]], flops: d
         lines.append(f"  {t.name:>22}: {statistics.median(t.wall):7.1f} img/s wall, {cpu_rate:7.1f} img/s "
                      f"per thread-second | {gflops:5.1f} GFLOP/s per thread = {100 * statistics.median(shares):3.0f}% "
                      f"of the fp32 roof (rounds {100 * min(shares):.0f}-{100 * max(shares):.0f}%) | x{rc:.2f} vs "
-                     f"today (CPU time; rounds {lo:.2f}-{hi:.2f}), x{rw:.2f} (wall)")
+                     f"today (CPU time; rounds {lo:.2f}-{hi:.2f}), x{rw:.2f} (wall)"
+                     + (f" | {100 * gflops / bf16_roof:3.0f}% of the bf16 roof"
+                        if bf16_roof and t.name.endswith(BF16_SUFFIX) else ""))
     return lines
 
 
+BF16_SUFFIX = " + bf16"
+
+
 def run_gan_benchmark(sizes: dict[int, ModelConfig], *, batch: int, steps: int, rounds: int, threads: int,
-                      seconds: float, compile: bool) -> Iterator[str]:
-    """Every size: the DCGAN and the Gen^-1 step, today's against the fast variants; the lines to print, as each
-    measurement ends."""
+                      seconds: float, compile: bool, bf16: bool = False) -> Iterator[str]:
+    """Every size: the DCGAN and the Gen^-1 step, today's against the fast variants (with ``bf16``, the fast
+    channels_last step under bf16 autocast too); the lines to print, as each measurement ends."""
     roof = roof_cpu_gflops(seconds)
     yield from [f"fp32 roof (the faster of a 1024x1024 matrix product and a 256-channel 3x3 convolution, per "
              f"CPU-second = per thread): {roof:.1f} GFLOP/s with "
              f"{threads} thread(s) at the start; timed again after every round, and each round's share is taken "
              f"against its own"]
-    fast = {"fast (fused Adam)": StepOptions(channels_last=False),
-            "fast + channels_last": StepOptions(channels_last=True)}
+    top16 = bf16_roof_cpu_gflops(seconds) if bf16 else None
+    if top16:
+        yield f"bf16 roof (the same two kernels in bf16): {top16:.1f} GFLOP/s per thread at the start"
+    fast: dict[str, tuple[StepOptions, bool]] = {"fast (fused Adam)": (StepOptions(channels_last=False), False),
+                                                 "fast + channels_last": (StepOptions(channels_last=True), False)}
     if compile:
-        fast["fast + compile"] = StepOptions(channels_last=False, compile=True)
+        fast["fast + compile"] = (StepOptions(channels_last=False, compile=True), False)
+    if bf16:
+        fast["fast + channels_last" + BF16_SUFFIX] = (StepOptions(channels_last=True), True)
+
     def uncompiled(o: StepOptions) -> StepOptions:  # the operations counted are those of the eager step
         return StepOptions(channels_last=o.channels_last, fused=o.fused)
 
     for size, cfg in sizes.items():
-        gan = {"today": today_gan_step(cfg, batch), **{k: fast_gan_step(cfg, batch, o) for k, o in fast.items()}}
+        gan = {"today": today_gan_step(cfg, batch),
+               **{k: fast_gan_step(cfg, batch, o, b) for k, (o, b) in fast.items()}}
         flops = {"today": step_flops(partial(today_gan_step, cfg, batch)) / batch,
-                 **{k: step_flops(partial(fast_gan_step, cfg, batch, uncompiled(o))) / batch
-                    for k, o in fast.items()}}
+                 **{k: step_flops(partial(fast_gan_step, cfg, batch, uncompiled(o), b)) / batch
+                    for k, (o, b) in fast.items()}}
         yield from report(f"DCGAN step {size}x{size} width {cfg.width}, batch {batch}",
-                        interleaved(gan, batch, steps, rounds), flops)
+                        interleaved(gan, batch, steps, rounds), flops, top16)
         inv = {"today": today_invgen_step(cfg, batch),
-               **{k: fast_invgen_step(cfg, batch, o) for k, o in fast.items()}}
+               **{k: fast_invgen_step(cfg, batch, o, b) for k, (o, b) in fast.items()}}
         flops = {"today": step_flops(partial(today_invgen_step, cfg, batch)) / batch,
-                 **{k: step_flops(partial(fast_invgen_step, cfg, batch, uncompiled(o))) / batch
-                    for k, o in fast.items()}}
+                 **{k: step_flops(partial(fast_invgen_step, cfg, batch, uncompiled(o), b)) / batch
+                    for k, (o, b) in fast.items()}}
         yield from report(f"Gen^-1 step {size}x{size} width {cfg.width}, batch {batch}",
-                        interleaved(inv, batch, steps, rounds), flops)
+                        interleaved(inv, batch, steps, rounds), flops, top16)
     yield f"threads {threads}; load {' / '.join(f'{v:.1f}' for v in os.getloadavg())}"
 
 
