@@ -1,7 +1,7 @@
 """A held-out building's figure from more of its driving: how much of a per-building accuracy is two encounters?
 
     python scripts/more_driving.py SWEEP_DIR --extra DATASET --world SIM_DIR --rule RULE \
-        [--variant fc-RDF] [--seed 0] [--json OUT]
+        [--variant fc-RDF|trivial] [--seed 0] [--json OUT]
 
 A fold sweep (``gonogo-train sweep --folds K``) scores each held-out building on one evaluated recording: about
 80 frames, in which a robot meets a median of two obstacles. This script scores the same fold models on ``--extra``,
@@ -13,6 +13,10 @@ building`` beyond those in the sweep's dataset), and gives each validation and t
   near-duplicate group, unflipped) that are auto-positives (GO) or, among the rest, truly NO GO by the simulator's
   truth (``--world``); the unlabelled frames that are truly GO are left out, as the sets leave them out;
 - **pooled**: both together.
+
+A variant without ``predictions.parquet`` (``trivial``, the baseline a fold sweep fits beside GONet) is scored
+on the sweep's evaluated frames too, taken with their labels from fc-RDF's predictions (the same sets), at its
+own cut only.
 
 Every cut is the one the sweep used: ``RULE`` (``own``, ``pNN`` or ``pNN-down``, :mod:`training.per_building`)
 fitted on the building's calibration part, so no frame of ``--extra`` sets a cut and no label is read but to score.
@@ -41,6 +45,9 @@ from training.per_building import CUT_PERCENTILES, DOWN_SUFFIX, label_free_cuts,
 
 BELOW = 0.75
 PARTS = ("sweep", "extra", "pooled")
+
+
+FRAMES_OF = "fc-RDF"  # whose predictions give the evaluated frames of a variant that stores none
 
 
 def _sigmoid(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -93,9 +100,21 @@ def building_rows(sweep: Path, extra: DatasetLayout, world: SimLayout, rule: str
     for run_dir in sorted(sweep.glob(f"fold-*/seed-{seed}")):
         source = DatasetLayout(run_dir.parent / "dataset")
         truth.update(truth_events(world, read_recordings(source).to_pandas()))  # the same recordings every fold
-        preds = pq.read_table(RunLayout(run_dir).predictions(variant)).to_pandas()
+        stored = RunLayout(run_dir).predictions(variant)
+        direct = not stored.is_file()  # no scores of its own: score the sweep's frames here
+        preds = pq.read_table(stored if not direct else RunLayout(run_dir).predictions(FRAMES_OF)).to_pandas()
         clf = load_classifier(run_dir, variant, device="cpu")
         own = float(clf.threshold)
+        if direct:
+            if rule != "own":
+                raise SystemExit(f"{variant} has no predictions.parquet: only --rule own scores it")
+            paths = read_frames(source).to_pandas().set_index("frame_id").image_path
+            ev_all = preds[preds.split != "calibration"]
+            imgs = load_images(source, list(paths.loc[ev_all.frame_id]), [False] * len(ev_all), clf.image_size,
+                               f"{run_dir.parent.name}: evaluated frames")
+            p = clf.prob_from_tensor(imgs).double().numpy()
+            preds = preds.copy()
+            preds.loc[ev_all.index, "score"] = np.log(np.clip(p, 1e-12, 1)) - np.log(np.clip(1 - p, 1e-12, 1))
         for b in sorted(set(preds.loc[preds.split != "calibration", "building"])):
             ev = preds[(preds.building == b) & (preds.split != "calibration")]
             cal = preds[(preds.building == b) & (preds.split == "calibration") & preds.auto_positive.astype(bool)
