@@ -220,12 +220,18 @@ def load_ensemble(run_dirs: Sequence[Path], variant: str = "fc-RDF", device: str
     each model on its own run's GAN and Gen^-1 (what a fold sweep reports as ``ens-<variant>``).
 
     Raises:
-        CheckpointError: fewer than two runs, a run without the variant, an unsupervised or calibrated variant, or
-            models of different input sizes.
+        CheckpointError: fewer than two runs, a run given twice, a run without the variant, an unsupervised or
+            calibrated variant, or models of different input sizes.
     """
     if len(run_dirs) < 2:
         raise CheckpointError(Path(run_dirs[0]) if run_dirs else Path(), "an ensemble needs two or more runs",
                               "pass every seed's run folder, or use load_classifier for one run")
+    seen: set[Path] = set()
+    for d in run_dirs:
+        if Path(d).resolve() in seen:
+            raise CheckpointError(Path(d), "given twice: an ensemble's runs are one config's runs with other seeds",
+                                  "pass each seed's run folder once")
+        seen.add(Path(d).resolve())
     models: list[GONetClassifier] = []
     runtime: Runtime | None = None
     size: int | None = None

@@ -177,5 +177,7 @@ def test_a_seed_ensemble_scores_the_mean_logit_of_its_runs(tiny_run: Path, run_c
     np.testing.assert_allclose(ens.predict_go(images), want, rtol=1e-4, atol=1e-6)
     with pytest.raises(CheckpointError, match="two or more runs"):
         load_ensemble([tiny_run])
+    with pytest.raises(CheckpointError, match="given twice"):
+        load_ensemble([tiny_run, run_copy, tiny_run])
     with pytest.raises(CheckpointError, match="only uncalibrated fc"):
         load_ensemble([tiny_run, run_copy], "unsup-RD")
