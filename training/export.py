@@ -243,7 +243,7 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
         calibration.update(statistics=clf.calibration if building else
                            "the train buildings' pooled statistics, inside the graph", building=building)
     contract: InputContract = run_contract(run.root, clf.image_size, dataset)
-    manifest = _manifest(clf, fmt, contract, _scalar_metrics(run, variant), calibration,
+    manifest = _manifest(clf, variant, fmt, contract, _scalar_metrics(run, variant), calibration,
                          {"run": str(run.root.resolve()), "checkpoint_token": ckpt.token, "kind": ckpt.kind})
     return _write_checked(clf, fmt, manifest, Path(out), run.root, dataset, t0)
 
@@ -271,17 +271,17 @@ def export_ensemble(run_dirs: Sequence[Path], variant: str, fmt: str, out: Path,
             raise ContractError(r.root, f"its input contract differs from {runs[0].root.name}'s (another camera, "
                                 "crop or image size)", "ensemble runs trained on the same dataset")
     tokens = [load_checkpoint(r.checkpoint(variant)).token for r in runs]
-    manifest = _manifest(clf, fmt, contracts[0], {"seeds": len(runs)}, {"mode": "none"},
+    manifest = _manifest(clf, clf.variant, fmt, contracts[0], {"seeds": len(runs)}, {"mode": "none"},
                          {"runs": [str(r.root.resolve()) for r in runs], "checkpoint_tokens": tokens,
                           "kind": "fc", "ensemble": f"the mean logit of {variant} over the runs"})
     return _write_checked(clf, fmt, manifest, Path(out), runs[0].root, dataset, t0)
 
 
-def _manifest(clf: GoNoGoClassifier, fmt: str, contract: InputContract, metrics: dict[str, Any],
+def _manifest(clf: GoNoGoClassifier, variant: str, fmt: str, contract: InputContract, metrics: dict[str, Any],
               calibration: dict[str, Any], source: dict[str, Any]) -> ExportManifest:
     s = clf.image_size
     return ExportManifest(
-        variant=clf.variant, format=fmt, threshold=float(clf.threshold), contract=contract,
+        variant=variant, format=fmt, threshold=float(clf.threshold), contract=contract,
         metrics=metrics, calibration=calibration,
         source={**source, "code_version": code_version(), "torch": torch.__version__,
                 "exported_at": datetime.now(UTC).isoformat(timespec="seconds")},
