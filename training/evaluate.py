@@ -52,8 +52,8 @@ from training.per_building import (
     building_encounters,
     building_figures,
     calibration_features,
-    encounter_frames,
     encounters_line,
+    evaluated_frames,
     views_block,
     views_line,
 )
@@ -97,9 +97,9 @@ def evaluate_run(ctx: RunContext, *, variants: list[str] | None = None, log: Log
     res = residual_summary(test.feats, test.go, cfg.features.lam)
     log(f"evaluate: {res.line()}")
     recon = run_reconstruction_check(ctx, backbone, rt, log)
-    views = views_block(ctx.dataset, {k: es.data.frame_ids for k, es in sets.items()})
-    enc_frames = encounter_frames(ctx.dataset)
-    encounters = {k: building_encounters(enc_frames, es.data.frame_ids, es.data.buildings, es.go)
+    frames = evaluated_frames(ctx.dataset)
+    views = views_block(frames, {k: es.data.frame_ids for k, es in sets.items()})
+    encounters = {k: building_encounters(frames, es.data.frame_ids, es.data.buildings, es.go)
                   for k, es in sets.items()}
     log(f"evaluate: {encounters_line(encounters)}")
     log(f"evaluate: {views_line(views)}")

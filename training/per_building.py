@@ -220,9 +220,9 @@ def building_encounters(frames: pa.Table, frame_ids: Sequence[str], buildings: S
                                         for b in sorted(set(buildings))})
 
 
-def encounter_frames(layout: DatasetLayout) -> pa.Table:
-    """The frames columns :func:`building_encounters` reads."""
-    return read_frames(layout, columns=list(FRAME_COLUMNS))
+def evaluated_frames(layout: DatasetLayout) -> pa.Table:
+    """The frames columns :func:`building_encounters` and :func:`views_block` read, read once."""
+    return read_frames(layout, columns=sorted({*FRAME_COLUMNS, *VIEW_COLUMNS}))
 
 
 def encounters_line(encounters: Mapping[str, Mapping[str, int]]) -> str:
@@ -234,10 +234,12 @@ def encounters_line(encounters: Mapping[str, Mapping[str, int]]) -> str:
             "figure from few encounters turns on each of them): " + ("; ".join(parts) or "none"))
 
 
-def views_block(layout: DatasetLayout, frame_ids: Mapping[str, Sequence[str]]) -> dict[str, dict[str, int]]:
+VIEW_COLUMNS = ("frame_id", "recording_id", "sample_index", "view_group")  # what views_block reads of ``frames``
+
+
+def views_block(frames: pa.Table, frame_ids: Mapping[str, Sequence[str]]) -> dict[str, dict[str, int]]:
     """Per evaluated split (its frame ids): its frames and the distinct views among them
-    (:mod:`pipeline.dataset.near_duplicates`)."""
-    frames = read_frames(layout, columns=["frame_id", "recording_id", "sample_index", "view_group"])
+    (:mod:`pipeline.dataset.near_duplicates`; ``frames``: the dataset's frames with :data:`VIEW_COLUMNS`)."""
     out = {}
     for split, ids in frame_ids.items():
         rows = frames.filter(pc.is_in(frames.column("frame_id"), pa.array(list(ids), pa.string())))
