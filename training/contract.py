@@ -12,6 +12,7 @@ same name keeps the images' key, which the current code no longer resolves to, s
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -100,3 +101,19 @@ def run_contract(run_dir: Path, image_size: int, dataset: Path | None = None) ->
     return InputContract(image_size=int(image_size), crops=tuple(crops.values()), sample_rate_hz=fps[0],
                          sample_hz=tuple(sample_hz), v_th=v_th, past=past, future=future,
                          buildings=tuple(sorted({str(r["building"]) for r in rows})))
+
+
+def ensemble_contract(run_dirs: Sequence[Path], image_size: int, dataset: Path | None = None) -> InputContract:
+    """The input contract of a seed ensemble's runs: the one they share.
+
+    Raises:
+        ContractError: a run's dataset is gone, or the runs' input contracts differ.
+        RunError: not a run.
+    """
+    contracts = [run_contract(Path(d), image_size, dataset) for d in run_dirs]
+    for d, c in zip(run_dirs[1:], contracts[1:], strict=True):
+        if c != contracts[0]:
+            raise ContractError(d, f"its input contract differs from {Path(run_dirs[0]).name}'s (another camera, "
+                                "crop or image size)", "ensemble runs trained on the same dataset")
+    return contracts[0]
+

@@ -49,7 +49,6 @@ from schemas.model_contract import (
     METADATA_KEY,
     OUTPUT_NAME,
     PT2_EXTRA_FILE,
-    ContractError,
     ExportManifest,
     InputContract,
 )
@@ -57,7 +56,7 @@ from schemas.tables import LABELED
 from training.calibration import CalibrationWarning
 from training.checkpoint import load_checkpoint
 from training.classifier import GoNoGoClassifier
-from training.contract import run_contract
+from training.contract import ensemble_contract, run_contract
 from training.data import images_to_tensor
 from training.errors import CheckpointError
 from training.exported import ExportedModel, open_exported
@@ -265,13 +264,9 @@ def export_ensemble(run_dirs: Sequence[Path], variant: str, fmt: str, out: Path,
     t0 = time.perf_counter()
     runs = [RunLayout(Path(d)) for d in run_dirs]
     clf = load_ensemble([r.root for r in runs], variant, device="cpu", precision="fp32")
-    contracts = [run_contract(r.root, clf.image_size, dataset) for r in runs]
-    for r, c in zip(runs[1:], contracts[1:], strict=True):
-        if c != contracts[0]:
-            raise ContractError(r.root, f"its input contract differs from {runs[0].root.name}'s (another camera, "
-                                "crop or image size)", "ensemble runs trained on the same dataset")
+    contract = ensemble_contract([r.root for r in runs], clf.image_size, dataset)
     tokens = [load_checkpoint(r.checkpoint(variant)).token for r in runs]
-    manifest = _manifest(clf, clf.variant, fmt, contracts[0], {"seeds": len(runs)}, {"mode": "none"},
+    manifest = _manifest(clf, clf.variant, fmt, contract, {"seeds": len(runs)}, {"mode": "none"},
                          {"runs": [str(r.root.resolve()) for r in runs], "checkpoint_tokens": tokens,
                           "kind": "fc", "ensemble": f"the mean logit of {variant} over the runs"})
     return _write_checked(clf, fmt, manifest, Path(out), runs[0].root, dataset, t0)

@@ -115,18 +115,14 @@ def _load_live_ensemble(runs: Sequence[Path], variant: str, dataset: Path | None
                                "pass each seed's RUN_DIR with --model (or one exported model alone)")
     import torch
 
-    from training.contract import run_contract
+    from training.contract import ensemble_contract
     from training.inference import load_ensemble
 
     if threads:
         torch.set_num_threads(threads)
     clf = load_ensemble(list(runs), variant, device="cpu")
-    contracts = [run_contract(run, clf.image_size, dataset) for run in runs]
-    for run, contract in zip(runs[1:], contracts[1:], strict=True):
-        if contract != contracts[0]:
-            raise ContractError(run, f"its input contract differs from {runs[0].name}'s (another camera, crop or "
-                                "image size)", "ensemble runs trained on the same dataset")
-    return LiveModel(f"{runs[0].name}+{len(runs) - 1}/{clf.variant}", contracts[0], float(clf.threshold),
+    contract = ensemble_contract(runs, clf.image_size, dataset)
+    return LiveModel(f"{runs[0].name}+{len(runs) - 1}/{clf.variant}", contract, float(clf.threshold),
                      _ensemble=clf)
 
 

@@ -133,6 +133,33 @@ def test_a_seed_ensemble_exports_as_one_graph_of_its_runs(tiny_run: Path, tmp_pa
     assert not (tmp_path / "b.onnx").exists() and not (tmp_path / "u.onnx").exists()
 
 
+def test_an_ensemble_of_runs_whose_input_contracts_differ_is_refused(tiny_run: Path, run_copy: Path,
+                                                                     tmp_path: Path) -> None:
+    import shutil
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from training.contract import ensemble_contract, run_contract
+
+    info = json.loads(RunLayout(run_copy).config_json.read_text())
+    other = tmp_path / "ds-other"  # the same recordings, cropped to another output size
+    shutil.copytree(info["data"]["path"], other)
+    recs = pq.read_table(DatasetLayout(other).recordings)
+    i = recs.schema.get_field_index("image_size")
+    sizes = pa.array([96] * recs.num_rows, recs.schema.field("image_size").type)
+    pq.write_table(recs.set_column(i, recs.schema.field("image_size"), sizes), DatasetLayout(other).recordings)
+    info["data"]["path"] = str(other)
+    RunLayout(run_copy).config_json.write_text(json.dumps(info))
+    assert run_contract(run_copy, 32) != run_contract(tiny_run, 32)
+    with pytest.raises(ContractError, match="its input contract differs from"):
+        ensemble_contract([tiny_run, run_copy], 32)
+    result = CliRunner().invoke(app, ["export", "--model", str(tiny_run), "--model", str(run_copy), "--out",
+                                      str(tmp_path / "e.onnx")])
+    assert result.exit_code == 1 and "its input contract differs from" in result.stderr
+    assert not (tmp_path / "e.onnx").exists()
+
+
 def test_export_refuses_anogan_and_untrained_variants(run_copy: Path, tmp_path: Path) -> None:
     save_checkpoint(RunLayout(run_copy).checkpoint("anogan-RD"), new_checkpoint("anogan", resolve_config("cpu", [])))
     with pytest.raises(ModelExportError, match="AnoGAN scores each image by a gradient search"):
