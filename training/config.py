@@ -358,8 +358,7 @@ SETTING_CHOICES: tuple[SettingChoice, ...] = (
                   "0.53-0.61 against 0.67-0.83 (docs/crossval.md). Four times the steps (4,800 + 4,400, with the "
                   "jitter) then won there over 2x on the validation buildings of seeds 0 and 1 (fc-RDF 0.879 "
                   "against 0.856; unsup-R-own AUROC 0.899 against 0.827), about 25 min a fold on one core. With many "
-                  "train "
-                  "buildings, compare with `gonogo-train choose`"),
+                  "train buildings, compare with `gonogo-train choose`"),
     SettingChoice("cpu", "invgen.steps", "1100",
                   "not measured on a validation building as the default: set with gan.steps (its entry gives the "
                   "36-building world's trial of 2,200 steps)"),
