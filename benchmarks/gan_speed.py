@@ -272,6 +272,8 @@ def run_gan_benchmark(sizes: dict[int, ModelConfig], *, batch: int, steps: int, 
         fast["fast + compile"] = (StepOptions(channels_last=False, compile=True), False)
     if bf16:
         fast["fast + channels_last" + BF16_SUFFIX] = (StepOptions(channels_last=True), True)
+    if bf16 and compile:  # the step as trained on bf16 cores, with its networks compiled (gan.compile=true)
+        fast["fast + channels_last + compile" + BF16_SUFFIX] = (StepOptions(channels_last=True, compile=True), True)
 
     def uncompiled(o: StepOptions) -> StepOptions:  # the operations counted are those of the eager step
         return StepOptions(channels_last=o.channels_last, fused=o.fused)
