@@ -33,8 +33,9 @@ from training.loop import Log, default_log
 from training.pipeline import train_all
 from training.run import RunContext, open_run, read_run_info
 from training.runtime import busy_warning, make_runtime
-from training.table4 import CANONICAL_VARIANTS, Table4Report, write_table4
+from training.table4 import Table4Report, write_table4
 from training.train_gan import train_gan
+from training.variants import CANONICAL_VARIANTS
 
 ANOGAN_VARIANTS = ("anogan-R", "anogan-D", "anogan-RD")
 RESNET_VARIANTS = ("resnet50", "resnet152")

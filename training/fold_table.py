@@ -27,7 +27,7 @@ from schemas.layout import RunLayout
 from schemas.tables import TABLE4_BUILDINGS
 from training.chance import flags_of
 from training.cut_run import cuts_of
-from training.table4 import CANONICAL_VARIANTS
+from training.variants import CANONICAL_VARIANTS
 
 OWN_CUT = "own"  # the variant's own cut (the FC layer's 0.5, the unsupervised a_th)
 FLOOR = 0.75  # the accuracy no held-out building should fall below (issue 23's bar); counted, never chosen on

@@ -35,11 +35,12 @@ from schemas.tables import SWEEP_METRICS, TABLE4_SWEEP
 from training.config import TrainConfig, resolve_config
 from training.errors import ConfigError, RunError
 from training.loop import Log, default_log
+from training.paper_table4 import PAPER_ROW_OF
 from training.pipeline import train_all
 from training.run import open_run, summarise_sets
 from training.sweep_markdown import SeedSchedule, _seed_schedules, render_sweep_markdown, schedule_lines  # noqa: F401
 from training.sweep_records import MetricSummary, SweepOptions, VariantSummary
-from training.table4 import PAPER_ROW_OF, Table4Row, collect_rows
+from training.table4 import Table4Row, collect_rows
 
 SWEEP_FORMAT = 1  # version of RUN_DIR/sweep.json
 

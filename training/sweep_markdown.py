@@ -11,8 +11,9 @@ from typing import TYPE_CHECKING
 from schemas.layout import RunLayout
 from training.checkpoint import load_checkpoint
 from training.loop import budget_cut
+from training.paper_table4 import PAPER_NOTE, PAPER_SOURCE, PaperRow
 from training.reconstruction import ReconstructionCheck, recorded_check
-from training.table4 import PAPER_NOTE, PAPER_SOURCE, PaperRow, collect_rows
+from training.table4 import collect_rows
 
 if TYPE_CHECKING:
     from training.sweep_records import MetricSummary, SweepOptions, VariantSummary

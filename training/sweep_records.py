@@ -8,7 +8,7 @@ import statistics
 from dataclasses import dataclass
 from pathlib import Path
 
-from training.table4 import PaperRow
+from training.paper_table4 import PaperRow
 
 
 @dataclass(frozen=True)

@@ -6,10 +6,8 @@ orders them as the paper does, and writes ``RUN_DIR/table4.md`` (markdown, hardw
 stated, the paper's figures beside ours), ``RUN_DIR/table4.parquet`` (the TABLE4 schema) and a bar chart
 of accuracy and frame rate (``RUN_DIR/figures/table4.png``).
 
-The paper's figures are its Table IV in full (:data:`PAPER_TABLE4`): accuracy, recall, precision and F1 of GO,
-frame rate and memory for each of its 15 rows, on the paper's own test set (800 real images, 400 GO and 400
-NO GO; Hz and MB on a GeForce GTX TITAN X). Each of our variants maps to the row it reproduces
-(:data:`PAPER_ROW_OF`); ``trivial`` has no counterpart there, and every Table IV row has one of ours.
+The paper's figures, its Table IV in full, and the row each of our variants reproduces live in
+:mod:`training.paper_table4`; the variants and their order in :mod:`training.variants`.
 """
 
 from __future__ import annotations
@@ -18,7 +16,6 @@ import json
 import math
 import os
 import platform
-from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -30,149 +27,18 @@ from schemas.tables import TABLE4
 from training.chance import flags_of, table_flag
 from training.cut_run import cut_title, cuts_of, smoke_alert
 from training.errors import RunError
+from training.paper_table4 import NO_PAPER_ROW, PAPER_NOTE, PAPER_ROW_OF, PAPER_SOURCE
 from training.reconstruction import ReconstructionCheck, recorded_check
-
-
-@dataclass(frozen=True)
-class VariantSpec:
-    """One row of the paper's Table IV: the variant folder, its method family and its features."""
-
-    variant: str
-    method: str
-    features: str
-
-
-NEAR_UNSUPERVISED = "near-unsupervised"
-UNSUPERVISED = "unsupervised"
-ANOGAN = "AnoGAN"
-RESNET = "ResNet"
-TRIVIAL = "trivial"
-RECONSTRUCTOR = "trivial reconstructor"  # training.baselines.reconstructors: the unsupervised rows' baselines
-
-#: The paper's row order: AnoGAN R / D / R+D; ours unsupervised R / D / R+D (then their twins scored against each
-#: building's own GO views, training.own_maps, and the trivial reconstructors they
-#: are read against, which the paper does not have); ResNet-50, ResNet-152;
-#: ours near-unsupervised R, D, F, R+D, D+F, R+F, R+D+F; then the trivial floor.
-CANONICAL_ROWS: tuple[VariantSpec, ...] = (
-    VariantSpec("anogan-R", ANOGAN, "R"),
-    VariantSpec("anogan-D", ANOGAN, "D"),
-    VariantSpec("anogan-RD", ANOGAN, "R+D"),
-    VariantSpec("unsup-R", UNSUPERVISED, "R"),
-    VariantSpec("unsup-D", UNSUPERVISED, "D"),
-    VariantSpec("unsup-RD", UNSUPERVISED, "R+D"),
-    VariantSpec("unsup-R-own", UNSUPERVISED, "R, against the building's own GO views"),
-    VariantSpec("unsup-D-own", UNSUPERVISED, "D, against the building's own GO views"),
-    VariantSpec("unsup-RD-own", UNSUPERVISED, "R+D, against the building's own GO views"),
-    VariantSpec("recon-mean", RECONSTRUCTOR, "R_s, X' = mean GO image"),
-    VariantSpec("recon-pca", RECONSTRUCTOR, "R_s, X' = PCA-k of the GO images"),
-    VariantSpec("recon-nn", RECONSTRUCTOR, "R_s, X' = nearest train GO frame"),
-    VariantSpec("recon-mean-own", RECONSTRUCTOR, "R_s, X' = mean GO image, against the building's own GO views"),
-    VariantSpec("recon-pca-own", RECONSTRUCTOR, "R_s, X' = PCA-k, against the building's own GO views"),
-    VariantSpec("recon-nn-own", RECONSTRUCTOR, "R_s, X' = nearest frame, against the building's own GO views"),
-    VariantSpec("resnet50", RESNET, "ResNet-50 pool features"),
-    VariantSpec("resnet152", RESNET, "ResNet-152 pool features"),
-    VariantSpec("fc-R", NEAR_UNSUPERVISED, "R"),
-    VariantSpec("fc-D", NEAR_UNSUPERVISED, "D"),
-    VariantSpec("fc-F", NEAR_UNSUPERVISED, "F"),
-    VariantSpec("fc-RD", NEAR_UNSUPERVISED, "R+D"),
-    VariantSpec("fc-DF", NEAR_UNSUPERVISED, "D+F"),
-    VariantSpec("fc-RF", NEAR_UNSUPERVISED, "R+F"),
-    VariantSpec("fc-RDF", NEAR_UNSUPERVISED, "R+D+F"),
-    VariantSpec("trivial", TRIVIAL, "16x16 thumbnail pixels"),
-)
-CANONICAL_VARIANTS: tuple[str, ...] = tuple(s.variant for s in CANONICAL_ROWS)
-
-
-@dataclass(frozen=True)
-class PaperRow:
-    """One row of the paper's Table IV, exactly as printed there (the four rates in percent)."""
-
-    group: str  # the row group: "AnoGAN", "GONet unsupervised", "ResNet (ImageNet features)", ...
-    model: str  # the row within its group: "R", "R+D+F", "ResNet 50", ...
-    accuracy_pct: float
-    recall_pct: float  # of GO
-    precision_pct: float  # of GO
-    f1_pct: float  # of GO, printed x 100 as the others
-    hz: float  # frames per second on a GeForce GTX TITAN X
-    mb: float  # memory, as the paper reports it, on the same GPU
-
-    @property
-    def label(self) -> str:
-        """``GONet near-unsupervised: R+D+F``."""
-        return f"{self.group}: {self.model}"
-
-    @property
-    def accuracy(self) -> float:
-        return _fraction(self.accuracy_pct)
-
-    @property
-    def recall(self) -> float:
-        return _fraction(self.recall_pct)
-
-    @property
-    def precision(self) -> float:
-        return _fraction(self.precision_pct)
-
-    @property
-    def f1(self) -> float:
-        return _fraction(self.f1_pct)
-
-    def value(self, metric: str) -> float | None:
-        """The paper's figure for one of our metric names (fractions for rates); None where it reports none.
-
-        ``recall`` and ``recall_go`` are the same (GO is the positive class); the paper reports no recall of
-        NO GO, no AUROC and no batched rate, and its Hz is per image (our ``hz_batch1``).
-        """
-        return {"accuracy": self.accuracy, "recall": self.recall, "recall_go": self.recall,
-                "precision": self.precision, "f1": self.f1, "hz_batch1": self.hz, "peak_mem_mb": self.mb}.get(metric)
-
-
-def _fraction(pct: float) -> float:
-    return round(pct / 100.0, 6)
-
-
-_ANOGAN = "AnoGAN"
-_UNSUP = "GONet unsupervised"
-_RESNET = "ResNet (ImageNet features + trained FC)"
-_NEAR = "GONet near-unsupervised"
-
-#: The paper's Table IV in full, in its order (Hirose et al., GONet). Test set: 800 images of the paper's own
-#: data, 400 GO and 400 NO GO; GO is the positive class; Hz and MB measured on a GeForce GTX TITAN X.
-PAPER_TABLE4: tuple[PaperRow, ...] = (
-    PaperRow(_ANOGAN, "R", 57.25, 66.75, 56.09, 60.95, 0.127, 323),
-    PaperRow(_ANOGAN, "D", 59.75, 58.50, 60.00, 59.24, 0.127, 323),
-    PaperRow(_ANOGAN, "R+D", 60.00, 72.25, 58.03, 64.36, 0.125, 323),
-    PaperRow(_UNSUP, "R", 67.88, 66.75, 68.29, 67.51, 175.18, 339),
-    PaperRow(_UNSUP, "D", 72.00, 77.50, 69.81, 73.46, 102.381, 352),
-    PaperRow(_UNSUP, "R+D", 72.50, 68.50, 74.46, 71.35, 93.07, 354),
-    PaperRow(_RESNET, "ResNet 50", 91.63, 95.75, 87.64, 91.52, 34.46, 705),
-    PaperRow(_RESNET, "ResNet 152", 92.25, 94.75, 90.23, 92.44, 12.21, 1357),
-    PaperRow(_NEAR, "R", 85.38, 83.50, 86.75, 85.10, 175.17, 338),
-    PaperRow(_NEAR, "D", 91.63, 94.50, 89.36, 91.86, 103.17, 356),
-    PaperRow(_NEAR, "F", 92.25, 95.50, 89.67, 92.49, 329.37, 326),
-    PaperRow(_NEAR, "R+D", 91.63, 94.00, 89.74, 91.81, 94.11, 358),
-    PaperRow(_NEAR, "D+F", 93.00, 96.50, 90.19, 93.24, 96.41, 357),
-    PaperRow(_NEAR, "R+F", 93.13, 95.00, 91.56, 93.25, 119.99, 348),
-    PaperRow(_NEAR, "R+D+F", 94.25, 95.75, 92.96, 94.33, 89.69, 359),
-)
-
-#: Our variant for each Table IV row (same order); ``trivial`` has none: it is our own colour-shortcut floor.
-PAPER_ROW_OF: Mapping[str, PaperRow] = dict(zip(
-    ("anogan-R", "anogan-D", "anogan-RD", "unsup-R", "unsup-D", "unsup-RD", "resnet50", "resnet152",
-     "fc-R", "fc-D", "fc-F", "fc-RD", "fc-DF", "fc-RF", "fc-RDF"),
-    PAPER_TABLE4, strict=True,
-))
-NO_PAPER_ROW: tuple[str, ...] = tuple(v for v in CANONICAL_VARIANTS if v not in PAPER_ROW_OF)
-PAPER_ACCURACY: Mapping[str, float] = {v: r.accuracy for v, r in PAPER_ROW_OF.items()}
-PAPER_SOURCE = (
-    "the paper's Table IV (Hirose et al., GONet), on its own data: a test set of 800 real images, 400 GO and "
-    "400 NO GO; accuracy, recall, precision and F1 of GO; Hz and MB measured on a GeForce GTX TITAN X"
-)
-PAPER_NOTE = (
-    "The paper's figures are on its own data and hardware; ours are on the dataset and hardware stated here, so "
-    "the columns compare methods, not datasets or machines. `trivial` and the `recon-*` rows have no Table IV "
-    "row; every Table IV row has a variant of ours. (The 92.55 % in the authors' repository README is a later "
-    "monocular figure on other data, not Table IV.)"
+from training.variants import (
+    ANOGAN,
+    CANONICAL_ROWS,
+    CANONICAL_VARIANTS,
+    NEAR_UNSUPERVISED,
+    RECONSTRUCTOR,
+    RESNET,
+    TRIVIAL,
+    UNSUPERVISED,
+    VariantSpec,
 )
 
 _REQUIRED = ("accuracy", "precision", "recall", "f1", "recall_go", "recall_no_go", "n_test")

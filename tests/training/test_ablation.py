@@ -20,7 +20,7 @@ from training.card import read_front_matter
 from training.cli import app
 from training.data import load_labeled
 from training.inference import load_classifier
-from training.table4 import CANONICAL_VARIANTS
+from training.variants import CANONICAL_VARIANTS
 
 runner = CliRunner()
 

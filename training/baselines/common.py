@@ -29,8 +29,8 @@ from training.holdout import holdout_split
 from training.metrics import metrics_row, write_metrics
 from training.per_building import building_figures
 from training.runtime import Runtime
-from training.table4 import CANONICAL_ROWS, VariantSpec
 from training.throughput import TIMING_METHOD, Throughput, measure_classifier
+from training.variants import CANONICAL_ROWS, VariantSpec
 
 SPECS: Mapping[str, VariantSpec] = {s.variant: s for s in CANONICAL_ROWS}
 
