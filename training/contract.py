@@ -116,4 +116,3 @@ def ensemble_contract(run_dirs: Sequence[Path], image_size: int, dataset: Path |
             raise ContractError(d, f"its input contract differs from {Path(run_dirs[0]).name}'s (another camera, "
                                 "crop or image size)", "ensemble runs trained on the same dataset")
     return contracts[0]
-

@@ -4,11 +4,14 @@ PyTorch classifier in float32 on real frames of the test split, its manifest and
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import onnx
 import onnxruntime as ort
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 import torch
 from typer.testing import CliRunner
@@ -22,7 +25,7 @@ from tests.training.gonet_fixtures import second_seed_run
 from training.checkpoint import new_checkpoint, save_checkpoint
 from training.cli import app
 from training.config import resolve_config
-from training.contract import crop_contract, image_crop_key
+from training.contract import crop_contract, ensemble_contract, image_crop_key, run_contract
 from training.data import images_to_tensor
 from training.export import PARITY_TOL, ModelExportError, export_variant
 from training.exported import open_exported
@@ -135,13 +138,6 @@ def test_a_seed_ensemble_exports_as_one_graph_of_its_runs(tiny_run: Path, tmp_pa
 
 def test_an_ensemble_of_runs_whose_input_contracts_differ_is_refused(tiny_run: Path, run_copy: Path,
                                                                      tmp_path: Path) -> None:
-    import shutil
-
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from training.contract import ensemble_contract, run_contract
-
     info = json.loads(RunLayout(run_copy).config_json.read_text())
     other = tmp_path / "ds-other"  # the same recordings, cropped to another output size
     shutil.copytree(info["data"]["path"], other)
