@@ -22,7 +22,7 @@ import yaml
 
 from schemas.io import atomic_write_text
 from schemas.layout import DatasetLayout, RunLayout
-from training.config import PROFILE_PROVENANCE, setting_choices
+from training.config import PROFILE_PROVENANCE, FeatureConfig, setting_choices
 from training.loop import budget_cut
 from training.run import read_run_info
 
@@ -181,7 +181,16 @@ def backbone_stages(backbone: Backbone) -> str:
     gc, ic = g.train_config.gan, i.train_config.invgen
     return (f"- DCGAN: {g.step} steps of batch {g.extra.get('batch_size')} on {g.extra.get('pool_size')} pool "
             f"images{note}, {g.elapsed_s:.0f} s ({g.extra.get('runtime', '')}){_cut(g, gc.steps, gc.budget_s)}\n"
-            f"- Gen^-1: {i.step} steps, {i.elapsed_s:.0f} s, lambda {ic.lam}{_cut(i, ic.steps, ic.budget_s)}")
+            f"- Gen^-1: {i.step} steps, {i.elapsed_s:.0f} s, lambda {ic.lam}{_cut(i, ic.steps, ic.budget_s)}"
+            f"{_search(backbone.module.feature_cfg)}")
+
+
+def _search(features: FeatureConfig) -> str:
+    """The card's line on a search of z after Gen^-1 ('' when off, the paper's X' = Gen(Gen^-1(X)))."""
+    if features.refine_steps <= 0:
+        return ""
+    return (f"\n- X': Gen(z*) after a search of z from Gen^-1(X), {features.refine_steps} Adam steps (lr "
+            f"{features.refine_lr:g}) a frame on its weighted R_s (ours; the paper uses Gen^-1 alone)")
 
 
 def _cut(ckpt: Checkpoint, steps: int, budget_s: float) -> str:

@@ -107,8 +107,13 @@ class FeatureConfig:
     saliency_weight: float = 2.0  # weight of the bottom rows of R and D (1.0 = no weighting)
     saliency_fraction: float = 0.125  # the bottom eighth of the image (and of the 8x8 feature map)
     lam: float = 0.1  # lambda of eq. 5: A = (1 - lam) R_s + lam D_s
+    refine_steps: int = 0  # ours, off: Adam steps of a search of z from Gen^-1(X) on R_s (training.refine)
+    refine_lr: float = 0.02  # that search's learning rate
 
     def __post_init__(self) -> None:
+        if self.refine_steps < 0 or self.refine_lr <= 0:
+            raise ConfigError("features.refine_steps", f"steps {self.refine_steps}, lr {self.refine_lr}: need steps "
+                              ">= 0 and lr > 0", "use e.g. refine_steps=0 (off) or 50 with refine_lr=0.02")
         if not 0.0 <= self.saliency_fraction <= 1.0 or self.saliency_weight < 0:
             raise ConfigError("features", "saliency_fraction must be in [0, 1] and the weight >= 0",
                               "fix the config")

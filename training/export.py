@@ -56,6 +56,7 @@ from schemas.tables import LABELED
 from training.calibration import CalibrationWarning
 from training.checkpoint import load_checkpoint
 from training.classifier import GoNoGoClassifier
+from training.config import FeatureConfig
 from training.contract import ensemble_contract, run_contract
 from training.data import images_to_tensor
 from training.errors import CheckpointError
@@ -196,6 +197,22 @@ def _scalar_metrics(run: RunLayout, variant: str) -> dict[str, Any]:
     return {k: v for k, v in data.items() if isinstance(v, int | float | str | bool) and k != "timing_method"}
 
 
+def refuse_search(variant: str, features: FeatureConfig, subset: str) -> None:
+    """Refuse a variant whose X' comes from a search of z (``features.refine_steps`` > 0 in the config its model
+    was trained with, training.refine): R and D then need that many gradient steps a frame, which no feed-forward
+    graph holds (F alone needs no X').
+
+    Raises:
+        ModelExportError: the model searches z and ``subset`` holds R or D.
+    """
+    steps = features.refine_steps
+    if steps > 0 and ("R" in subset or "D" in subset):
+        raise ModelExportError(variant, f"its X' comes from a search of z ({steps} Adam steps a frame, "
+                               "features.refine_steps), not a feed-forward graph",
+                               "score it from its run folder (`gonogo-map costmap` or `live` with --model RUN_DIR), "
+                               "or export a run trained with features.refine_steps=0")
+
+
 def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset: Path | None = None,
                    building: str | None = None) -> ExportResult:
     """Export ``variant`` of a run to ``out`` (``.onnx`` or ``.pt2``), write ``out.json`` beside it, and check it.
@@ -209,7 +226,8 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
         building: a calibrated variant: bake this building's statistics (default: the train buildings' pooled).
 
     Raises:
-        ModelExportError: AnoGAN, an exporter failure, or the exported file disagrees with PyTorch.
+        ModelExportError: AnoGAN, R or D of a run that searches z (:func:`refuse_search`), an exporter failure, or
+            the exported file disagrees with PyTorch.
         MissingExtraError: ``onnx`` without the deploy extra.
         CheckpointError: the variant was not trained.
         ContractError: the dataset is gone.
@@ -233,6 +251,8 @@ def export_variant(run_dir: Path, variant: str, fmt: str, out: Path, *, dataset:
     if ckpt.kind == "anogan":
         raise ModelExportError(variant, "AnoGAN scores each image by a gradient search, not a feed-forward graph",
                           "export an fc-*, unsup-*, trivial or ResNet variant")
+    if ckpt.kind in ("fc", "unsup"):
+        refuse_search(variant, ckpt.train_config.features, str(ckpt.extra.get("subset", "")))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CalibrationWarning)
         clf = load_classifier(run.root, variant, device="cpu", precision="fp32", building=building)
@@ -256,13 +276,18 @@ def export_ensemble(run_dirs: Sequence[Path], variant: str, fmt: str, out: Path,
         CheckpointError: fewer than two runs, a run without the variant, an unsupervised or calibrated variant, or
             runs of different input sizes (:func:`training.inference.load_ensemble`).
         ContractError: a run's dataset is gone, or the runs' input contracts differ.
-        ModelExportError: an exporter failure, or the exported file disagrees with PyTorch.
+        ModelExportError: R or D of a run that searches z (:func:`refuse_search`), an exporter failure, or the
+            exported file disagrees with PyTorch.
         MissingExtraError: ``onnx`` without the deploy extra.
     """
     if fmt == "onnx":
         require_extra("deploy", "--format onnx")
     t0 = time.perf_counter()
     runs = [RunLayout(Path(d)) for d in run_dirs]
+    for r in runs:
+        if r.checkpoint(variant).is_file():
+            refuse_search(variant, load_checkpoint(r.checkpoint(variant)).train_config.features,
+                          variant.removeprefix("fc-"))
     clf = load_ensemble([r.root for r in runs], variant, device="cpu", precision="fp32")
     contract = ensemble_contract([r.root for r in runs], clf.image_size, dataset)
     tokens = [load_checkpoint(r.checkpoint(variant)).token for r in runs]

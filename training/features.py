@@ -24,6 +24,7 @@ from torch import Tensor, nn
 
 from training.config import FeatureConfig, ModelConfig
 from training.model import Discriminator, FCHead, Generator, InverseGenerator, to_model_input
+from training.refine import refine_latent
 from training.runtime import Runtime
 
 
@@ -88,10 +89,24 @@ class GONetBackbone(nn.Module):
         """The networks ``forward(x, keep)`` runs."""
         return [getattr(self, name) for name in networks_for(keep)]
 
+    def reconstruct(self, x: Tensor) -> Tensor:
+        """X' = Gen(Gen^-1(X)); with ``features.refine_steps`` > 0, Gen(z*) after a search of z started at
+        Gen^-1(X) (:func:`training.refine.refine_latent`, ours: the paper uses Gen^-1 alone)."""
+        z = self.invgen(x)
+        cfg = self.feature_cfg
+        if cfg.refine_steps > 0:
+            w_img: Tensor = self.w_img  # type: ignore[assignment]
+            z = refine_latent(self.generator, x, z, w_img, cfg.refine_steps, cfg.refine_lr)
+            with torch.no_grad():
+                rec: Tensor = self.generator(z)
+            return rec.to(x.dtype) if rec.dtype != x.dtype else rec
+        out: Tensor = self.generator(z)
+        return out
+
     def forward(self, x: Tensor, keep: str = "RDF") -> FeatureBatch:
         """Features ``keep`` (a subset of ``RDF``) of ``x`` (N x 3 x S x S in [-1, 1]), and their scalars."""
         need = networks_for(keep)
-        x_rec = self.generator(self.invgen(x)) if "generator" in need else None
+        x_rec = self.reconstruct(x) if "generator" in need else None
         f_real = self.discriminator.features(x) if "discriminator" in need else None
         w_img: Tensor = self.w_img  # type: ignore[assignment]
         w_feat: Tensor = self.w_feat  # type: ignore[assignment]
@@ -211,9 +226,9 @@ def extract_features(backbone: GONetBackbone, images_u8: Tensor, runtime: Runtim
 
 @torch.no_grad()
 def reconstruct(backbone: GONetBackbone, images_u8: Tensor, runtime: Runtime) -> Tensor:
-    """X' = Gen(Gen^-1(X)) for uint8 images, as float in [-1, 1] on the CPU."""
+    """X' (:meth:`GONetBackbone.reconstruct`) for uint8 images, as float in [-1, 1] on the CPU."""
     backbone.eval()
     x = runtime.batch(to_model_input(images_u8))
     with runtime.autocast():
-        rec: Tensor = backbone.generator(backbone.invgen(x))
+        rec = backbone.reconstruct(x)
     return rec.float().cpu()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -13,10 +14,12 @@ from training.card import (
     CARD_METRICS,
     HUB_METRICS,
     architecture_notes,
+    backbone_stages,
     check_hub_dataset_id,
     read_front_matter,
     write_model_card,
 )
+from training.checkpoint import load_backbone
 from training.config import ModelConfig, resolve_config
 
 
@@ -122,3 +125,13 @@ def test_check_hub_dataset_id() -> None:
     for bad in ("", "a/b/c", "/x", "x/", "my lab/x", "-x/y", "x/y-", "x--y/z", "x/y..z", "ds/../etc"):
         with pytest.raises(ValueError, match="is not a Hugging Face dataset id; use OWNER/NAME"):
             check_hub_dataset_id(bad)
+
+
+def test_the_card_says_when_x_prime_comes_from_a_search_of_z(tiny_run: Path) -> None:
+    run = RunLayout(tiny_run)
+    backbone = load_backbone(run)
+    assert "search of z" not in backbone_stages(backbone)  # the paper's X' = Gen(Gen^-1(X)): no line
+    searched = load_backbone(run, replace(backbone.module.feature_cfg, refine_steps=50))
+    line = backbone_stages(searched).splitlines()[-1]
+    assert line == ("- X': Gen(z*) after a search of z from Gen^-1(X), 50 Adam steps (lr 0.02) a frame on its "
+                    "weighted R_s (ours; the paper uses Gen^-1 alone)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -22,12 +23,12 @@ from schemas.layout import DatasetLayout, RunLayout, export_manifest_path
 from schemas.model_contract import METADATA_KEY, PT2_EXTRA_FILE, ContractError, ExportManifest
 from schemas.tables import LABELED
 from tests.training.gonet_fixtures import second_seed_run
-from training.checkpoint import new_checkpoint, save_checkpoint
+from training.checkpoint import load_checkpoint, new_checkpoint, save_checkpoint
 from training.cli import app
 from training.config import resolve_config
 from training.contract import crop_contract, ensemble_contract, image_crop_key, run_contract
 from training.data import images_to_tensor
-from training.export import PARITY_TOL, ModelExportError, export_variant
+from training.export import PARITY_TOL, ModelExportError, export_ensemble, export_variant
 from training.exported import open_exported
 from training.inference import load_classifier, load_ensemble
 
@@ -167,6 +168,27 @@ def test_export_refuses_anogan_and_untrained_variants(run_copy: Path, tmp_path: 
     assert result.exit_code == 1 and "variant 'resnet50' not trained in this run" in result.stderr
     assert "; pick one of its trained variants: anogan-RD, fc-D, " in result.stderr  # the list, not a guess
     assert not (tmp_path / "a.onnx").exists() and not (tmp_path / "r.onnx").exists()
+
+
+def test_export_refuses_r_and_d_of_a_run_that_searches_z(run_copy: Path, tmp_path: Path) -> None:
+    clf = load_classifier(run_copy, "unsup-R", device="cpu", precision="fp32")
+    frames = torch.from_numpy(_test_frames(run_copy, clf.image_size)[:4])
+    before = clf.prob_from_tensor(frames).numpy()
+    for variant in ("unsup-R", "fc-RDF", "fc-RD", "fc-F"):  # models trained with the search (their config says)
+        path = RunLayout(run_copy).checkpoint(variant)
+        ckpt = load_checkpoint(path)
+        config = {**ckpt.config, "features": {**ckpt.config["features"], "refine_steps": 3, "refine_lr": 0.5}}
+        save_checkpoint(path, replace(ckpt, config=config))
+    after = load_classifier(run_copy, "unsup-R", device="cpu", precision="fp32").prob_from_tensor(frames).numpy()
+    assert (after > before).all()  # the run folder scores with the search: a lower R_s, so a higher p(GO)
+    for variant in ("fc-RDF", "unsup-R"):
+        with pytest.raises(ModelExportError, match=r"search of z \(3 Adam steps a frame"):
+            export_variant(run_copy, variant, "onnx", tmp_path / "x.onnx")
+    with pytest.raises(ModelExportError, match="score it from its run folder"):
+        export_ensemble([run_copy, run_copy], "fc-RD", "onnx", tmp_path / "e.onnx")
+    assert not (tmp_path / "x.onnx").exists()
+    export_variant(run_copy, "fc-F", "onnx", tmp_path / "f.onnx")  # F needs no X': its graph holds no search
+    assert (tmp_path / "f.onnx").exists()
 
 
 def test_export_needs_the_runs_dataset_for_its_contract(run_copy: Path, tmp_path: Path) -> None:
