@@ -284,13 +284,12 @@ def export_ensemble(run_dirs: Sequence[Path], variant: str, fmt: str, out: Path,
         require_extra("deploy", "--format onnx")
     t0 = time.perf_counter()
     runs = [RunLayout(Path(d)) for d in run_dirs]
-    for r in runs:
-        if r.checkpoint(variant).is_file():
-            refuse_search(variant, load_checkpoint(r.checkpoint(variant)).train_config.features,
-                          variant.removeprefix("fc-"))
     clf = load_ensemble([r.root for r in runs], variant, device="cpu", precision="fp32")
+    ckpts = [load_checkpoint(r.checkpoint(variant)) for r in runs]
+    for ckpt in ckpts:
+        refuse_search(variant, ckpt.train_config.features, str(ckpt.extra.get("subset", "")))
     contract = ensemble_contract([r.root for r in runs], clf.image_size, dataset)
-    tokens = [load_checkpoint(r.checkpoint(variant)).token for r in runs]
+    tokens = [c.token for c in ckpts]
     manifest = _manifest(clf, clf.variant, fmt, contract, {"seeds": len(runs)}, {"mode": "none"},
                          {"runs": [str(r.root.resolve()) for r in runs], "checkpoint_tokens": tokens,
                           "kind": "fc", "ensemble": f"the mean logit of {variant} over the runs"})

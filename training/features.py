@@ -39,6 +39,18 @@ def saliency_rows(height: int, cfg: FeatureConfig) -> Tensor:
     return w
 
 
+def weighted_mean(r: Tensor, w: Tensor) -> Tensor:
+    """Per image (N,), sum(s ⊙ |.|) / sum(s) of a map ``r`` = s ⊙ |.| (N x C x H x W) already weighted by the rows
+    ``w`` (1 x 1 x H x 1): R_s and D_s of eq. 7-8."""
+    out: Tensor = r.flatten(1).sum(1) / (w.sum() * r.shape[1] * r.shape[3])
+    return out
+
+
+def weighted_rs(x: Tensor, x_rec: Tensor, w_img: Tensor) -> Tensor:
+    """Per image (N,), R_s = sum(s ⊙ |X - X'|) / sum(s) for images N x 3 x S x S and the rows ``w_img``."""
+    return weighted_mean((x - x_rec).abs().float() * w_img, w_img)
+
+
 def networks_for(keep: str) -> tuple[str, ...]:
     """The networks the features in ``keep`` need, by attribute name: F = f(X) needs Dis once; R needs Gen^-1
     and Gen (no Dis); D needs Gen^-1, Gen and Dis twice (f(X) and f(X')).
@@ -96,10 +108,8 @@ class GONetBackbone(nn.Module):
         cfg = self.feature_cfg
         if cfg.refine_steps > 0:
             w_img: Tensor = self.w_img  # type: ignore[assignment]
-            z = refine_latent(self.generator, x, z, w_img, cfg.refine_steps, cfg.refine_lr)
-            with torch.no_grad():
-                rec: Tensor = self.generator(z)
-            return rec.to(x.dtype) if rec.dtype != x.dtype else rec
+            z = refine_latent(self.generator, x, z, lambda a, b: weighted_rs(a, b, w_img), cfg.refine_steps,
+                              cfg.refine_lr)
         out: Tensor = self.generator(z)
         return out
 
@@ -114,12 +124,12 @@ class GONetBackbone(nn.Module):
         if "R" in keep:
             assert x_rec is not None
             r = (x - x_rec).abs().float() * w_img
-            r_s = r.flatten(1).sum(1) / (w_img.sum() * r.shape[1] * r.shape[3])
+            r_s = weighted_mean(r, w_img)
         if "D" in keep:
             assert x_rec is not None and f_real is not None
             f_rec = self.discriminator.features(x_rec.to(x.dtype) if x_rec.dtype != x.dtype else x_rec)
             d = (f_real - f_rec).abs().float() * w_feat
-            d_s = d.flatten(1).sum(1) / (w_feat.sum() * d.shape[1] * d.shape[3])
+            d_s = weighted_mean(d, w_feat)
         f = f_real.float() if "F" in keep and f_real is not None else None
         return FeatureBatch(R=r, D=d, F=f, R_s=r_s, D_s=d_s, x_rec=x_rec.float() if x_rec is not None else None)
 

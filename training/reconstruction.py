@@ -24,7 +24,7 @@ import torch
 from torch import Tensor
 
 from training.config import FeatureConfig
-from training.features import saliency_rows
+from training.features import saliency_rows, weighted_rs
 from training.model import to_model_input
 
 # R_s / R_s(mean image) at or above this: the reconstruction is no better than the average view
@@ -36,8 +36,7 @@ def mean_image_residuals(images_u8: Tensor, cfg: FeatureConfig) -> npt.NDArray[n
     """Per image, the saliency-weighted mean |X - M| (as R_s is computed), M the images' per-pixel mean."""
     x = to_model_input(images_u8)
     m = x.mean(0, keepdim=True)
-    w = saliency_rows(x.shape[2], cfg).view(1, 1, -1, 1)
-    r = ((x - m).abs() * w).flatten(1).sum(1) / (w.sum() * x.shape[1] * x.shape[3])
+    r = weighted_rs(x, m, saliency_rows(x.shape[2], cfg).view(1, 1, -1, 1))
     out: npt.NDArray[np.float64] = r.double().numpy()
     return out
 

@@ -1,11 +1,13 @@
 """A search of z after Gen^-1 (an option of ours, off by default: ``features.refine_steps``).
 
 Gen^-1 maps X to z in one pass; the search then moves each image's z by ``steps`` Adam steps (learning rate
-``lr``) to lower that image's saliency-weighted R_s of eq. 7, ``sum(s ⊙ |X - Gen(z)|) / sum(s)``, and X' is
+``lr``) to lower that image's residual, GONet's saliency-weighted R_s of eq. 7 as the backbone passes it
+(:func:`training.features.weighted_rs`, ``sum(s ⊙ |X - Gen(z)|) / sum(s)``), and X' is
 Gen(z*). It starts where Gen^-1 ends, so ``steps = 0`` is the paper's X' = Gen(Gen^-1(X)) exactly. This is
 AnoGAN's search (the paper's ref. [5]) started from Gen^-1's answer rather than from noise, and on GONet's own
 weighted residual; the paper uses Gen^-1 alone. docs/unsupervised.md has the probe that motivated it (on the
-36-building world, 100 steps bring X' below PCA-10's residual in every fold, where Gen^-1 alone stays above).
+36-building world, 100 steps bring X' below PCA-10's residual in every fold, where Gen^-1 alone stays above) and
+the validation runs that refused it at 50 steps (docs/crossval.md).
 
 Images are searched together: every image has its own z and the loss is a sum over images, so each z follows
 the path it would follow alone (Adam is element-wise and Gen runs in eval mode). The search runs in float32
@@ -15,25 +17,21 @@ with gradients on z only (the networks' parameters never collect a gradient), al
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from torch import Tensor, nn
 
 
-def weighted_rs(x: Tensor, x_rec: Tensor, w_img: Tensor) -> Tensor:
-    """Per image R_s = sum(s ⊙ |X - X'|) / sum(s) over the image (N,), with ``w_img`` the 1 x 1 x H x 1 rows."""
-    r = (x.float() - x_rec.float()).abs() * w_img
-    out: Tensor = r.flatten(1).sum(1) / (w_img.sum() * r.shape[1] * r.shape[3])
-    return out
-
-
-def refine_latent(generator: nn.Module, x: Tensor, z0: Tensor, w_img: Tensor, steps: int, lr: float) -> Tensor:
-    """z* after ``steps`` Adam steps from ``z0`` on each image's weighted R_s of ``x`` against Gen(z).
+def refine_latent(generator: nn.Module, x: Tensor, z0: Tensor, residual: Callable[[Tensor, Tensor], Tensor],
+                  steps: int, lr: float) -> Tensor:
+    """z* after ``steps`` Adam steps from ``z0`` on each image's ``residual(X, Gen(z))``.
 
     Args:
         generator: Gen, in eval mode.
         x: the images X (N x 3 x S x S in [-1, 1]).
         z0: Gen^-1(X) (N x nz).
-        w_img: the saliency rows (1 x 1 x S x 1), as :class:`training.features.GONetBackbone` holds them.
+        residual: per image (N,) loss of X against X' (:func:`training.features.weighted_rs`, GONet's R_s).
         steps: Adam steps (0 returns ``z0``).
         lr: Adam's learning rate.
 
@@ -49,11 +47,10 @@ def refine_latent(generator: nn.Module, x: Tensor, z0: Tensor, w_img: Tensor, st
         return z0.detach().float()
     with torch.inference_mode(False), torch.enable_grad(), torch.autocast(x.device.type, enabled=False):
         target = x.detach().float().clone()
-        weights = w_img.detach().float().clone()
         z = z0.detach().float().clone().requires_grad_(True)
         opt = torch.optim.Adam([z], lr=lr)
         for _ in range(steps):
-            loss = weighted_rs(target, generator(z), weights).sum()
+            loss = residual(target, generator(z)).sum()
             (grad,) = torch.autograd.grad(loss, [z])
             z.grad = grad
             opt.step()

@@ -184,8 +184,9 @@ def test_export_refuses_r_and_d_of_a_run_that_searches_z(run_copy: Path, tmp_pat
     for variant in ("fc-RDF", "unsup-R"):
         with pytest.raises(ModelExportError, match=r"search of z \(3 Adam steps a frame"):
             export_variant(run_copy, variant, "onnx", tmp_path / "x.onnx")
+    other_seed = shutil.copytree(run_copy, tmp_path / "run-s1")  # a second run of the same config, searched too
     with pytest.raises(ModelExportError, match="score it from its run folder"):
-        export_ensemble([run_copy, run_copy], "fc-RD", "onnx", tmp_path / "e.onnx")
+        export_ensemble([run_copy, other_seed], "fc-RD", "onnx", tmp_path / "e.onnx")
     assert not (tmp_path / "x.onnx").exists()
     export_variant(run_copy, "fc-F", "onnx", tmp_path / "f.onnx")  # F needs no X': its graph holds no search
     assert (tmp_path / "f.onnx").exists()

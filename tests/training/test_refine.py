@@ -8,9 +8,9 @@ import torch
 
 from training.config import FeatureConfig, ModelConfig
 from training.errors import ConfigError
-from training.features import GONetBackbone, extract_features
+from training.features import GONetBackbone, extract_features, weighted_rs
 from training.model import Discriminator, Generator, InverseGenerator, to_model_input
-from training.refine import refine_latent, weighted_rs
+from training.refine import refine_latent
 from training.runtime import make_runtime
 
 
@@ -43,7 +43,8 @@ def test_the_search_lowers_every_images_residual_and_starts_from_invgen() -> Non
     assert torch.allclose(fb0.R_s, before, atol=1e-6)  # R_s of the backbone is the search's loss
     assert (fb.R_s < fb0.R_s).all(), (fb.R_s, fb0.R_s)
     # one step from z0 moves each coordinate by at most lr (Adam's first step is lr * g / (|g| + eps))
-    step = (refine_latent(bb.generator, x, z0, bb.w_img, 1, 0.05) - z0).abs()  # type: ignore[arg-type]
+    step = (refine_latent(bb.generator, x, z0, lambda a, b: weighted_rs(a, b, bb.w_img), 1, 0.05)  # type: ignore[arg-type]
+            - z0).abs()
     assert 0.025 < float(step.max()) <= 0.05 + 1e-6
 
 
@@ -79,4 +80,4 @@ def test_bad_settings_are_refused() -> None:
         FeatureConfig(refine_lr=0.0)
     bb = _backbone(0)
     with pytest.raises(ValueError, match="steps >= 0"):
-        refine_latent(bb.generator, torch.zeros(1, 3, 32, 32), torch.zeros(1, 16), bb.w_img, -1, 0.1)  # type: ignore[arg-type]
+        refine_latent(bb.generator, torch.zeros(1, 3, 32, 32), torch.zeros(1, 16), lambda a, b: (a - b).abs(), -1, 0.1)

@@ -26,7 +26,7 @@ import torch
 from torch import Tensor
 
 from training.config import FeatureConfig
-from training.features import saliency_rows
+from training.features import saliency_rows, weighted_rs
 from training.metrics import auroc
 from training.model import to_model_input
 
@@ -36,9 +36,7 @@ CHUNK = 256  # images per chunk when reconstructing (bounds memory)
 
 def weighted_residual(x: Tensor, x_rec: Tensor, cfg: FeatureConfig) -> Tensor:
     """Per image, the saliency-weighted mean |x - x_rec| (R_s of eq. 7) of N x 3 x S x S images in [-1, 1]."""
-    w = saliency_rows(x.shape[2], cfg).view(1, 1, -1, 1).to(x.dtype)
-    r = ((x - x_rec).abs() * w).flatten(1).sum(1)
-    return r / (w.sum() * x.shape[1] * x.shape[3])
+    return weighted_rs(x, x_rec, saliency_rows(x.shape[2], cfg).view(1, 1, -1, 1).to(x.dtype))
 
 
 class Reconstructor:
