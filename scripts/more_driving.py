@@ -1,7 +1,7 @@
 """A held-out building's figure from more of its driving: how much of a per-building accuracy is two encounters?
 
     python scripts/more_driving.py SWEEP_DIR --extra DATASET --world SIM_DIR --rule RULE \
-        [--variant fc-RDF|trivial] [--seed 0] [--json OUT]
+        [--variant fc-RDF|trivial] [--seed 0 | --seeds 0,1,2] [--json OUT]
 
 A fold sweep (``gonogo-train sweep --folds K``) scores each held-out building on one evaluated recording: about
 80 frames, in which a robot meets a median of two obstacles. This script scores the same fold models on ``--extra``,
@@ -20,6 +20,10 @@ own cut only.
 
 Every cut is the one the sweep used: ``RULE`` (``own``, ``pNN`` or ``pNN-down``, :mod:`training.per_building`)
 fitted on the building's calibration part, so no frame of ``--extra`` sets a cut and no label is read but to score.
+With ``--seeds``, it scores each seed's fold models in turn and then the seed ensemble as the sweep's ``ens-``
+rows make it (:mod:`training.seed_ensemble`: the mean logit over the seeds, cut at a logit of 0, the own cut;
+``--rule own`` only). Its sweep rows reproduce the sweep's ``ens-`` figures.
+
 It also counts the obstacle **encounters** behind each figure: runs of consecutive truly NO GO frames of a
 recording that hold an evaluated frame. docs/crossval.md gives the figures.
 """
@@ -166,12 +170,42 @@ def summary(rows: list[dict[str, Any]]) -> list[str]:
             roc = np.array([r[f"{p}_auroc"] for r in rs], np.float64)
             enc = np.array([r[f"{p}_encounters"] for r in rs], np.float64)
             sd = float(acc.std(ddof=1)) if len(acc) > 1 else float("nan")
+            low = [str(r["building"]) for r, a in zip(rs, acc, strict=True) if a < BELOW]
+            named = f" ({', '.join(low)})" if low else ""
             lines.append(f"  {p:7s} accuracy {np.nanmean(acc):.3f} ± {sd:.3f} [min {np.nanmin(acc):.3f}], "
-                         f"{int((acc < BELOW).sum())} below {BELOW}; balanced {np.nanmean(bal):.3f} "
+                         f"{len(low)} below {BELOW}{named}; balanced {np.nanmean(bal):.3f} "
                          f"[min {np.nanmin(bal):.3f}]; GO share {np.nanmean(share):.2f}; AUROC {np.nanmean(roc):.3f} "
                          f"[min {np.nanmin(roc):.3f}]; NO GO encounters a building: median {np.median(enc):.0f} "
                          f"[{enc.min():.0f}-{enc.max():.0f}]")
     return lines
+
+
+def ensemble_rows(frames: pd.DataFrame) -> list[dict[str, Any]]:
+    """The seed ensemble's rows from every seed's scored ``frames`` (a ``seed`` column beside those
+    :func:`building_rows` writes): per fold, building and part, the mean logit over the seeds cut at 0."""
+    p = frames.p_go.clip(1e-12, 1 - 1e-12)
+    frames = frames.assign(fold=frames.run.str.split("/").str[0], logit=np.log(p) - np.log(1 - p))
+    seeds = frames.seed.nunique()
+    e = frames.groupby(["fold", "building", "split", "part", "frame_id"]).agg(
+        go=("go", "first"), logit=("logit", "mean"), n=("seed", "size")).reset_index()
+    if (e.n != seeds).any():
+        raise SystemExit("not every seed scored the same frames: no ensemble")
+    rows: list[dict[str, Any]] = []
+    for (fold, b, split), g in e.groupby(["fold", "building", "split"]):
+        row: dict[str, Any] = {"run": f"{fold}/ensemble", "building": b, "split": split}
+        parts = {"sweep": g[g.part == "sweep"], "extra": g[g.part == "extra"], "pooled": g}
+        for name in PARTS:
+            x = parts[name]
+            go, score = x.go.to_numpy(bool), x.logit.to_numpy(np.float64)
+            m = binary_metrics(go, score >= 0.0)
+            row[f"{name}_n"], row[f"{name}_go_share"] = len(x), float(go.mean()) if len(x) else float("nan")
+            row[f"{name}_accuracy"] = m.accuracy if len(x) else float("nan")
+            row[f"{name}_balanced"] = 0.5 * (m.recall_go + m.recall_no_go) if go.any() and (~go).any() \
+                else float("nan")
+            row[f"{name}_auroc"] = auroc(go, score) if go.any() and (~go).any() else float("nan")
+            row[f"{name}_encounters"] = -1  # counted per seed above; the frames are the same
+        rows.append(row)
+    return rows
 
 
 def main() -> None:
@@ -182,21 +216,37 @@ def main() -> None:
     ap.add_argument("--rule", required=True, help="the cut rule the sweep chose (own, pNN, pNN-down)")
     ap.add_argument("--variant", default="fc-RDF")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", help="comma-separated seeds: each seed's figures, then their ensemble's")
     ap.add_argument("--json", type=Path, help="write every building's row here")
     ap.add_argument("--frames", type=Path, help="write every scored frame here (Parquet)")
     args = ap.parse_args()
     rules = ["own"] + [rule_name(p) + d for p in CUT_PERCENTILES for d in ("", DOWN_SUFFIX)]
     if args.rule not in rules:  # not `modes`: it reads every frame of the part, which the sweep alone has
         ap.error(f"--rule {args.rule}: use one of {', '.join(rules)} (the sweep's table names its chosen rule)")
+    seeds = [int(x) for x in args.seeds.split(",")] if args.seeds else [args.seed]
+    if len(seeds) > 1 and args.rule != "own":
+        ap.error("--seeds: the ensemble is scored at its own cut only (--rule own)")
     frames: list[dict[str, Any]] = []
-    rows = building_rows(args.sweep, DatasetLayout(args.extra), SimLayout(args.world), args.rule, args.variant,
-                         args.seed, frames)
+    rows: list[dict[str, Any]] = []
+    for seed in seeds:
+        mine: list[dict[str, Any]] = []
+        seed_rows = building_rows(args.sweep, DatasetLayout(args.extra), SimLayout(args.world), args.rule,
+                                  args.variant, seed, mine)
+        frames.extend({**f, "seed": seed} for f in mine)
+        rows.extend({**r, "seed": seed} for r in seed_rows)
+        print(f"seed {seed}:")
+        for line in summary(seed_rows):
+            print(line)
+    if len(seeds) > 1:
+        ens = ensemble_rows(pd.DataFrame(frames))
+        rows.extend(ens)
+        print(f"ensemble of seeds {args.seeds} (mean logit, own cut):")
+        for line in summary(ens):
+            print(line.split("; NO GO encounters")[0])
     if args.frames:
         pd.DataFrame(frames).to_parquet(args.frames, index=False)
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
-    for line in summary(rows):
-        print(line)
 
 
 if __name__ == "__main__":
