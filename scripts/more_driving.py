@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,7 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 import pyarrow.parquet as pq
+import torch
 
 from pipeline.dataset.manifest import read_frames, read_recordings
 from schemas.layout import DatasetLayout, RunLayout, SimLayout
@@ -94,14 +96,28 @@ def encounters(frame_ids: list[str], go: npt.NDArray[np.bool_],
     return len({(_key(f)[0], truth[_key(f)][1]) for f, g in zip(frame_ids, go, strict=True) if not g})
 
 
+def part_metrics(name: str, go: npt.NDArray[np.bool_], score: npt.NDArray[np.float64],
+                 cut: float) -> dict[str, Any]:
+    """One part's figures, keyed ``<name>_<figure>``: frames, GO share, accuracy, balanced accuracy and AUROC of a
+    score called GO at or above ``cut`` (NaN where the part is empty or holds one class)."""
+    m = binary_metrics(go, score >= cut)
+    n, both = len(go), bool(go.any() and (~go).any())
+    return {f"{name}_n": n, f"{name}_go_share": float(go.mean()) if n else float("nan"),
+            f"{name}_accuracy": m.accuracy if n else float("nan"),
+            f"{name}_balanced": 0.5 * (m.recall_go + m.recall_no_go) if both else float("nan"),
+            f"{name}_auroc": auroc(go, score) if both else float("nan")}
+
+
 def building_rows(sweep: Path, extra: DatasetLayout, world: SimLayout, rule: str, variant: str,
-                  seed: int, frames: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
-    """One row per (fold run, held-out building): accuracy, AUROC and encounters of each part; each scored frame
-    of the sweep and extra parts is appended to ``frames`` when given."""
+                  seeds: Sequence[int], frames: list[dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+    """One row per (seed, fold run, held-out building): accuracy, AUROC and encounters of each part; each scored
+    frame of the sweep and extra parts is appended to ``frames`` when given. The extra recordings' truth and
+    images are read once for all seeds."""
     truth = truth_events(world, read_recordings(extra).to_pandas())
     fx = extra_frames(extra, truth)
+    extra_images: dict[tuple[str, int], torch.Tensor] = {}
     rows: list[dict[str, Any]] = []
-    for run_dir in sorted(sweep.glob(f"fold-*/seed-{seed}")):
+    for seed, run_dir in ((s, d) for s in seeds for d in sorted(sweep.glob(f"fold-*/seed-{s}"))):
         source = DatasetLayout(run_dir.parent / "dataset")
         truth.update(truth_events(world, read_recordings(source).to_pandas()))  # the same recordings every fold
         stored = RunLayout(run_dir).predictions(variant)
@@ -127,25 +143,23 @@ def building_rows(sweep: Path, extra: DatasetLayout, world: SimLayout, rule: str
             cuts = label_free_cuts(_sigmoid(logits), logits, own)
             cut = own if rule == "own" else cuts[rule]  # main() refused `modes`
             xb = fx[fx.building == b]
-            imgs = load_images(extra, list(xb.image_path), [False] * len(xb), clf.image_size, f"{b}: other recordings")
+            if (b, clf.image_size) not in extra_images:
+                extra_images[(b, clf.image_size)] = load_images(extra, list(xb.image_path), [False] * len(xb),
+                                                                clf.image_size, f"{b}: other recordings")
+            imgs = extra_images[(b, clf.image_size)]
             sweep_part = (list(ev.frame_id), ev.go.to_numpy(bool), _sigmoid(ev.score.to_numpy(np.float64)))
             extra_part = (list(xb.frame_id), xb.go.to_numpy(bool), clf.prob_from_tensor(imgs).double().numpy())
             pooled = (sweep_part[0] + extra_part[0], np.concatenate([sweep_part[1], extra_part[1]]),
                       np.concatenate([sweep_part[2], extra_part[2]]))
-            row: dict[str, Any] = {"run": str(run_dir.relative_to(sweep)), "building": b,
+            row: dict[str, Any] = {"run": str(run_dir.relative_to(sweep)), "seed": seed, "building": b,
                                    "split": str(ev.split.iloc[0])}
             if frames is not None:
                 for name, (ids, go, prob) in (("sweep", sweep_part), ("extra", extra_part)):
-                    frames.extend({"run": row["run"], "building": b, "split": row["split"], "part": name,
-                                   "frame_id": f, "go": bool(g), "p_go": float(q), "cut": float(cut)}
+                    frames.extend({"run": row["run"], "seed": seed, "building": b, "split": row["split"],
+                                   "part": name, "frame_id": f, "go": bool(g), "p_go": float(q), "cut": float(cut)}
                                   for f, g, q in zip(ids, go, prob, strict=True))
             for name, (ids, go, prob) in zip(PARTS, (sweep_part, extra_part, pooled), strict=True):
-                m = binary_metrics(go, prob >= cut)
-                row[f"{name}_n"], row[f"{name}_go_share"] = len(ids), float(go.mean()) if ids else float("nan")
-                row[f"{name}_accuracy"] = m.accuracy if ids else float("nan")
-                row[f"{name}_balanced"] = 0.5 * (m.recall_go + m.recall_no_go) if go.any() and (~go).any() \
-                    else float("nan")
-                row[f"{name}_auroc"] = auroc(go, prob) if go.any() and (~go).any() else float("nan")
+                row.update(part_metrics(name, go, prob, cut))
                 row[f"{name}_encounters"] = encounters(ids, go, truth)
             rows.append(row)
             print(f"{row['run']} {b} ({row['split']}): " + ", ".join(
@@ -168,21 +182,23 @@ def summary(rows: list[dict[str, Any]]) -> list[str]:
             bal = np.array([r[f"{p}_balanced"] for r in rs], np.float64)
             share = np.array([r[f"{p}_go_share"] for r in rs], np.float64)
             roc = np.array([r[f"{p}_auroc"] for r in rs], np.float64)
-            enc = np.array([r[f"{p}_encounters"] for r in rs], np.float64)
+            enc = np.array([r.get(f"{p}_encounters", np.nan) for r in rs], np.float64)
             sd = float(acc.std(ddof=1)) if len(acc) > 1 else float("nan")
             low = [str(r["building"]) for r, a in zip(rs, acc, strict=True) if a < BELOW]
             named = f" ({', '.join(low)})" if low else ""
             lines.append(f"  {p:7s} accuracy {np.nanmean(acc):.3f} ± {sd:.3f} [min {np.nanmin(acc):.3f}], "
                          f"{len(low)} below {BELOW}{named}; balanced {np.nanmean(bal):.3f} "
                          f"[min {np.nanmin(bal):.3f}]; GO share {np.nanmean(share):.2f}; AUROC {np.nanmean(roc):.3f} "
-                         f"[min {np.nanmin(roc):.3f}]; NO GO encounters a building: median {np.median(enc):.0f} "
-                         f"[{enc.min():.0f}-{enc.max():.0f}]")
+                         f"[min {np.nanmin(roc):.3f}]" + ("" if np.isnan(enc).all() else
+                         f"; NO GO encounters a building: median {np.nanmedian(enc):.0f} "
+                         f"[{np.nanmin(enc):.0f}-{np.nanmax(enc):.0f}]"))
     return lines
 
 
-def ensemble_rows(frames: pd.DataFrame) -> list[dict[str, Any]]:
-    """The seed ensemble's rows from every seed's scored ``frames`` (a ``seed`` column beside those
-    :func:`building_rows` writes): per fold, building and part, the mean logit over the seeds cut at 0."""
+def ensemble_rows(frames: pd.DataFrame, seed_rows: Sequence[dict[str, Any]] = ()) -> list[dict[str, Any]]:
+    """The seed ensemble's rows from every seed's scored ``frames`` (as :func:`building_rows` writes them): per
+    fold, building and part, the mean logit over the seeds cut at 0. The encounters are the seeds' own rows'
+    (``seed_rows``; the same frames under every seed), where given."""
     p = frames.p_go.clip(1e-12, 1 - 1e-12)
     frames = frames.assign(fold=frames.run.str.split("/").str[0], logit=np.log(p) - np.log(1 - p))
     seeds = frames.seed.nunique()
@@ -190,20 +206,17 @@ def ensemble_rows(frames: pd.DataFrame) -> list[dict[str, Any]]:
         go=("go", "first"), logit=("logit", "mean"), n=("seed", "size")).reset_index()
     if (e.n != seeds).any():
         raise SystemExit("not every seed scored the same frames: no ensemble")
+    counted = {(str(r["run"]).split("/")[0], str(r["building"])): r for r in seed_rows}
     rows: list[dict[str, Any]] = []
     for (fold, b, split), g in e.groupby(["fold", "building", "split"]):
         row: dict[str, Any] = {"run": f"{fold}/ensemble", "building": b, "split": split}
         parts = {"sweep": g[g.part == "sweep"], "extra": g[g.part == "extra"], "pooled": g}
+        seed_row = counted.get((str(fold), str(b)))
         for name in PARTS:
             x = parts[name]
-            go, score = x.go.to_numpy(bool), x.logit.to_numpy(np.float64)
-            m = binary_metrics(go, score >= 0.0)
-            row[f"{name}_n"], row[f"{name}_go_share"] = len(x), float(go.mean()) if len(x) else float("nan")
-            row[f"{name}_accuracy"] = m.accuracy if len(x) else float("nan")
-            row[f"{name}_balanced"] = 0.5 * (m.recall_go + m.recall_no_go) if go.any() and (~go).any() \
-                else float("nan")
-            row[f"{name}_auroc"] = auroc(go, score) if go.any() and (~go).any() else float("nan")
-            row[f"{name}_encounters"] = -1  # counted per seed above; the frames are the same
+            row.update(part_metrics(name, x.go.to_numpy(bool), x.logit.to_numpy(np.float64), 0.0))
+            if seed_row is not None:
+                row[f"{name}_encounters"] = seed_row[f"{name}_encounters"]
         rows.append(row)
     return rows
 
@@ -227,22 +240,18 @@ def main() -> None:
     if len(seeds) > 1 and args.rule != "own":
         ap.error("--seeds: the ensemble is scored at its own cut only (--rule own)")
     frames: list[dict[str, Any]] = []
-    rows: list[dict[str, Any]] = []
+    rows = building_rows(args.sweep, DatasetLayout(args.extra), SimLayout(args.world), args.rule, args.variant,
+                         seeds, frames)
     for seed in seeds:
-        mine: list[dict[str, Any]] = []
-        seed_rows = building_rows(args.sweep, DatasetLayout(args.extra), SimLayout(args.world), args.rule,
-                                  args.variant, seed, mine)
-        frames.extend({**f, "seed": seed} for f in mine)
-        rows.extend({**r, "seed": seed} for r in seed_rows)
         print(f"seed {seed}:")
-        for line in summary(seed_rows):
+        for line in summary([r for r in rows if r["seed"] == seed]):
             print(line)
     if len(seeds) > 1:
-        ens = ensemble_rows(pd.DataFrame(frames))
-        rows.extend(ens)
+        ens = ensemble_rows(pd.DataFrame(frames), rows)
         print(f"ensemble of seeds {args.seeds} (mean logit, own cut):")
         for line in summary(ens):
-            print(line.split("; NO GO encounters")[0])
+            print(line)
+        rows.extend(ens)
     if args.frames:
         pd.DataFrame(frames).to_parquet(args.frames, index=False)
     if args.json:

@@ -52,6 +52,17 @@ def test_the_ensemble_cuts_the_mean_logit_at_zero() -> None:
     for seed, ls in {0: [2.0, -1.0, -2.0], 1: [2.0, 3.0, 1.0]}.items():
         alone = md.ensemble_rows(_frames({seed: ls}))[0]
         assert alone["sweep_accuracy"] == pytest.approx(2 / 3)
+    assert "sweep_encounters" not in row  # not counted: no seed rows given
+
+
+def test_the_ensemble_takes_the_seeds_encounters() -> None:
+    md = _script()
+    seed_row = {"run": "fold-0/seed-1", "building": "b1", "sweep_encounters": 1, "extra_encounters": 0,
+                "pooled_encounters": 1}
+    row = md.ensemble_rows(_frames({0: [2.0, -1.0, -2.0], 1: [2.0, 3.0, 1.0]}), [seed_row])[0]
+    assert (row["sweep_encounters"], row["extra_encounters"], row["pooled_encounters"]) == (1, 0, 1)
+    summary = "\n".join(md.summary([row]))
+    assert "1 below 0.75" not in summary and "accuracy 1.000" in summary and "median 1" in summary
 
 
 def test_seeds_that_scored_other_frames_give_no_ensemble() -> None:
